@@ -1,0 +1,156 @@
+//! Benchmarks behind `skyhose bench`: wall-clock figures of the core, measured in one run.
+//!
+//! An edge module: it reads the clock. Nothing in the core depends on it.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::flatness::Equilibrium;
+use crate::model::{
+    Accelerations, ChainDynamics, DenseDynamics, Dynamics, QuadrotorSpec, State, SystemParams, SystemSpec, energy,
+    point_forces,
+};
+use crate::sim::{Accuracy, RunSettings, perturb_cable, run_open_loop};
+
+/// Minimum wall time per timed batch.
+const BATCH_TIME: Duration = Duration::from_millis(60);
+/// Batches per measurement (the median is reported).
+const BATCHES: usize = 5;
+/// A formulation whose projected 10 s run exceeds this is not run, only projected.
+const SIM_BUDGET: Duration = Duration::from_secs(20);
+
+/// Hose of fixed total length and mass split into `n` links, two paper quadrotors at the
+/// ends 0.6 m apart, hanging at rest with the perturb-cable error.
+pub fn two_quad_system(n: usize, hose_length: f64, hose_mass: f64) -> (SystemParams, State, crate::model::Inputs) {
+    let quad = |index| QuadrotorSpec {
+        index,
+        mass: 0.85,
+        inertia: Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)),
+    };
+    let spec = SystemSpec {
+        lengths: vec![hose_length / n as f64; n],
+        masses: vec![hose_mass / (n + 1) as f64; n + 1],
+        quadrotors: vec![quad(0), quad(n)],
+        gravity: 9.81,
+        tether: None,
+    };
+    let p = SystemParams::new(spec).expect("benchmark system is valid");
+    let span = 0.6 * hose_length;
+    let eq = Equilibrium::from_positions(&p, &[Vector3::zeros(), Vector3::new(span, 0.0, 0.0)], &[0.0, 0.0])
+        .expect("benchmark formation is reachable");
+    let mut s = eq.state(&p);
+    perturb_cable(&mut s, 0.5);
+    (p, s, eq.inputs())
+}
+
+/// Median wall time of one call of `f`.
+pub fn time_per_call(mut f: impl FnMut()) -> Duration {
+    let mut reps = 1u32;
+    loop {
+        let t = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        if t.elapsed() >= BATCH_TIME / 4 || reps > 1 << 24 {
+            break;
+        }
+        reps *= 2;
+    }
+    let reps = reps * 4;
+    let mut batches: Vec<Duration> = (0..BATCHES)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            t.elapsed() / reps
+        })
+        .collect();
+    batches.sort();
+    batches[BATCHES / 2]
+}
+
+/// One row of the dynamics benchmark.
+#[derive(Debug, Clone)]
+pub struct DynamicsRow {
+    /// Links.
+    pub n: usize,
+    /// One evaluation, formulation (b).
+    pub chain_eval: Duration,
+    /// One evaluation, formulation (a).
+    pub dense_eval: Duration,
+    /// 10 s simulated with (b) at the step used.
+    pub chain_sim: Duration,
+    /// 10 s simulated with (a): `Ok` measured, `Err` projected from the evaluation cost.
+    pub dense_sim: Result<Duration, Duration>,
+    /// Relative energy drift of the (b) run (stability check of the step).
+    pub chain_energy_drift: f64,
+}
+
+fn eval_time<D: Dynamics>(p: &SystemParams, s: &State, inputs: &crate::model::Inputs, mut d: D) -> Duration {
+    let mut u = vec![Vector3::zeros(); p.n() + 1];
+    let mut acc = Accelerations::zeros(p);
+    time_per_call(|| {
+        point_forces(p, s, inputs, &[], &mut u);
+        let _ = d.accelerations(p, black_box(s), &u, &inputs.M, &mut acc);
+        black_box(&acc);
+    })
+}
+
+fn sim_time<D: Dynamics>(p: &SystemParams, s: &State, inputs: &crate::model::Inputs, d: D, dt: f64) -> (Duration, f64) {
+    let settings = RunSettings { duration: 10.0, dt, sample_every: usize::MAX, accuracy: Accuracy::Default };
+    let mut state = s.clone();
+    let e0 = energy::total(p, s);
+    let t = Instant::now();
+    let _ = run_open_loop(p, d, &mut state, inputs, &[], &settings, |_| {});
+    let elapsed = t.elapsed();
+    // The constant thrusts do work; their potential is part of the conserved energy.
+    let forces = thrust_forces(p, s, inputs);
+    let drift = (energy::total(p, &state) + energy::constant_force_potential(p, &state, &forces)
+        - e0
+        - energy::constant_force_potential(p, s, &forces))
+    .abs()
+        / energy::energy_scale(p);
+    (elapsed, drift)
+}
+
+/// World-frame thrust force on each point (constant while R is).
+pub fn thrust_forces(p: &SystemParams, s: &State, inputs: &crate::model::Inputs) -> Vec<Vector3<f64>> {
+    let mut f = vec![Vector3::zeros(); p.n() + 1];
+    for (j, q) in p.quads().iter().enumerate() {
+        f[q.index] = s.R[j].column(2) * inputs.f[j];
+    }
+    f
+}
+
+/// Measures both formulations for each n at step `dt`.
+pub fn dynamics_table(ns: &[usize], dt: f64, mut progress: impl FnMut(usize)) -> Vec<DynamicsRow> {
+    let steps_10s = (10.0 / dt).round();
+    ns.iter()
+        .map(|&n| {
+            progress(n);
+            let (p, s, inputs) = two_quad_system(n, 1.0, 1.0);
+            let chain_eval = eval_time(&p, &s, &inputs, ChainDynamics::new());
+            let dense_eval = if n <= 200 {
+                eval_time(&p, &s, &inputs, DenseDynamics::new())
+            } else {
+                let d = &mut DenseDynamics::new();
+                let t = Instant::now();
+                let mut u = vec![Vector3::zeros(); n + 1];
+                point_forces(&p, &s, &inputs, &[], &mut u);
+                let _ = d.accelerations(&p, &s, &u, &inputs.M, &mut Accelerations::zeros(&p));
+                t.elapsed()
+            };
+            let (chain_sim, chain_energy_drift) = sim_time(&p, &s, &inputs, ChainDynamics::new(), dt);
+            let projected = dense_eval.mul_f64(4.0 * steps_10s);
+            let dense_sim = if projected < SIM_BUDGET {
+                Ok(sim_time(&p, &s, &inputs, DenseDynamics::new(), dt).0)
+            } else {
+                Err(projected)
+            };
+            DynamicsRow { n, chain_eval, dense_eval, chain_sim, dense_sim, chain_energy_drift }
+        })
+        .collect()
+}

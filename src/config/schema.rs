@@ -1,0 +1,215 @@
+//! The TOML schema of a scenario file, as written by users. Unknown keys are errors; absent
+//! keys take the documented defaults. Validation into model types is in [`super`].
+#![allow(non_snake_case)]
+
+use serde::Deserialize;
+
+/// The paper's quadrotor mass m_Q \[kg\].
+pub const DEFAULT_QUAD_MASS: f64 = 0.85;
+/// The paper's quadrotor inertia diag(J) \[kg m²\].
+pub const DEFAULT_QUAD_INERTIA: [f64; 3] = [0.0557, 0.0557, 0.1050];
+/// Standard gravity \[m/s²\].
+pub const DEFAULT_GRAVITY: f64 = 9.81;
+/// Default integration step \[s\] (1 kHz, the plant rate of the emulator as well).
+pub const DEFAULT_DT: f64 = 1e-3;
+/// Default simulated time \[s\] (the paper's runs).
+pub const DEFAULT_DURATION: f64 = 10.0;
+/// Default trace decimation: one CSV row every this many steps (100 Hz at the default step).
+pub const DEFAULT_SAMPLE_EVERY: usize = 10;
+/// The perturb-cable push of the authors' code.
+pub const DEFAULT_PERTURB_MAGNITUDE: f64 = 0.5;
+
+/// A whole scenario file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Short name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// g \[m/s²\], default 9.81.
+    #[serde(default = "default_gravity")]
+    pub gravity: f64,
+    /// The hose.
+    pub hose: HoseFile,
+    /// The quadrotors.
+    #[serde(default)]
+    pub quadrotors: Vec<QuadrotorFile>,
+    /// How the initial state is made.
+    #[serde(default)]
+    pub initial: InitialFile,
+    /// Run settings.
+    #[serde(default)]
+    pub sim: SimFile,
+    /// Constant open-loop inputs (default: the equilibrium's thrusts, zero moments).
+    #[serde(default)]
+    pub open_loop: Option<OpenLoopFile>,
+}
+
+fn default_gravity() -> f64 {
+    DEFAULT_GRAVITY
+}
+
+/// `[hose]`: either uniform (`links`, `length`, `mass`) or per element (`lengths`, `masses`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HoseFile {
+    /// n, with the uniform form.
+    pub links: Option<usize>,
+    /// Every link's length \[m\].
+    pub length: Option<f64>,
+    /// l_1..l_n \[m\].
+    pub lengths: Option<Vec<f64>>,
+    /// Every point's mass \[kg\] (n + 1 points).
+    pub mass: Option<f64>,
+    /// m_0..m_n \[kg\].
+    pub masses: Option<Vec<f64>>,
+    /// Fix x_0 at this point (the tethered variant).
+    pub tether: Option<[f64; 3]>,
+}
+
+/// Inertia as its diagonal or as a full 3×3 matrix (rows).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum InertiaFile {
+    /// diag(J).
+    Diagonal([f64; 3]),
+    /// J, row major.
+    Full([[f64; 3]; 3]),
+}
+
+/// One `[[quadrotors]]` entry.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadrotorFile {
+    /// Attachment point k ∈ {0..n}.
+    pub index: usize,
+    /// m_Q \[kg\], default 0.85.
+    #[serde(default = "default_quad_mass")]
+    pub mass: f64,
+    /// J \[kg m²\], default diag(0.0557, 0.0557, 0.1050).
+    #[serde(default = "default_inertia")]
+    pub inertia: InertiaFile,
+    /// Formation position \[m\], z up (needed by `initial.kind = "equilibrium"`).
+    pub position: Option<[f64; 3]>,
+    /// Yaw ψ \[rad\], default 0.
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+fn default_quad_mass() -> f64 {
+    DEFAULT_QUAD_MASS
+}
+
+fn default_inertia() -> InertiaFile {
+    InertiaFile::Diagonal(DEFAULT_QUAD_INERTIA)
+}
+
+/// How the initial state is built.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialKind {
+    /// The hanging equilibrium with the quadrotors at their `position`s.
+    #[default]
+    Equilibrium,
+    /// The equilibrium of the static flat outputs `x0` and `tensions`.
+    FlatStatic,
+    /// Every state variable given in `[initial.state]`.
+    Explicit,
+}
+
+/// An error added to the initial state.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PerturbKind {
+    /// None.
+    #[default]
+    None,
+    /// The authors' perturb-cable error.
+    Cable,
+}
+
+/// `[initial]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialFile {
+    /// Default "equilibrium".
+    #[serde(default)]
+    pub kind: InitialKind,
+    /// x_0 \[m\] for "flat-static".
+    pub x0: Option<[f64; 3]>,
+    /// Flat-output tensions \[N\] for "flat-static" (see `Equilibrium::from_flat_outputs`).
+    pub tensions: Option<Vec<[f64; 3]>>,
+    /// Default "none".
+    #[serde(default)]
+    pub perturb: PerturbKind,
+    /// The perturb-cable push, default 0.5.
+    pub perturb_magnitude: Option<f64>,
+    /// The state for "explicit".
+    pub state: Option<ExplicitStateFile>,
+}
+
+/// `[initial.state]`: every variable of the state.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplicitStateFile {
+    /// x_0 \[m\].
+    pub x0: [f64; 3],
+    /// v_0 \[m/s\], default 0.
+    #[serde(default)]
+    pub v0: [f64; 3],
+    /// q_1..q_n (normalised on load).
+    pub q: Vec<[f64; 3]>,
+    /// ω_1..ω_n \[rad/s\], default 0 (projected onto the tangent planes on load).
+    #[serde(default)]
+    pub omega: Vec<[f64; 3]>,
+    /// Attitudes as quaternions (w, x, y, z), default level.
+    #[serde(default)]
+    pub attitude: Vec<[f64; 4]>,
+    /// Body rates Ω_j \[rad/s\], default 0.
+    #[serde(default)]
+    pub body_rates: Vec<[f64; 3]>,
+}
+
+/// `[sim]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimFile {
+    /// Simulated time \[s\], default 10.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    /// Integration step \[s\], default 0.001.
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Trace decimation, default 10.
+    #[serde(default = "default_sample_every")]
+    pub sample_every: usize,
+}
+
+impl Default for SimFile {
+    fn default() -> Self {
+        Self { duration: DEFAULT_DURATION, dt: DEFAULT_DT, sample_every: DEFAULT_SAMPLE_EVERY }
+    }
+}
+
+fn default_duration() -> f64 {
+    DEFAULT_DURATION
+}
+fn default_dt() -> f64 {
+    DEFAULT_DT
+}
+fn default_sample_every() -> usize {
+    DEFAULT_SAMPLE_EVERY
+}
+
+/// `[open_loop]`: constant inputs per quadrotor, in `[[quadrotors]]` order.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenLoopFile {
+    /// f_j \[N\].
+    pub thrust: Vec<f64>,
+    /// M_j \[N m\], default 0.
+    #[serde(default)]
+    pub moment: Vec<[f64; 3]>,
+}

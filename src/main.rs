@@ -1,0 +1,216 @@
+//! The `skyhose` command line: `sim` and `bench` (more subcommands arrive with the service).
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use skyhose::bench;
+use skyhose::config::Scenario;
+use skyhose::model::{ChainDynamics, DenseDynamics, Dynamics};
+use skyhose::sim::{Accuracy, RunOutcome, run_open_loop};
+use skyhose::trace::TraceWriter;
+
+/// A run shows a progress bar once it has taken this long (and only on a terminal).
+const PROGRESS_AFTER: Duration = Duration::from_secs(1);
+
+#[derive(Parser)]
+#[command(name = "skyhose", version, about = "Ground control for a team of quadrotors carrying one flexible hose")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scenario open loop (constant inputs) and write a CSV trace.
+    Sim(SimArgs),
+    /// Print benchmark figures.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Formulation {
+    /// Link tensions, linear in n (default).
+    Chain,
+    /// The paper's dense mass matrix, O(n³).
+    Dense,
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    /// Scenario TOML file (see configs/scenarios/).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Simulated time in seconds [default: the scenario's sim.duration].
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Integration step in seconds [default: the scenario's sim.dt].
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Write one CSV row every this many steps [default: the scenario's sim.sample_every].
+    #[arg(long)]
+    sample_every: Option<usize>,
+    /// CSV trace output (columns in README.md); without it only a summary is printed.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Equations of motion to integrate.
+    #[arg(long, value_enum, default_value_t = Formulation::Chain)]
+    dynamics: Formulation,
+    /// Use the high-accuracy reference mode (16 substeps per step).
+    #[arg(long)]
+    reference: bool,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Cost of one dynamics evaluation and of 10 s of simulation versus n, both formulations.
+    Dynamics {
+        /// Numbers of links to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [5usize, 10, 20, 50, 100, 200, 500, 1000])]
+        n: Vec<usize>,
+        /// Integration step in seconds.
+        #[arg(long, default_value_t = 1e-3)]
+        dt: f64,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Sim(args) => sim(args),
+        Command::Bench { which: BenchCommand::Dynamics { n, dt } } => bench_dynamics(&n, dt),
+    }
+}
+
+fn sim(args: SimArgs) -> Result<()> {
+    let mut sc = Scenario::load(&args.scenario).with_context(|| format!("loading {}", args.scenario.display()))?;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d >= 0.0) {
+            bail!("--duration {d}: must be finite and >= 0");
+        }
+        sc.run.duration = d;
+    }
+    if let Some(dt) = args.dt {
+        if !(dt.is_finite() && dt > 0.0) {
+            bail!("--dt {dt}: must be finite and > 0");
+        }
+        sc.run.dt = dt;
+    }
+    if let Some(k) = args.sample_every {
+        if k == 0 {
+            bail!("--sample-every 0: must be >= 1");
+        }
+        sc.run.sample_every = k;
+    }
+    if args.reference {
+        sc.run.accuracy = Accuracy::Reference;
+    }
+    match args.dynamics {
+        Formulation::Chain => simulate(&sc, ChainDynamics::new(), args.out),
+        Formulation::Dense => simulate(&sc, DenseDynamics::new(), args.out),
+    }
+}
+
+fn simulate<D: Dynamics>(sc: &Scenario, dynamics: D, out: Option<PathBuf>) -> Result<()> {
+    let p = &sc.system;
+    let mut writer = match &out {
+        Some(path) => {
+            let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+            Some(TraceWriter::new(BufWriter::new(file), p)?)
+        }
+        None => None,
+    };
+    let started = Instant::now();
+    let mut bar: Option<ProgressBar> = None;
+    let mut io_error = None;
+    let (mut e0, mut e_last, mut worst_constraint) = (None, 0.0, 0.0_f64);
+    let mut state = sc.initial.clone();
+    let outcome = run_open_loop(p, dynamics, &mut state, &sc.inputs, &[], &sc.run, |s| {
+        e0.get_or_insert(s.energy);
+        e_last = s.energy;
+        worst_constraint = worst_constraint.max(s.constraint_err);
+        if let (Some(w), None) = (writer.as_mut(), &io_error) {
+            if let Err(e) = w.write(p, s) {
+                io_error = Some(e);
+            }
+        }
+        if bar.is_none() && started.elapsed() > PROGRESS_AFTER && std::io::stderr().is_terminal() {
+            let b = ProgressBar::new((sc.run.duration * 1000.0) as u64);
+            b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated, eta {eta}").expect("static template"));
+            bar = Some(b);
+        }
+        if let Some(b) = &bar {
+            b.set_position((s.t * 1000.0) as u64);
+        }
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if let Some(e) = io_error {
+        return Err(e).context("writing the trace");
+    }
+    if let Some(w) = writer {
+        w.finish().context("flushing the trace")?;
+    }
+    let wall = started.elapsed();
+    match outcome {
+        RunOutcome::Completed { steps } => println!(
+            "{}: {steps} steps of {} s in {:.3} s wall; energy {:.9} -> {:.9} J; max constraint error {:.2e}",
+            sc.name,
+            sc.run.dt,
+            wall.as_secs_f64(),
+            e0.unwrap_or(0.0),
+            e_last,
+            worst_constraint
+        ),
+        RunOutcome::Diverged { t } => bail!("{}: the simulation diverged at t = {t} s (try a smaller --dt)", sc.name),
+    }
+    if let Some(path) = out {
+        println!("trace written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
+    if !(dt.is_finite() && dt > 0.0) {
+        bail!("--dt {dt}: must be finite and > 0");
+    }
+    println!("dynamics cost, hose 1 m / 1 kg, quadrotors at both ends, dt = {dt} s, one core");
+    let rows = bench::dynamics_table(ns, dt, |n| eprintln!("measuring n = {n} ..."));
+    println!(
+        "{:>6} {:>14} {:>14} {:>14} {:>18} {:>12} {:>12}",
+        "n", "eval (b) us", "eval (a) us", "10 s (b) ms", "10 s (a) ms", "RT factor b", "drift (b)"
+    );
+    for r in &rows {
+        let dense = match r.dense_sim {
+            Ok(d) => format!("{:.1}", d.as_secs_f64() * 1e3),
+            Err(d) => format!("~{:.0} (proj.)", d.as_secs_f64() * 1e3),
+        };
+        println!(
+            "{:>6} {:>14.3} {:>14.3} {:>14.2} {:>18} {:>12.1} {:>12.2e}",
+            r.n,
+            r.chain_eval.as_secs_f64() * 1e6,
+            r.dense_eval.as_secs_f64() * 1e6,
+            r.chain_sim.as_secs_f64() * 1e3,
+            dense,
+            10.0 / r.chain_sim.as_secs_f64(),
+            r.chain_energy_drift
+        );
+    }
+    let find = |n| rows.iter().find(|r| r.n == n);
+    if let (Some(a), Some(b)) = (find(100), find(1000)) {
+        println!(
+            "linearity of (b): eval(1000)/eval(100) = {:.2}, sim(1000)/sim(100) = {:.2}",
+            b.chain_eval.as_secs_f64() / a.chain_eval.as_secs_f64(),
+            b.chain_sim.as_secs_f64() / a.chain_sim.as_secs_f64()
+        );
+    }
+    Ok(())
+}

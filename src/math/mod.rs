@@ -1,0 +1,6 @@
+//! Pure mathematics: SO(3)/S² maps and small dense helpers.
+//!
+//! Owns nothing of the hose; knows no model type. Must not touch I/O, clocks or threads.
+
+pub mod so3;
+pub mod tridiagonal;

@@ -1,0 +1,12 @@
+//! The deterministic plant: the geometric integrator and simulation runs.
+//!
+//! Depends on `model` and `flatness`; must not touch I/O, clocks or threads (time is an
+//! argument; observers receive samples and decide what to do with them).
+
+pub mod initial;
+pub mod integrator;
+pub mod run;
+
+pub use initial::perturb_cable;
+pub use integrator::{ORDER, Rkmk4};
+pub use run::{Accuracy, RunOutcome, RunSettings, Sample, run_open_loop};

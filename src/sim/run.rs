@@ -1,0 +1,97 @@
+//! Fixed-step simulation runs, observed sample by sample.
+#![allow(non_snake_case)]
+
+use nalgebra::Vector3;
+
+use super::Rkmk4;
+use crate::model::{Dynamics, Inputs, Solve, State, SystemParams, energy};
+
+/// Substeps per step in [`Accuracy::Reference`]: the error of a 4th-order method falls by
+/// 16⁴ ≈ 6.6e4.
+pub const REFERENCE_SUBSTEPS: usize = 16;
+
+/// How finely to integrate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Accuracy {
+    /// One RKMK4 step per `dt`.
+    Default,
+    /// [`REFERENCE_SUBSTEPS`] RKMK4 steps per `dt`: the high-accuracy reference for tests.
+    Reference,
+}
+
+/// Run length and resolution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSettings {
+    /// Simulated time \[s\].
+    pub duration: f64,
+    /// Integration step \[s\].
+    pub dt: f64,
+    /// Emit a sample every this many steps (1 = every step).
+    pub sample_every: usize,
+    /// Step refinement.
+    pub accuracy: Accuracy,
+}
+
+/// One observed instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// Time \[s\].
+    pub t: f64,
+    /// The state.
+    pub state: &'a State,
+    /// Mechanical energy 𝒯 + 𝒰 \[J\].
+    pub energy: f64,
+    /// Largest constraint residual (|q|−1, q·ω, ‖RᵀR−I‖).
+    pub constraint_err: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunOutcome {
+    /// Reached the requested duration.
+    Completed {
+        /// Steps taken.
+        steps: usize,
+    },
+    /// The dynamics became singular or the state non-finite at time `t`; the last finite
+    /// state was the final sample.
+    Diverged {
+        /// Time of the failure \[s\].
+        t: f64,
+    },
+}
+
+/// Simulates `state` open loop under constant `inputs` (and optional constant per-point
+/// `external` forces), calling `observe` at t = 0, every `sample_every` steps and at the end.
+pub fn run_open_loop<D: Dynamics>(
+    p: &SystemParams,
+    dynamics: D,
+    state: &mut State,
+    inputs: &Inputs,
+    external: &[Vector3<f64>],
+    settings: &RunSettings,
+    mut observe: impl FnMut(&Sample),
+) -> RunOutcome {
+    let mut integrator = Rkmk4::new(p, dynamics);
+    let steps = (settings.duration / settings.dt).round() as usize;
+    let sub = match settings.accuracy {
+        Accuracy::Default => 1,
+        Accuracy::Reference => REFERENCE_SUBSTEPS,
+    };
+    let h = settings.dt / sub as f64;
+    let emit = |t: f64, s: &State, observe: &mut dyn FnMut(&Sample)| {
+        observe(&Sample { t, state: s, energy: energy::total(p, s), constraint_err: s.residuals().max() });
+    };
+    emit(0.0, state, &mut observe);
+    for step in 1..=steps {
+        for _ in 0..sub {
+            if integrator.step(p, state, inputs, external, h) == Solve::Singular || !state.is_finite() {
+                return RunOutcome::Diverged { t: (step - 1) as f64 * settings.dt };
+            }
+        }
+        if step % settings.sample_every.max(1) == 0 || step == steps {
+            emit(step as f64 * settings.dt, state, &mut observe);
+        }
+    }
+    RunOutcome::Completed { steps }
+}
