@@ -3,6 +3,7 @@
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -45,6 +46,7 @@ enum Formulation {
 }
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct SimArgs {
     /// Scenario TOML file (see configs/scenarios/).
     #[arg(long)]
@@ -82,15 +84,22 @@ enum BenchCommand {
     },
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+fn main() -> ExitCode {
+    let result = match Cli::parse().command {
         Command::Sim(args) => sim(args),
         Command::Bench { which: BenchCommand::Dynamics { n, dt } } => bench_dynamics(&n, dt),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
     }
 }
 
 fn sim(args: SimArgs) -> Result<()> {
-    let mut sc = Scenario::load(&args.scenario).with_context(|| format!("loading {}", args.scenario.display()))?;
+    let mut sc = Scenario::load(&args.scenario)?;
     if let Some(d) = args.duration {
         if !(d.is_finite() && d >= 0.0) {
             bail!("--duration {d}: must be finite and >= 0");
@@ -143,7 +152,9 @@ fn simulate<D: Dynamics>(sc: &Scenario, dynamics: D, out: Option<PathBuf>) -> Re
         }
         if bar.is_none() && started.elapsed() > PROGRESS_AFTER && std::io::stderr().is_terminal() {
             let b = ProgressBar::new((sc.run.duration * 1000.0) as u64);
-            b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated, eta {eta}").expect("static template"));
+            b.set_style(
+                ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated, eta {eta}").expect("static template"),
+            );
             bar = Some(b);
         }
         if let Some(b) = &bar {
@@ -182,24 +193,28 @@ fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
     if !(dt.is_finite() && dt > 0.0) {
         bail!("--dt {dt}: must be finite and > 0");
     }
-    println!("dynamics cost, hose 1 m / 1 kg, quadrotors at both ends, dt = {dt} s, one core");
+    println!("dynamics cost, hose 1 m / 1 kg, quadrotors at both ends 0.6 m apart, perturb-cable, one core");
+    println!("step: {dt} s, or smaller where the hose's stiffest mode needs it (h w_max <= 1)");
     let rows = bench::dynamics_table(ns, dt, |n| eprintln!("measuring n = {n} ..."));
     println!(
-        "{:>6} {:>14} {:>14} {:>14} {:>18} {:>12} {:>12}",
-        "n", "eval (b) us", "eval (a) us", "10 s (b) ms", "10 s (a) ms", "RT factor b", "drift (b)"
+        "{:>6} {:>12} {:>14} {:>10} {:>12} {:>18} {:>10} {:>10} {:>10}",
+        "n", "eval (b) us", "eval (a) us", "dt ms", "10 s (b) ms", "10 s (a) ms", "step b us", "RT factor", "drift (b)"
     );
     for r in &rows {
         let dense = match r.dense_sim {
             Ok(d) => format!("{:.1}", d.as_secs_f64() * 1e3),
             Err(d) => format!("~{:.0} (proj.)", d.as_secs_f64() * 1e3),
         };
+        let steps = (10.0 / r.dt).round();
         println!(
-            "{:>6} {:>14.3} {:>14.3} {:>14.2} {:>18} {:>12.1} {:>12.2e}",
+            "{:>6} {:>12.3} {:>14.3} {:>10.4} {:>12.1} {:>18} {:>10.2} {:>10.1} {:>10.2e}",
             r.n,
             r.chain_eval.as_secs_f64() * 1e6,
             r.dense_eval.as_secs_f64() * 1e6,
+            r.dt * 1e3,
             r.chain_sim.as_secs_f64() * 1e3,
             dense,
+            r.chain_sim.as_secs_f64() * 1e6 / steps,
             10.0 / r.chain_sim.as_secs_f64(),
             r.chain_energy_drift
         );
@@ -207,9 +222,9 @@ fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
     let find = |n| rows.iter().find(|r| r.n == n);
     if let (Some(a), Some(b)) = (find(100), find(1000)) {
         println!(
-            "linearity of (b): eval(1000)/eval(100) = {:.2}, sim(1000)/sim(100) = {:.2}",
+            "linearity of (b): eval(1000)/eval(100) = {:.2}, step(1000)/step(100) = {:.2}",
             b.chain_eval.as_secs_f64() / a.chain_eval.as_secs_f64(),
-            b.chain_sim.as_secs_f64() / a.chain_sim.as_secs_f64()
+            (b.chain_sim.as_secs_f64() * b.dt) / (a.chain_sim.as_secs_f64() * a.dt)
         );
     }
     Ok(())

@@ -12,7 +12,7 @@ use crate::model::{
     Accelerations, ChainDynamics, DenseDynamics, Dynamics, QuadrotorSpec, State, SystemParams, SystemSpec, energy,
     point_forces,
 };
-use crate::sim::{Accuracy, RunSettings, perturb_cable, run_open_loop};
+use crate::sim::{Accuracy, RunSettings, perturb_cable, run_open_loop, stable_step};
 
 /// Minimum wall time per timed batch.
 const BATCH_TIME: Duration = Duration::from_millis(60);
@@ -81,7 +81,10 @@ pub struct DynamicsRow {
     pub chain_eval: Duration,
     /// One evaluation, formulation (a).
     pub dense_eval: Duration,
-    /// 10 s simulated with (b) at the step used.
+    /// The step used: the requested one, or smaller where the hose needs it
+    /// ([`crate::sim::stable_step`]).
+    pub dt: f64,
+    /// 10 s simulated with (b) at `dt`.
     pub chain_sim: Duration,
     /// 10 s simulated with (a): `Ok` measured, `Err` projected from the evaluation cost.
     pub dense_sim: Result<Duration, Duration>,
@@ -126,12 +129,13 @@ pub fn thrust_forces(p: &SystemParams, s: &State, inputs: &crate::model::Inputs)
 }
 
 /// Measures both formulations for each n at step `dt`.
-pub fn dynamics_table(ns: &[usize], dt: f64, mut progress: impl FnMut(usize)) -> Vec<DynamicsRow> {
-    let steps_10s = (10.0 / dt).round();
+pub fn dynamics_table(ns: &[usize], max_dt: f64, mut progress: impl FnMut(usize)) -> Vec<DynamicsRow> {
     ns.iter()
         .map(|&n| {
             progress(n);
             let (p, s, inputs) = two_quad_system(n, 1.0, 1.0);
+            let dt = stable_step(&p, &s, &inputs, max_dt);
+            let steps_10s = (10.0 / dt).round();
             let chain_eval = eval_time(&p, &s, &inputs, ChainDynamics::new());
             let dense_eval = if n <= 200 {
                 eval_time(&p, &s, &inputs, DenseDynamics::new())
@@ -150,7 +154,7 @@ pub fn dynamics_table(ns: &[usize], dt: f64, mut progress: impl FnMut(usize)) ->
             } else {
                 Err(projected)
             };
-            DynamicsRow { n, chain_eval, dense_eval, chain_sim, dense_sim, chain_energy_drift }
+            DynamicsRow { n, chain_eval, dense_eval, dt, chain_sim, dense_sim, chain_energy_drift }
         })
         .collect()
 }

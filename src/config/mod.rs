@@ -21,12 +21,12 @@ use schema::{ExplicitStateFile, HoseFile, InertiaFile, InitialKind, PerturbKind,
 #[derive(Debug, Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not valid TOML, an unknown key, or a value of the wrong type.
     #[error("{0}")]
@@ -76,7 +76,7 @@ pub struct Scenario {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io { path: path.to_owned(), error })?;
         Self::from_toml(&text)
     }
 
@@ -109,9 +109,19 @@ impl Scenario {
     }
 }
 
-fn per_element(field: &str, n: Option<usize>, each: Option<f64>, list: &Option<Vec<f64>>, extra: usize) -> Result<Vec<f64>, ConfigError> {
+fn per_element(
+    field: &str,
+    n: Option<usize>,
+    each: Option<f64>,
+    list: &Option<Vec<f64>>,
+    extra: usize,
+) -> Result<Vec<f64>, ConfigError> {
     match (each, list) {
-        (Some(_), Some(_)) => Err(invalid(format!("hose.{field}"), "both forms", format!("give either hose.{field} or hose.{field}s, not both"))),
+        (Some(_), Some(_)) => Err(invalid(
+            format!("hose.{field}"),
+            "both forms",
+            format!("give either hose.{field} or hose.{field}s, not both"),
+        )),
         (Some(v), None) => {
             let n = n.ok_or_else(|| invalid("hose.links", "missing", format!("needed with hose.{field}")))?;
             Ok(vec![v; n + extra])
@@ -126,7 +136,11 @@ fn system_spec(file: &ScenarioFile) -> Result<SystemSpec, ConfigError> {
     let lengths = per_element("length", h.links, h.length, &h.lengths, 0)?;
     let n = h.links.unwrap_or(lengths.len());
     if lengths.len() != n {
-        return Err(invalid("hose.lengths", lengths.len(), format!("has {} entries but hose.links = {n}", lengths.len())));
+        return Err(invalid(
+            "hose.lengths",
+            lengths.len(),
+            format!("has {} entries but hose.links = {n}", lengths.len()),
+        ));
     }
     let masses = per_element("mass", Some(n), h.mass, &h.masses, 1)?;
     let quadrotors = file
@@ -144,15 +158,20 @@ fn system_spec(file: &ScenarioFile) -> Result<SystemSpec, ConfigError> {
     Ok(SystemSpec { lengths, masses, quadrotors, gravity: file.gravity, tether: h.tether.map(Vector3::from) })
 }
 
-fn initial_state(file: &ScenarioFile, p: &SystemParams, order: &[usize], yaws: &[f64]) -> Result<(Option<Equilibrium>, State), ConfigError> {
+fn initial_state(
+    file: &ScenarioFile,
+    p: &SystemParams,
+    order: &[usize],
+    yaws: &[f64],
+) -> Result<(Option<Equilibrium>, State), ConfigError> {
     let init = &file.initial;
     match init.kind {
         InitialKind::Equilibrium => {
             let mut positions = Vec::with_capacity(order.len());
             for &j in order {
-                let x = file.quadrotors[j]
-                    .position
-                    .ok_or_else(|| invalid(format!("quadrotors[{j}].position"), "missing", "needed by initial.kind = \"equilibrium\""))?;
+                let x = file.quadrotors[j].position.ok_or_else(|| {
+                    invalid(format!("quadrotors[{j}].position"), "missing", "needed by initial.kind = \"equilibrium\"")
+                })?;
                 positions.push(Vector3::from(x));
             }
             let eq = Equilibrium::from_positions(p, &positions, yaws)?;
@@ -160,15 +179,22 @@ fn initial_state(file: &ScenarioFile, p: &SystemParams, order: &[usize], yaws: &
             Ok((Some(eq), s))
         }
         InitialKind::FlatStatic => {
-            let x0 = init.x0.ok_or_else(|| invalid("initial.x0", "missing", "needed by initial.kind = \"flat-static\""))?;
-            let t = init.tensions.as_ref().ok_or_else(|| invalid("initial.tensions", "missing", "needed by initial.kind = \"flat-static\""))?;
+            let x0 =
+                init.x0.ok_or_else(|| invalid("initial.x0", "missing", "needed by initial.kind = \"flat-static\""))?;
+            let t = init
+                .tensions
+                .as_ref()
+                .ok_or_else(|| invalid("initial.tensions", "missing", "needed by initial.kind = \"flat-static\""))?;
             let t: Vec<Vector3<f64>> = t.iter().map(|v| Vector3::from(*v)).collect();
             let eq = Equilibrium::from_flat_outputs(p, &Vector3::from(x0), &t, yaws)?;
             let s = eq.state(p);
             Ok((Some(eq), s))
         }
         InitialKind::Explicit => {
-            let e = init.state.as_ref().ok_or_else(|| invalid("initial.state", "missing", "needed by initial.kind = \"explicit\""))?;
+            let e = init
+                .state
+                .as_ref()
+                .ok_or_else(|| invalid("initial.state", "missing", "needed by initial.kind = \"explicit\""))?;
             Ok((None, explicit_state(e, p)?))
         }
     }
@@ -181,7 +207,11 @@ fn vec3(field: String, v: [f64; 3]) -> Result<Vector3<f64>, ConfigError> {
 fn explicit_state(e: &ExplicitStateFile, p: &SystemParams) -> Result<State, ConfigError> {
     let (n, nq) = (p.n(), p.n_q());
     let count = |field: &str, got: usize, want: usize, optional: bool| {
-        if got == want || (optional && got == 0) { Ok(()) } else { Err(invalid(format!("initial.state.{field}"), got, format!("expected {want} entries"))) }
+        if got == want || (optional && got == 0) {
+            Ok(())
+        } else {
+            Err(invalid(format!("initial.state.{field}"), got, format!("expected {want} entries")))
+        }
     };
     count("q", e.q.len(), n, false)?;
     count("omega", e.omega.len(), n, true)?;
@@ -200,7 +230,9 @@ fn explicit_state(e: &ExplicitStateFile, p: &SystemParams) -> Result<State, Conf
         s.omega[i] = vec3(format!("initial.state.omega[{i}]"), *w)?;
     }
     for (j, a) in e.attitude.iter().enumerate() {
-        s.R[j] = so3::rotation_from_wxyz(*a).ok_or_else(|| invalid(format!("initial.state.attitude[{j}]"), a, "must be a finite nonzero quaternion (w, x, y, z)"))?;
+        s.R[j] = so3::rotation_from_wxyz(*a).ok_or_else(|| {
+            invalid(format!("initial.state.attitude[{j}]"), a, "must be a finite nonzero quaternion (w, x, y, z)")
+        })?;
     }
     for (j, w) in e.body_rates.iter().enumerate() {
         s.Omega[j] = vec3(format!("initial.state.body_rates[{j}]"), *w)?;
@@ -209,7 +241,12 @@ fn explicit_state(e: &ExplicitStateFile, p: &SystemParams) -> Result<State, Conf
     Ok(s)
 }
 
-fn open_loop_inputs(file: &ScenarioFile, p: &SystemParams, order: &[usize], eq: Option<&Equilibrium>) -> Result<Inputs, ConfigError> {
+fn open_loop_inputs(
+    file: &ScenarioFile,
+    p: &SystemParams,
+    order: &[usize],
+    eq: Option<&Equilibrium>,
+) -> Result<Inputs, ConfigError> {
     let Some(ol) = &file.open_loop else {
         return Ok(match eq {
             Some(eq) => eq.inputs(),

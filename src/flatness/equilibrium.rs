@@ -68,6 +68,16 @@ pub enum EquilibriumError {
         /// Distance \[m\].
         distance: f64,
     },
+    /// Two supports joined by a single rigid link: its tension is not determined by statics.
+    #[error(
+        "span {from}..{to}: one link joins the supports; its tension is statically indeterminate (put at least two links between quadrotors)"
+    )]
+    SingleLink {
+        /// Point index of the first support.
+        from: usize,
+        /// Point index of the second support.
+        to: usize,
+    },
     /// Newton did not close the span.
     #[error("span {from}..{to}: no hanging shape found (closure error {residual:e} m)")]
     NotConverged {
@@ -145,7 +155,11 @@ pub fn attitude_from_thrust(F: &Vector3<f64>, yaw: f64) -> Option<Matrix3<f64>> 
 impl Equilibrium {
     /// The equilibrium with the quadrotors at `positions` (order of [`SystemParams::quads`])
     /// and yaws `yaws` \[rad\]. With a tether, x_0 is the tether point.
-    pub fn from_positions(p: &SystemParams, positions: &[Vector3<f64>], yaws: &[f64]) -> Result<Self, EquilibriumError> {
+    pub fn from_positions(
+        p: &SystemParams,
+        positions: &[Vector3<f64>],
+        yaws: &[f64],
+    ) -> Result<Self, EquilibriumError> {
         check_counts(p, positions.len(), yaws.len())?;
         for (j, x) in positions.iter().enumerate() {
             finite(|| format!("quadrotors[{j}].position"), x)?;
@@ -206,7 +220,7 @@ impl Equilibrium {
             if i > 1 {
                 t = if p.quad_at(i - 1).is_some() { *given.next().expect("counted above") } else { t + weight(i - 1) };
             }
-            if !(t.norm() > 0.0) {
+            if t.norm() == 0.0 || !t.norm().is_finite() {
                 return Err(EquilibriumError::NotFinite { field: format!("T_{i}"), value: t.into() });
             }
             T[i - 1] = t;
@@ -215,7 +229,12 @@ impl Equilibrium {
         Self::finish(p, x, T, yaws)
     }
 
-    fn finish(p: &SystemParams, x: Vec<Vector3<f64>>, T: Vec<Vector3<f64>>, yaws: &[f64]) -> Result<Self, EquilibriumError> {
+    fn finish(
+        p: &SystemParams,
+        x: Vec<Vector3<f64>>,
+        T: Vec<Vector3<f64>>,
+        yaws: &[f64],
+    ) -> Result<Self, EquilibriumError> {
         let n = p.n();
         let q: Vec<Vector3<f64>> = T.iter().map(|t| t.normalize()).collect();
         let mut quads = Vec::with_capacity(p.n_q());
@@ -228,8 +247,8 @@ impl Equilibrium {
             } else {
                 Vector3::z() * (p.m_bar()[k] * p.g()) - above + below
             };
-            let R = attitude_from_thrust(&F, yaws[j])
-                .ok_or(EquilibriumError::NoThrust { index: k, thrust: F.into() })?;
+            let R =
+                attitude_from_thrust(&F, yaws[j]).ok_or(EquilibriumError::NoThrust { index: k, thrust: F.into() })?;
             quads.push(QuadAtRest { index: k, position: x[k], thrust_vector: F, f: F.norm(), R });
         }
         Ok(Self { x, q, T, quads })
@@ -288,12 +307,24 @@ fn check_counts(p: &SystemParams, positions: usize, yaws: usize) -> Result<(), E
 }
 
 fn finite(field: impl FnOnce() -> String, x: &Vector3<f64>) -> Result<(), EquilibriumError> {
-    if x.iter().all(|c| c.is_finite()) { Ok(()) } else { Err(EquilibriumError::NotFinite { field: field(), value: (*x).into() }) }
+    if x.iter().all(|c| c.is_finite()) {
+        Ok(())
+    } else {
+        Err(EquilibriumError::NotFinite { field: field(), value: (*x).into() })
+    }
 }
 
 /// Writes x_{a+1..b} and T_{a+1..b} of the span a..b shot from x_a = A with first tension
 /// `T_first` (= T_{a+1}); interior points add their weight: T_{k+1} = T_k + m̄_k g e3.
-fn shoot(p: &SystemParams, a: usize, b: usize, A: &Vector3<f64>, T_first: &Vector3<f64>, x: &mut [Vector3<f64>], T: &mut [Vector3<f64>]) {
+fn shoot(
+    p: &SystemParams,
+    a: usize,
+    b: usize,
+    A: &Vector3<f64>,
+    T_first: &Vector3<f64>,
+    x: &mut [Vector3<f64>],
+    T: &mut [Vector3<f64>],
+) {
     x[a] = *A;
     let mut t = *T_first;
     for i in a + 1..=b {
@@ -324,10 +355,19 @@ fn span_end(p: &SystemParams, a: usize, b: usize, t: &Vector3<f64>) -> (Vector3<
 
 /// First tension T_{a+1} of the hanging (positive-tension) shape from A (point a) to B
 /// (point b): damped Newton on the closure x_b(T) = B.
-fn solve_span(p: &SystemParams, a: usize, b: usize, A: &Vector3<f64>, B: &Vector3<f64>) -> Result<Vector3<f64>, EquilibriumError> {
+fn solve_span(
+    p: &SystemParams,
+    a: usize,
+    b: usize,
+    A: &Vector3<f64>,
+    B: &Vector3<f64>,
+) -> Result<Vector3<f64>, EquilibriumError> {
     let d = B - A;
     let distance = d.norm();
     let length: f64 = (a + 1..=b).map(|i| p.l(i)).sum();
+    if b == a + 1 {
+        return Err(EquilibriumError::SingleLink { from: a, to: b });
+    }
     if distance < MIN_SUPPORT_DISTANCE {
         return Err(EquilibriumError::Coincident { from: a, to: b, distance });
     }

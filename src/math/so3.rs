@@ -6,9 +6,10 @@
 
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
-/// Below this angle the Rodrigues coefficients use their Taylor series (relative error of
-/// the series at this angle is below 1e-17).
-const SMALL_ANGLE: f64 = 1e-4;
+/// Below this angle the Rodrigues coefficients use their Taylor series to θ⁸, whose
+/// truncation error (≤ θ¹⁰/10!) is below 1e-19 there: exact to round-off, and no sin/cos on
+/// the integrator's hot path, where per-step angles are tiny.
+const SMALL_ANGLE: f64 = 0.05;
 
 /// The cross-map x^×: `hat(x) * y == x.cross(&y)`.
 #[inline]
@@ -20,11 +21,7 @@ pub fn hat(x: &Vector3<f64>) -> Matrix3<f64> {
 /// (`vee(hat(x)) == x`; for a non-skew `m` it returns the vee of ½(m − mᵀ)).
 #[inline]
 pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
-    Vector3::new(
-        0.5 * (m[(2, 1)] - m[(1, 2)]),
-        0.5 * (m[(0, 2)] - m[(2, 0)]),
-        0.5 * (m[(1, 0)] - m[(0, 1)]),
-    )
+    Vector3::new(0.5 * (m[(2, 1)] - m[(1, 2)]), 0.5 * (m[(0, 2)] - m[(2, 0)]), 0.5 * (m[(1, 0)] - m[(0, 1)]))
 }
 
 /// (sin θ / θ, (1 − cos θ) / θ²) for θ = |theta|, accurate down to θ = 0.
@@ -32,7 +29,9 @@ pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
 fn rodrigues_coefficients(theta: &Vector3<f64>) -> (f64, f64) {
     let t2 = theta.norm_squared();
     if t2 < SMALL_ANGLE * SMALL_ANGLE {
-        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+        let a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0)));
+        let b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0 * (1.0 - t2 / 90.0))));
+        (a, b)
     } else {
         let t = t2.sqrt();
         (t.sin() / t, (1.0 - t.cos()) / t2)
@@ -114,7 +113,8 @@ mod tests {
 
     #[test]
     fn exp_matches_nalgebra_and_rotate_matches_exp() {
-        for theta in [v(0.0, 0.0, 0.0), v(1e-6, 2e-6, -1e-6), v(0.3, -0.2, 1.1), v(3.0, 0.1, 0.0)]
+        for theta in
+            [v(0.0, 0.0, 0.0), v(1e-6, 2e-6, -1e-6), v(0.03, -0.02, 0.025), v(0.3, -0.2, 1.1), v(3.0, 0.1, 0.0)]
         {
             let ours = exp(&theta);
             let theirs = Rotation3::new(theta).into_inner();

@@ -73,8 +73,7 @@ impl Dynamics for ChainDynamics {
             self.diag[r] = w[k] + w[k - 1];
             self.sub[r] = if r > 0 { -q.dot(&s.q[r - 1]) * w[k - 1] } else { 0.0 };
             self.sup[r] = if k < n { -q.dot(&s.q[r + 1]) * w[k] } else { 0.0 };
-            self.tau[r] = p.l(k) * s.omega[r].norm_squared() + q.dot(&u[k]) * w[k]
-                - q.dot(&u[k - 1]) * w[k - 1];
+            self.tau[r] = p.l(k) * s.omega[r].norm_squared() + q.dot(&u[k]) * w[k] - q.dot(&u[k - 1]) * w[k - 1];
         }
         if !tridiagonal::solve_in_place(&self.sub, &mut self.diag, &self.sup, &mut self.tau) {
             return Solve::Singular;
@@ -94,7 +93,8 @@ impl Dynamics for ChainDynamics {
             out.omega_dot[r] = s.q[r].cross(&(self.a[r + 1] - self.a[r])) / p.l(r + 1);
         }
         rotational(p, s, M, &mut out.Omega_dot);
-        if !(out.v0_dot.iter().all(|c| c.is_finite()) && out.omega_dot.iter().all(|v| v.iter().all(|c| c.is_finite()))) {
+        if !(out.v0_dot.iter().all(|c| c.is_finite()) && out.omega_dot.iter().all(|v| v.iter().all(|c| c.is_finite())))
+        {
             return Solve::Singular;
         }
         Solve::Solved

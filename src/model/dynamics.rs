@@ -78,12 +78,7 @@ pub fn point_accelerations(p: &SystemParams, state: &State, acc: &Accelerations)
 /// Link tension vectors T_i, i ∈ {1..n} (`[i - 1]`): the force link i exerts on point i−1
 /// (it exerts −T_i on point i), from m̄_k a_k = u_k + T_{k+1} − T_k with T_{n+1} = 0.
 /// The scalar tension is T_i · q_i (positive when the link pulls).
-pub fn link_tensions(
-    p: &SystemParams,
-    state: &State,
-    u: &[Vector3<f64>],
-    acc: &Accelerations,
-) -> Vec<Vector3<f64>> {
+pub fn link_tensions(p: &SystemParams, state: &State, u: &[Vector3<f64>], acc: &Accelerations) -> Vec<Vector3<f64>> {
     let a = point_accelerations(p, state, acc);
     let n = p.n();
     let mut T = vec![Vector3::zeros(); n];

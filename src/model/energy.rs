@@ -10,8 +10,7 @@ use super::{State, SystemParams};
 pub fn kinetic(p: &SystemParams, s: &State) -> f64 {
     let v = s.velocities(p);
     let translational: f64 = v.iter().zip(p.m_bar()).map(|(v, m)| 0.5 * m * v.norm_squared()).sum();
-    let rotational: f64 =
-        p.quads().iter().zip(&s.Omega).map(|(q, W)| 0.5 * W.dot(&(q.J * W))).sum();
+    let rotational: f64 = p.quads().iter().zip(&s.Omega).map(|(q, W)| 0.5 * W.dot(&(q.J * W))).sum();
     translational + rotational
 }
 
@@ -46,8 +45,7 @@ pub fn linear_momentum(p: &SystemParams, s: &State) -> Vector3<f64> {
 pub fn angular_momentum(p: &SystemParams, s: &State) -> Vector3<f64> {
     let (x, v) = (s.positions(p), s.velocities(p));
     let orbital: Vector3<f64> = (0..=p.n()).map(|k| x[k].cross(&v[k]) * p.m_bar()[k]).sum();
-    let spin: Vector3<f64> =
-        p.quads().iter().enumerate().map(|(j, q)| s.R[j] * (q.J * s.Omega[j])).sum();
+    let spin: Vector3<f64> = p.quads().iter().enumerate().map(|(j, q)| s.R[j] * (q.J * s.Omega[j])).sum();
     orbital + spin
 }
 

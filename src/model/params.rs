@@ -129,11 +129,7 @@ pub struct SystemParams {
 }
 
 fn positive(field: impl FnOnce() -> String, value: f64) -> Result<(), ModelError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(ModelError::NotPositive { field: field(), value })
-    }
+    if value.is_finite() && value > 0.0 { Ok(()) } else { Err(ModelError::NotPositive { field: field(), value }) }
 }
 
 fn is_spd(J: &Matrix3<f64>) -> bool {
@@ -173,21 +169,11 @@ impl SystemParams {
         for (j, q) in quads.iter().enumerate() {
             quad_at[q.index] = Some(j);
         }
-        let m_bar: Vec<f64> = (0..=n)
-            .map(|k| spec.masses[k] + quad_at[k].map_or(0.0, |j| quads[j].mass))
-            .collect();
+        let m_bar: Vec<f64> = (0..=n).map(|k| spec.masses[k] + quad_at[k].map_or(0.0, |j| quads[j].mass)).collect();
         if m_bar[0] == 0.0 && spec.tether.is_none() {
             return Err(ModelError::StartMassZero { value: spec.masses[0] });
         }
-        Ok(Self {
-            l: spec.lengths,
-            m: spec.masses,
-            m_bar,
-            quads,
-            quad_at,
-            g: spec.gravity,
-            tether: spec.tether,
-        })
+        Ok(Self { l: spec.lengths, m: spec.masses, m_bar, quads, quad_at, g: spec.gravity, tether: spec.tether })
     }
 
     fn validate_quads(specs: &[QuadrotorSpec], n: usize) -> Result<Vec<Quadrotor>, ModelError> {
@@ -209,10 +195,7 @@ impl SystemParams {
                 let inertia = [0, 1, 2].map(|r| [J[(r, 0)], J[(r, 1)], J[(r, 2)]]);
                 return Err(ModelError::InertiaNotSpd { quad: j, inertia });
             }
-            let J_inv = s.inertia.try_inverse().ok_or(ModelError::InertiaNotSpd {
-                quad: j,
-                inertia: [[0.0; 3]; 3],
-            })?;
+            let J_inv = s.inertia.try_inverse().ok_or(ModelError::InertiaNotSpd { quad: j, inertia: [[0.0; 3]; 3] })?;
             quads.push(Quadrotor { index: s.index, mass: s.mass, J: s.inertia, J_inv });
         }
         quads.sort_by_key(|q| q.index);

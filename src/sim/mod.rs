@@ -6,7 +6,9 @@
 pub mod initial;
 pub mod integrator;
 pub mod run;
+pub mod stability;
 
 pub use initial::perturb_cable;
 pub use integrator::{ORDER, Rkmk4};
 pub use run::{Accuracy, RunOutcome, RunSettings, Sample, run_open_loop};
+pub use stability::stable_step;
