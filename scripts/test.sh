@@ -3,4 +3,4 @@
 # Numerical tests run in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo test --release --locked --all-targets
+cargo test --release --locked

@@ -193,39 +193,7 @@ fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
     if !(dt.is_finite() && dt > 0.0) {
         bail!("--dt {dt}: must be finite and > 0");
     }
-    println!("dynamics cost, hose 1 m / 1 kg, quadrotors at both ends 0.6 m apart, perturb-cable, one core");
-    println!("step: {dt} s, or smaller where the hose's stiffest mode needs it (h w_max <= 1)");
     let rows = bench::dynamics_table(ns, dt, |n| eprintln!("measuring n = {n} ..."));
-    println!(
-        "{:>6} {:>12} {:>14} {:>10} {:>12} {:>18} {:>10} {:>10} {:>10}",
-        "n", "eval (b) us", "eval (a) us", "dt ms", "10 s (b) ms", "10 s (a) ms", "step b us", "RT factor", "drift (b)"
-    );
-    for r in &rows {
-        let dense = match r.dense_sim {
-            Ok(d) => format!("{:.1}", d.as_secs_f64() * 1e3),
-            Err(d) => format!("~{:.0} (proj.)", d.as_secs_f64() * 1e3),
-        };
-        let steps = (10.0 / r.dt).round();
-        println!(
-            "{:>6} {:>12.3} {:>14.3} {:>10.4} {:>12.1} {:>18} {:>10.2} {:>10.1} {:>10.2e}",
-            r.n,
-            r.chain_eval.as_secs_f64() * 1e6,
-            r.dense_eval.as_secs_f64() * 1e6,
-            r.dt * 1e3,
-            r.chain_sim.as_secs_f64() * 1e3,
-            dense,
-            r.chain_sim.as_secs_f64() * 1e6 / steps,
-            10.0 / r.chain_sim.as_secs_f64(),
-            r.chain_energy_drift
-        );
-    }
-    let find = |n| rows.iter().find(|r| r.n == n);
-    if let (Some(a), Some(b)) = (find(100), find(1000)) {
-        println!(
-            "linearity of (b): eval(1000)/eval(100) = {:.2}, step(1000)/step(100) = {:.2}",
-            b.chain_eval.as_secs_f64() / a.chain_eval.as_secs_f64(),
-            (b.chain_sim.as_secs_f64() * b.dt) / (a.chain_sim.as_secs_f64() * a.dt)
-        );
-    }
+    print!("{}", bench::dynamics_report(&rows, dt));
     Ok(())
 }

@@ -158,3 +158,47 @@ pub fn dynamics_table(ns: &[usize], max_dt: f64, mut progress: impl FnMut(usize)
         })
         .collect()
 }
+
+/// The dynamics table as printed by `skyhose bench dynamics`.
+pub fn dynamics_report(rows: &[DynamicsRow], max_dt: f64) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let _ =
+        writeln!(out, "dynamics cost, hose 1 m / 1 kg, quadrotors at both ends 0.6 m apart, perturb-cable, one core");
+    let _ = writeln!(out, "step: {max_dt} s, or smaller where the hose's stiffest mode needs it (h w_max <= 1)");
+    let _ = writeln!(
+        out,
+        "{:>6} {:>12} {:>14} {:>10} {:>12} {:>18} {:>10} {:>10} {:>10}",
+        "n", "eval (b) us", "eval (a) us", "dt ms", "10 s (b) ms", "10 s (a) ms", "step b us", "RT factor", "drift (b)"
+    );
+    for r in rows {
+        let dense = match r.dense_sim {
+            Ok(d) => format!("{:.1}", d.as_secs_f64() * 1e3),
+            Err(d) => format!("~{:.0} (proj.)", d.as_secs_f64() * 1e3),
+        };
+        let steps = (10.0 / r.dt).round();
+        let _ = writeln!(
+            out,
+            "{:>6} {:>12.3} {:>14.3} {:>10.4} {:>12.1} {:>18} {:>10.2} {:>10.1} {:>10.2e}",
+            r.n,
+            r.chain_eval.as_secs_f64() * 1e6,
+            r.dense_eval.as_secs_f64() * 1e6,
+            r.dt * 1e3,
+            r.chain_sim.as_secs_f64() * 1e3,
+            dense,
+            r.chain_sim.as_secs_f64() * 1e6 / steps,
+            10.0 / r.chain_sim.as_secs_f64(),
+            r.chain_energy_drift
+        );
+    }
+    let find = |n| rows.iter().find(|r| r.n == n);
+    if let (Some(a), Some(b)) = (find(100), find(1000)) {
+        let _ = writeln!(
+            out,
+            "linearity of (b): eval(1000)/eval(100) = {:.2}, step(1000)/step(100) = {:.2}",
+            b.chain_eval.as_secs_f64() / a.chain_eval.as_secs_f64(),
+            (b.chain_sim.as_secs_f64() * b.dt) / (a.chain_sim.as_secs_f64() * a.dt)
+        );
+    }
+    out
+}

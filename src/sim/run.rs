@@ -53,8 +53,8 @@ pub enum RunOutcome {
         /// Steps taken.
         steps: usize,
     },
-    /// The dynamics became singular or the state non-finite at time `t`; the last finite
-    /// state was the final sample.
+    /// The dynamics became singular or the state non-finite in the step starting at `t`
+    /// (the step is too large for the motion, or the inputs are not finite).
     Diverged {
         /// Time of the failure \[s\].
         t: f64,
