@@ -117,6 +117,8 @@ pub struct QuadAtRest {
     pub f: f64,
     /// Attitude R_j (b3 along the thrust, yaw by [`attitude_from_thrust`]).
     pub R: Matrix3<f64>,
+    /// The yaw ψ_j it was built with \[rad\].
+    pub yaw: f64,
 }
 
 /// A static hanging equilibrium.
@@ -249,9 +251,20 @@ impl Equilibrium {
             };
             let R =
                 attitude_from_thrust(&F, yaws[j]).ok_or(EquilibriumError::NoThrust { index: k, thrust: F.into() })?;
-            quads.push(QuadAtRest { index: k, position: x[k], thrust_vector: F, f: F.norm(), R });
+            quads.push(QuadAtRest { index: k, position: x[k], thrust_vector: F, f: F.norm(), R, yaw: yaws[j] });
         }
         Ok(Self { x, q, T, quads })
+    }
+
+    /// Its static flat outputs (x_0, tensions in the order of
+    /// [`super::map::FlatOutputs::tensions`], yaws).
+    pub fn flat_outputs(&self, p: &SystemParams) -> (Vector3<f64>, Vec<Vector3<f64>>, Vec<f64>) {
+        let mut tensions = Vec::new();
+        if p.is_tethered() && p.quad_at(0).is_none() {
+            tensions.push(self.T[0]);
+        }
+        tensions.extend(p.quads().iter().filter(|q| q.index < p.n()).map(|q| self.T[q.index]));
+        (self.x[0], tensions, self.quads.iter().map(|q| q.yaw).collect())
     }
 
     /// The state at rest in this shape.

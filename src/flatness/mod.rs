@@ -1,8 +1,13 @@
-//! Differential flatness (the paper's Section 'Differential flatness', Appendix B): for now
-//! the static case, hanging equilibria from quadrotor positions or from flat outputs.
+//! Differential flatness (the paper's Section 'Differential flatness', Lemma 1, Corollary 1,
+//! Appendix B): flat outputs to every state and input, static equilibria, and flat-output
+//! trajectories.
 //!
 //! Depends on `model` and `math`; must not touch I/O, clocks or threads.
 
 pub mod equilibrium;
+pub mod map;
+pub mod trajectory;
 
 pub use equilibrium::{Equilibrium, EquilibriumError, QuadAtRest, attitude_from_thrust};
+pub use map::{FlatOutputs, FlatSample, FlatnessError, QuadFlat, flat_sample, required_order};
+pub use trajectory::{FlatTrajectory, Piece, Signal, TrajectoryError, TransitionShape, VectorSignal};
