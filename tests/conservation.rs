@@ -10,7 +10,10 @@ use skyhose::sim::{Accuracy, ORDER, RunOutcome, RunSettings, run_open_loop};
 /// Largest |E(t) − E(0)| / (m g L) over a run, E = 𝒯 + 𝒰 + potential of the constant thrusts
 /// (M = 0 and Ω = 0 keep every R_j, hence every thrust vector, constant).
 fn energy_drift(name: &str, accuracy: Accuracy) -> f64 {
-    let sc = common::scenario(name);
+    let mut sc = common::scenario(name);
+    // Constant thrust vectors: no moments and no body rates, so every R_j stays put.
+    sc.initial.Omega.iter_mut().for_each(|w| *w = Vector3::zeros());
+    sc.inputs.M.iter_mut().for_each(|m| *m = Vector3::zeros());
     let p = &sc.system;
     let forces = thrust_forces(p, &sc.initial, &sc.inputs);
     let total = |s: &State| energy::total(p, s) + energy::constant_force_potential(p, s, &forces);

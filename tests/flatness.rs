@@ -98,3 +98,89 @@ fn a_tethered_hose_follows_its_flat_tension() {
     };
     check_along("tethered, n = 6", &p, &traj, 0.0, 10.0, 21, 1e-9);
 }
+
+/// Runs open loop with the flat feed-forward from the flat state at t = 0; returns the
+/// largest deviation of every point from its flat position up to `check`, and the time the
+/// deviation first exceeds 1 cm (up to `horizon`).
+fn open_loop_deviation(p: &SystemParams, traj: &FlatTrajectory, check: f64, horizon: f64) -> (f64, f64) {
+    use skyhose::sim::{Accuracy, RunSettings, run};
+    let mut state = traj.sample(p, 0.0).unwrap().state();
+    let mut law = |t: f64, _: &skyhose::model::State, out: &mut skyhose::model::Inputs| {
+        *out = traj.sample(p, t).expect("trajectory validated").inputs();
+    };
+    let settings = RunSettings { duration: horizon, dt: 1e-3, sample_every: 10, accuracy: Accuracy::Default };
+    let (mut early, mut left) = (0.0_f64, f64::INFINITY);
+    let _ = run(p, ChainDynamics::new(), &mut state, &mut law, &[], &settings, |s| {
+        let want = traj.sample(p, s.t).unwrap();
+        let dev = s.state.positions(p).iter().zip(&want.x).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        if s.t <= check + 1e-12 {
+            early = early.max(dev);
+        }
+        if dev > 0.01 && left.is_infinite() {
+            left = s.t;
+        }
+    });
+    (early, left)
+}
+
+#[test]
+fn open_loop_feed_forward_follows_the_flat_trajectory_until_the_instability_grows() {
+    let sc = common::scenario("trajectory-2quad");
+    let (early, left) = open_loop_deviation(&sc.system, &paper_trajectory(), 0.5, 10.0);
+    eprintln!("paper trajectory open loop: max deviation over 0.5 s {early:.2e} m; leaves 1 cm at t = {left} s");
+    assert!(early <= 1e-6, "{early:e}");
+    let sc = common::scenario("setpoint-2quad");
+    let a = sc.equilibrium.clone().unwrap();
+    let b = moved(&sc.system, &a, Vector3::new(1.0, 0.5, 0.3), 0.4);
+    let traj = FlatTrajectory::transition(&sc.system, &a, &b, 0.0, 8.0, TransitionShape::Polynomial { smoothness: 24 });
+    let (early, left) = open_loop_deviation(&sc.system, &traj, 0.5, 10.0);
+    eprintln!(
+        "setpoint-2quad transition open loop: max deviation over 0.5 s {early:.2e} m; leaves 1 cm at t = {left} s"
+    );
+    assert!(early <= 1e-6, "{early:e}");
+}
+
+#[test]
+fn trajectories_that_are_not_smooth_enough_are_rejected() {
+    use skyhose::flatness::{Piece, TrajectoryError};
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let a = sc.equilibrium.clone().unwrap();
+    let b = moved(p, &a, Vector3::new(1.0, 0.0, 0.0), 0.0);
+    let rough = FlatTrajectory::transition(p, &a, &b, 0.0, 8.0, TransitionShape::Polynomial { smoothness: 5 });
+    let e = rough.validate(p).unwrap_err();
+    assert!(matches!(e, TrajectoryError::NotSmooth { got: 5, needed: 22, .. }), "{e}");
+    assert!(e.to_string().contains("x0.x") && e.to_string().contains("22"), "{e}");
+    // A polynomial path with a kink (continuous value, jumping slope) at t = 2.
+    let mut kinked = FlatTrajectory::hold(p, &a);
+    kinked.x0.0[0] = Signal::Piecewise(vec![
+        Piece { start: 0.0, coefficients: vec![0.0, 0.1] },
+        Piece { start: 2.0, coefficients: vec![0.2, 0.0] },
+    ]);
+    let e = kinked.validate(p).unwrap_err();
+    assert!(matches!(e, TrajectoryError::NotSmooth { got: 0, .. }), "{e}");
+    // A jump is an error of its own.
+    kinked.x0.0[0] = Signal::Piecewise(vec![
+        Piece { start: 0.0, coefficients: vec![0.0] },
+        Piece { start: 2.0, coefficients: vec![1.0] },
+    ]);
+    assert!(kinked.validate(p).unwrap_err().to_string().contains("jumps at t = 2"));
+    // Smooth pieces (the same polynomial continued) pass.
+    kinked.x0.0[0] = Signal::Piecewise(vec![
+        Piece { start: 0.0, coefficients: vec![0.0, 0.1, 0.01] },
+        Piece { start: 2.0, coefficients: vec![0.24, 0.14, 0.01] },
+    ]);
+    kinked.validate(p).unwrap();
+    // Wrong number of outputs.
+    let mut short = FlatTrajectory::hold(p, &a);
+    short.tensions.clear();
+    assert!(matches!(short.validate(p), Err(TrajectoryError::Count { field: "tensions", expected: 1, got: 0 })));
+}
+
+#[test]
+fn a_slack_tension_is_a_singularity_not_a_panic() {
+    let sc = common::scenario("trajectory-2quad");
+    let traj = FlatTrajectory::paper([2.0, 2.5, 1.5], [0.25, 0.2, 1.0 / 7.0], Vector3::zeros());
+    let e = traj.sample(&sc.system, 1.0).unwrap_err();
+    assert!(e.to_string().contains("T_1 = 0"), "{e}");
+}

@@ -5,13 +5,14 @@
 #![allow(non_snake_case)]
 
 pub mod schema;
+mod trajectory;
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
-use crate::flatness::{Equilibrium, EquilibriumError};
+use crate::flatness::{Equilibrium, EquilibriumError, FlatTrajectory};
 use crate::math::so3;
 use crate::model::{Inputs, ModelError, QuadrotorSpec, State, SystemParams, SystemSpec};
 use crate::sim::{Accuracy, RunSettings, perturb_cable};
@@ -67,6 +68,9 @@ pub struct Scenario {
     pub equilibrium: Option<Equilibrium>,
     /// The initial state.
     pub initial: State,
+    /// The desired flat-output trajectory (none for an explicit initial state without
+    /// `[trajectory]`).
+    pub trajectory: Option<FlatTrajectory>,
     /// Constant open-loop inputs.
     pub inputs: Inputs,
     /// Run settings.
@@ -92,7 +96,22 @@ impl Scenario {
         order.sort_by_key(|&j| file.quadrotors[j].index);
         let system = SystemParams::new(system_spec(&file)?)?;
         let yaws: Vec<f64> = order.iter().map(|&j| file.quadrotors[j].yaw).collect();
-        let (equilibrium, mut initial) = initial_state(&file, &system, &order, &yaws)?;
+        let (mut equilibrium, mut initial) = initial_state(&file, &system, &order, &yaws)?;
+        let traj = match (&file.trajectory, &equilibrium) {
+            (Some(t), _) => Some(trajectory::build(t, &system, equilibrium.as_ref(), &order, &yaws)?),
+            (None, Some(eq)) => Some(FlatTrajectory::hold(&system, eq)),
+            (None, None) => None,
+        };
+        if file.initial.kind == InitialKind::Trajectory {
+            let t =
+                traj.as_ref().ok_or_else(|| invalid("initial.kind", "trajectory", "needs a [trajectory] section"))?;
+            let start = t.sample(&system, 0.0).map_err(|e| invalid("trajectory", "t = 0", e.to_string()))?;
+            initial = start.state();
+            equilibrium = Some(static_equilibrium(&system, t)?);
+        }
+        if let Some(t) = &traj {
+            trajectory::check_regular(t, &system, file.sim.duration)?;
+        }
         match file.initial.perturb {
             PerturbKind::None => {}
             PerturbKind::Cable => {
@@ -105,7 +124,16 @@ impl Scenario {
         }
         let inputs = open_loop_inputs(&file, &system, &order, equilibrium.as_ref())?;
         let run = run_settings(&file)?;
-        Ok(Self { name: file.name, description: file.description, system, equilibrium, initial, inputs, run })
+        Ok(Self {
+            name: file.name,
+            description: file.description,
+            system,
+            equilibrium,
+            initial,
+            trajectory: traj,
+            inputs,
+            run,
+        })
     }
 }
 
@@ -190,6 +218,7 @@ fn initial_state(
             let s = eq.state(p);
             Ok((Some(eq), s))
         }
+        InitialKind::Trajectory => Ok((None, State::hanging_straight(p, Vector3::zeros()))),
         InitialKind::Explicit => {
             let e = init
                 .state
@@ -198,6 +227,14 @@ fn initial_state(
             Ok((None, explicit_state(e, p)?))
         }
     }
+}
+
+/// The static hanging shape of a trajectory's flat outputs at t = 0.
+fn static_equilibrium(p: &SystemParams, t: &FlatTrajectory) -> Result<Equilibrium, ConfigError> {
+    let y = t.outputs(p, 0.0);
+    let tensions: Vec<Vector3<f64>> = y.tensions.iter().map(|j| j.value()).collect();
+    let yaws: Vec<f64> = y.yaws.iter().map(|j| j.value()).collect();
+    Ok(Equilibrium::from_flat_outputs(p, &y.x0.value(), &tensions, &yaws)?)
 }
 
 fn vec3(field: String, v: [f64; 3]) -> Result<Vector3<f64>, ConfigError> {

@@ -45,6 +45,9 @@ pub struct ScenarioFile {
     /// Constant open-loop inputs (default: the equilibrium's thrusts, zero moments).
     #[serde(default)]
     pub open_loop: Option<OpenLoopFile>,
+    /// The desired flat-output trajectory (default: hold the initial equilibrium, if any).
+    #[serde(default)]
+    pub trajectory: Option<TrajectoryFile>,
 }
 
 fn default_gravity() -> f64 {
@@ -117,6 +120,8 @@ pub enum InitialKind {
     FlatStatic,
     /// Every state variable given in `[initial.state]`.
     Explicit,
+    /// The flat state of `[trajectory]` at t = 0.
+    Trajectory,
 }
 
 /// An error added to the initial state.
@@ -212,4 +217,121 @@ pub struct OpenLoopFile {
     /// M_j \[N m\], default 0.
     #[serde(default)]
     pub moment: Vec<[f64; 3]>,
+}
+
+/// The paper's trajectory amplitudes a \[m\].
+pub const PAPER_AMPLITUDES: [f64; 3] = [2.0, 2.5, 1.5];
+/// The paper's trajectory frequencies f \[Hz\].
+pub const PAPER_FREQUENCIES: [f64; 3] = [0.25, 0.2, 1.0 / 7.0];
+/// The paper's flat tension T_1 \[N\].
+pub const PAPER_TENSION: [f64; 3] = [2.74, 0.0, -3.27];
+/// The default transition time \[s\].
+pub const DEFAULT_TRANSITION_DURATION: f64 = 8.0;
+
+/// `[trajectory]`: the desired flat outputs over time.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoryFile {
+    /// Default "hold".
+    #[serde(default)]
+    pub kind: TrajectoryKind,
+    /// "paper": amplitudes a \[m\], default (2, 2.5, 1.5).
+    pub a: Option<[f64; 3]>,
+    /// "paper": frequencies f \[Hz\], default (1/4, 1/5, 1/7).
+    pub f: Option<[f64; 3]>,
+    /// "paper": the constant T_1 \[N\], default (2.74, 0, −3.27).
+    pub tension: Option<[f64; 3]>,
+    /// "transition": the target formation, one position per quadrotor in file order \[m\].
+    pub to: Option<Vec<[f64; 3]>>,
+    /// "transition": target yaws \[rad\], default the initial ones.
+    pub to_yaw: Option<Vec<f64>>,
+    /// "transition": start \[s\], default 0.
+    #[serde(default)]
+    pub start: f64,
+    /// "transition": duration \[s\], default 8.
+    pub duration: Option<f64>,
+    /// "transition": shape, default "gevrey".
+    #[serde(default)]
+    pub shape: ShapeKind,
+    /// "transition" with shape "polynomial": r, default the hose's required order.
+    pub smoothness: Option<usize>,
+    /// "custom": x_0 per axis.
+    pub x0: Option<[SignalFile; 3]>,
+    /// "custom": tension flat outputs, each per axis.
+    pub tensions: Option<Vec<[SignalFile; 3]>>,
+    /// "custom": yaws, default 0.
+    pub yaw: Option<Vec<SignalFile>>,
+}
+
+/// Which trajectory.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrajectoryKind {
+    /// Hold the initial equilibrium.
+    #[default]
+    Hold,
+    /// The paper's flat trajectory.
+    Paper,
+    /// A flat transition to another formation.
+    Transition,
+    /// User-defined flat outputs.
+    Custom,
+}
+
+/// Transition shapes.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShapeKind {
+    /// Gevrey-class step (C^∞, every derivative zero at both ends).
+    #[default]
+    Gevrey,
+    /// Polynomial smoothstep of smoothness r.
+    Polynomial,
+}
+
+/// A scalar signal: a number, one term, or a list of terms (summed).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum SignalFile {
+    /// A constant.
+    Number(f64),
+    /// One term.
+    Term(TermFile),
+    /// A sum of terms.
+    Terms(Vec<TermFile>),
+}
+
+/// One term of a signal, tagged by its key.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum TermFile {
+    /// `{ constant = c }`.
+    Constant(f64),
+    /// `{ sine = { amplitude, frequency, phase } }`: a sin(2π f t + φ).
+    Sine(SineFile),
+    /// `{ pieces = [{ start, coefficients }, …] }`: piecewise polynomial in local time.
+    Pieces(Vec<PieceFile>),
+}
+
+/// A sinusoid.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineFile {
+    /// a.
+    pub amplitude: f64,
+    /// f \[Hz\].
+    pub frequency: f64,
+    /// φ \[rad\], default 0.
+    #[serde(default)]
+    pub phase: f64,
+}
+
+/// A polynomial piece.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PieceFile {
+    /// Start \[s\].
+    pub start: f64,
+    /// c_0, c_1, … in t − start.
+    pub coefficients: Vec<f64>,
 }

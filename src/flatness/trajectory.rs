@@ -272,12 +272,16 @@ impl VectorSignal {
         let [x, y, z] = &self.0;
         Jet3::from_components(&x.jet(t, order), &y.jet(t, order), &z.jet(t, order))
     }
-    fn smoothness(&self, field: &str) -> Result<Smoothness, TrajectoryError> {
-        let mut m = usize::MAX;
+    /// Errors unless every axis has `needed` continuous derivatives.
+    fn require(&self, field: &str, needed: usize) -> Result<(), TrajectoryError> {
         for (axis, s) in ["x", "y", "z"].iter().zip(&self.0) {
-            m = m.min(s.smoothness(&format!("{field}.{axis}"))?);
+            let field = format!("{field}.{axis}");
+            let got = s.smoothness(&field)?;
+            if got < needed {
+                return Err(TrajectoryError::NotSmooth { field, got, needed });
+            }
         }
-        Ok(m)
+        Ok(())
     }
 }
 
@@ -349,21 +353,19 @@ impl FlatTrajectory {
         if self.yaws.len() != p.n_q() {
             return Err(TrajectoryError::Count { field: "yaws", expected: p.n_q(), got: self.yaws.len() });
         }
-        let needed = required_order(p);
-        let check = |field: String, got: Smoothness, needed: usize| {
-            if got >= needed { Ok(()) } else { Err(TrajectoryError::NotSmooth { field, got, needed }) }
-        };
         if !p.is_tethered() {
-            check("x0".into(), self.x0.smoothness("x0")?, needed)?;
+            self.x0.require("x0", required_order(p))?;
         }
         for (i, (t, k)) in self.tensions.iter().zip(tension_starts(p)).enumerate() {
             // T_{k+1} feeds the n − k links after it (Remark after Lemma 1).
-            let field = format!("tensions[{i}]");
-            check(field.clone(), t.smoothness(&field)?, 2 * (p.n() - k) + 2)?;
+            t.require(&format!("tensions[{i}]"), 2 * (p.n() - k) + 2)?;
         }
         for (j, y) in self.yaws.iter().enumerate() {
             let field = format!("yaws[{j}]");
-            check(field.clone(), y.smoothness(&field)?, 2)?;
+            let got = y.smoothness(&field)?;
+            if got < 2 {
+                return Err(TrajectoryError::NotSmooth { field, got, needed: 2 });
+            }
         }
         Ok(())
     }

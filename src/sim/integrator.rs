@@ -19,6 +19,20 @@ use crate::model::{Accelerations, Dynamics, Inputs, Solve, State, SystemParams, 
 /// The design order of [`Rkmk4`].
 pub const ORDER: u32 = 4;
 
+/// Inputs as a function of time and state, evaluated at every Runge–Kutta stage: a
+/// continuous-time control law or a time-varying feed-forward. (Constant inputs over a step,
+/// as a sampled controller applies them, use [`Rkmk4::step`].)
+pub trait InputLaw {
+    /// Writes the inputs at time `t` and state `state` into `out`.
+    fn inputs(&mut self, t: f64, state: &State, out: &mut Inputs);
+}
+
+impl<F: FnMut(f64, &State, &mut Inputs)> InputLaw for F {
+    fn inputs(&mut self, t: f64, state: &State, out: &mut Inputs) {
+        self(t, state, out)
+    }
+}
+
 /// Stage derivative in the Lie-algebra coordinates of RKMK.
 #[derive(Debug, Clone)]
 struct StageDerivative {
@@ -54,6 +68,7 @@ pub struct Rkmk4<D> {
     acc: Accelerations,
     theta_q: Vec<Vector3<f64>>,
     theta_R: Vec<Vector3<f64>>,
+    stage_inputs: Inputs,
 }
 
 /// Stage weights: stage s is evaluated at Θ = h·C[s]·k_{s−1} (classical RK4 tableau).
@@ -72,6 +87,7 @@ impl<D: Dynamics> Rkmk4<D> {
             acc: Accelerations::zeros(p),
             theta_q: vec![Vector3::zeros(); p.n()],
             theta_R: vec![Vector3::zeros(); p.n_q()],
+            stage_inputs: Inputs::zeros(p.n_q()),
         }
     }
 
@@ -90,6 +106,32 @@ impl<D: Dynamics> Rkmk4<D> {
         external: &[Vector3<f64>],
         h: f64,
     ) -> Solve {
+        self.stage_inputs.clone_from(inputs);
+        self.step_stages(p, state, h, external, None)
+    }
+
+    /// Advances `state` from time `t` by `h`, asking `law` for the inputs at every stage
+    /// (times t, t + h/2, t + h/2, t + h). On [`Solve::Singular`] the state is unchanged.
+    pub fn step_with(
+        &mut self,
+        p: &SystemParams,
+        state: &mut State,
+        t: f64,
+        h: f64,
+        law: &mut dyn InputLaw,
+        external: &[Vector3<f64>],
+    ) -> Solve {
+        self.step_stages(p, state, h, external, Some((t, law)))
+    }
+
+    fn step_stages(
+        &mut self,
+        p: &SystemParams,
+        state: &mut State,
+        h: f64,
+        external: &[Vector3<f64>],
+        mut law: Option<(f64, &mut dyn InputLaw)>,
+    ) -> Solve {
         for s in 0..4 {
             if s == 0 {
                 self.stage.clone_from(state);
@@ -97,7 +139,10 @@ impl<D: Dynamics> Rkmk4<D> {
                 let c = h * C[s];
                 self.move_stage(state, s - 1, c);
             }
-            if self.evaluate(p, inputs, external, s) == Solve::Singular {
+            if let Some((t, law)) = law.as_mut() {
+                law.inputs(*t + h * C[s], &self.stage, &mut self.stage_inputs);
+            }
+            if self.evaluate(p, external, s) == Solve::Singular {
                 return Solve::Singular;
             }
         }
@@ -123,8 +168,9 @@ impl<D: Dynamics> Rkmk4<D> {
         }
     }
 
-    fn evaluate(&mut self, p: &SystemParams, inputs: &Inputs, external: &[Vector3<f64>], s: usize) -> Solve {
+    fn evaluate(&mut self, p: &SystemParams, external: &[Vector3<f64>], s: usize) -> Solve {
         let st = &self.stage;
+        let inputs = &self.stage_inputs;
         point_forces(p, st, inputs, external, &mut self.u);
         if self.dynamics.accelerations(p, st, &self.u, &inputs.M, &mut self.acc) == Solve::Singular {
             return Solve::Singular;

@@ -9,6 +9,6 @@ pub mod run;
 pub mod stability;
 
 pub use initial::perturb_cable;
-pub use integrator::{ORDER, Rkmk4};
-pub use run::{Accuracy, RunOutcome, RunSettings, Sample, run_open_loop};
+pub use integrator::{InputLaw, ORDER, Rkmk4};
+pub use run::{Accuracy, RunOutcome, RunSettings, Sample, run, run_open_loop};
 pub use stability::stable_step;

@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 
 use super::Rkmk4;
+use super::integrator::InputLaw;
 use crate::model::{Dynamics, Inputs, Solve, State, SystemParams, energy};
 
 /// Substeps per step in [`Accuracy::Reference`]: the error of a 4th-order method falls by
@@ -70,6 +71,21 @@ pub fn run_open_loop<D: Dynamics>(
     inputs: &Inputs,
     external: &[Vector3<f64>],
     settings: &RunSettings,
+    observe: impl FnMut(&Sample),
+) -> RunOutcome {
+    let mut hold = |_: f64, _: &State, out: &mut Inputs| out.clone_from(inputs);
+    run(p, dynamics, state, &mut hold, external, settings, observe)
+}
+
+/// Simulates `state` from t = 0 with inputs from `law`, evaluated at every integrator stage
+/// (a continuous-time law or a time-varying feed-forward); observed as [`run_open_loop`].
+pub fn run<D: Dynamics>(
+    p: &SystemParams,
+    dynamics: D,
+    state: &mut State,
+    law: &mut dyn InputLaw,
+    external: &[Vector3<f64>],
+    settings: &RunSettings,
     mut observe: impl FnMut(&Sample),
 ) -> RunOutcome {
     let mut integrator = Rkmk4::new(p, dynamics);
@@ -84,9 +100,11 @@ pub fn run_open_loop<D: Dynamics>(
     };
     emit(0.0, state, &mut observe);
     for step in 1..=steps {
-        for _ in 0..sub {
-            if integrator.step(p, state, inputs, external, h) == Solve::Singular || !state.is_finite() {
-                return RunOutcome::Diverged { t: (step - 1) as f64 * settings.dt };
+        let t0 = (step - 1) as f64 * settings.dt;
+        for i in 0..sub {
+            let t = t0 + i as f64 * h;
+            if integrator.step_with(p, state, t, h, law, external) == Solve::Singular || !state.is_finite() {
+                return RunOutcome::Diverged { t: t0 };
             }
         }
         if step % settings.sample_every.max(1) == 0 || step == steps {
