@@ -23,6 +23,7 @@
 /// Benchmarks (an edge: reads the clock).
 pub mod bench;
 pub mod config;
+pub mod export;
 pub mod flatness;
 pub mod math;
 pub mod model;

@@ -1,4 +1,4 @@
-//! The `skyhose` command line: `sim` and `bench` (more subcommands arrive with the service).
+//! The `skyhose` command line: `sim`, `equilibrium`, `plan` and `bench`.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use skyhose::bench;
 use skyhose::config::Scenario;
+use skyhose::export::{EquilibriumDoc, PlanSampleDoc, parse_times};
 use skyhose::model::{ChainDynamics, DenseDynamics, Dynamics};
 use skyhose::sim::{Accuracy, RunOutcome, run_open_loop};
 use skyhose::trace::TraceWriter;
@@ -30,6 +31,24 @@ struct Cli {
 enum Command {
     /// Simulate a scenario open loop (constant inputs) and write a CSV trace.
     Sim(SimArgs),
+    /// Print the scenario's static hanging equilibrium as JSON (format in README.md).
+    Equilibrium {
+        /// Scenario TOML file.
+        #[arg(long)]
+        scenario: PathBuf,
+    },
+    /// Write the scenario's desired trajectory (every state and input from flatness) as JSON.
+    Plan {
+        /// Scenario TOML file (its [trajectory], or holding its equilibrium).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Sample times t0:dt:t1 in seconds [default: 0:0.01:the scenario's sim.duration].
+        #[arg(long, allow_hyphen_values = true)]
+        times: Option<String>,
+        /// Output JSON file (format in README.md).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
@@ -87,6 +106,8 @@ enum BenchCommand {
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Sim(args) => sim(args),
+        Command::Equilibrium { scenario } => equilibrium(&scenario),
+        Command::Plan { scenario, times, out } => plan(&scenario, times.as_deref(), &out),
         Command::Bench { which: BenchCommand::Dynamics { n, dt } } => bench_dynamics(&n, dt),
     };
     match result {
@@ -96,6 +117,33 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn equilibrium(path: &std::path::Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let Some(eq) = &sc.equilibrium else {
+        bail!("{}: the initial state is explicit, so there is no equilibrium to print", path.display());
+    };
+    println!("{}", serde_json::to_string_pretty(&EquilibriumDoc::from(eq))?);
+    Ok(())
+}
+
+fn plan(path: &std::path::Path, times: Option<&str>, out: &std::path::Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let Some(traj) = &sc.trajectory else {
+        bail!("{}: no trajectory (explicit initial state without [trajectory])", path.display());
+    };
+    let spec = times.map(str::to_owned).unwrap_or_else(|| format!("0:0.01:{}", sc.run.duration));
+    let times = parse_times(&spec).map_err(anyhow::Error::msg)?;
+    let mut samples = Vec::with_capacity(times.len());
+    for t in times {
+        let s = traj.sample(&sc.system, t).with_context(|| format!("planning {}", sc.name))?;
+        samples.push(PlanSampleDoc::from(&s));
+    }
+    let file = File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    serde_json::to_writer(BufWriter::new(file), &samples).with_context(|| format!("writing {}", out.display()))?;
+    println!("{}: {} samples written to {}", sc.name, samples.len(), out.display());
+    Ok(())
 }
 
 fn sim(args: SimArgs) -> Result<()> {

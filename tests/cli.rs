@@ -61,3 +61,81 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("--dt") && err.contains("-1"), "{err}");
 }
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = skyhose().args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn vec3(v: &serde_json::Value) -> [f64; 3] {
+    let a = v.as_array().unwrap();
+    [0, 1, 2].map(|i| a[i].as_f64().unwrap())
+}
+
+#[test]
+fn equilibrium_prints_the_documented_json() {
+    let path = scenario("setpoint-3quad");
+    let doc = json(&["equilibrium", "--scenario", path.to_str().unwrap()]);
+    let (x, q, t) = (doc["x"].as_array().unwrap(), doc["q"].as_array().unwrap(), doc["T"].as_array().unwrap());
+    assert_eq!((x.len(), q.len(), t.len()), (11, 10, 10));
+    for i in 1..=10 {
+        // x_i = x_{i-1} + l q_i with l = 0.2, and T_i is along q_i.
+        let (a, b, qi, ti) = (vec3(&x[i - 1]), vec3(&x[i]), vec3(&q[i - 1]), vec3(&t[i - 1]));
+        for c in 0..3 {
+            assert!((b[c] - a[c] - 0.2 * qi[c]).abs() < 1e-12);
+        }
+        let tau = ti[0] * qi[0] + ti[1] * qi[1] + ti[2] * qi[2];
+        assert!(tau > 0.0 && (0..3).all(|c| (ti[c] - tau * qi[c]).abs() < 1e-9));
+    }
+    let quads = doc["quads"].as_array().unwrap();
+    assert_eq!(quads.iter().map(|q| q["index"].as_u64().unwrap()).collect::<Vec<_>>(), vec![0, 5, 10]);
+    for quad in quads {
+        let r = quad["R"].as_array().unwrap();
+        let b3 = [0, 1, 2].map(|row| r[row].as_array().unwrap()[2].as_f64().unwrap());
+        let (f, tv) = (quad["f"].as_f64().unwrap(), vec3(&quad["thrust_vector"]));
+        assert!((0..3).all(|c| (f * b3[c] - tv[c]).abs() < 1e-9), "thrust_vector = f R e3");
+    }
+}
+
+#[test]
+fn plan_writes_every_state_and_input() {
+    let out = std::env::temp_dir().join(format!("skyhose-plan-{}.json", std::process::id()));
+    let path = scenario("trajectory-2quad");
+    let run = skyhose()
+        .args(["plan", "--scenario", path.to_str().unwrap(), "--times", "0:0.5:2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    std::fs::remove_file(&out).ok();
+    let samples = doc.as_array().unwrap();
+    assert_eq!(samples.len(), 5);
+    for (i, s) in samples.iter().enumerate() {
+        assert!((s["t"].as_f64().unwrap() - 0.5 * i as f64).abs() < 1e-12);
+        for key in ["x", "v", "a"] {
+            assert_eq!(s[key].as_array().unwrap().len(), 6, "{key}");
+        }
+        for key in ["q", "omega", "omega_dot", "T"] {
+            assert_eq!(s[key].as_array().unwrap().len(), 5, "{key}");
+        }
+        let t = s["t"].as_f64().unwrap();
+        // x_0 is the paper's flat output.
+        let x0 = vec3(&s["x"][0]);
+        let w = 2.0 * std::f64::consts::PI;
+        let want = [2.0 * (1.0 - (w * 0.25 * t).cos()), 2.5 * (w * 0.2 * t).sin(), 1.5 * (w * t / 7.0).cos()];
+        assert!((0..3).all(|c| (x0[c] - want[c]).abs() < 1e-12), "{x0:?} vs {want:?}");
+        for quad in s["quads"].as_array().unwrap() {
+            assert!(quad["f"].as_f64().unwrap() > 0.0);
+            for key in ["R", "Omega", "M"] {
+                assert!(!quad[key].is_null(), "{key}");
+            }
+        }
+    }
+    let bad = skyhose()
+        .args(["plan", "--scenario", path.to_str().unwrap(), "--times", "1:0:0", "--out", "/tmp/x"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--times"));
+}

@@ -190,3 +190,44 @@ fn a_missing_file_names_the_path() {
     let e = Scenario::load(Path::new("/nonexistent/skyhose.toml")).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/skyhose.toml"));
 }
+
+#[test]
+fn trajectories_in_configs_are_validated() {
+    let with = |t: &str| format!("{BASE}\n[trajectory]\n{t}\n");
+    // A reachable transition loads and is sampled.
+    let ok =
+        Scenario::from_toml(&with("kind = \"transition\"\nto = [[1.0, 0.0, 0.5], [1.6, 0.0, 0.5]]\nduration = 4.0"))
+            .unwrap();
+    let traj = ok.trajectory.unwrap();
+    let end = traj.sample(&ok.system, 5.0).unwrap();
+    assert!((end.x[4] - nalgebra::Vector3::new(1.6, 0.0, 0.5)).norm() < 1e-12);
+    expect(
+        &with("kind = \"transition\"\nto = [[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]]"),
+        &["trajectory.to", "span 0..4", "3.0"],
+    );
+    expect(&with("kind = \"transition\"\nto = [[0.0, 0.0, 0.0]]"), &["trajectory.to", "expected 2"]);
+    expect(
+        &with("kind = \"transition\"\nto = [[1.0, 0.0, 0.5], [1.6, 0.0, 0.5]]\nshape = \"polynomial\"\nsmoothness = 3"),
+        &["x0.x", "only 3", "needs 10"],
+    );
+    expect(
+        &with("kind = \"transition\"\nto = [[1.0, 0.0, 0.5], [1.6, 0.0, 0.5]]\nduration = 0.0"),
+        &["duration = 0", "> 0"],
+    );
+    expect(&with("kind = \"paper\"\nwiggle = 1"), &["wiggle"]);
+    let three = BASE.replace(
+        "index = 4\nposition = [0.6, 0.0, 0.0]",
+        "index = 2\nposition = [0.3, 0.0, 0.0]\n[[quadrotors]]\nindex = 4\nposition = [0.6, 0.0, 0.0]",
+    );
+    expect(&format!("{three}\n[trajectory]\nkind = \"paper\"\n"), &["paper", "two quadrotors"]);
+    let custom = "kind = \"custom\"\nx0 = [{ pieces = [{ start = 0.0, coefficients = [0.0, 1.0] }, { start = 1.0, coefficients = [1.0, 0.0] }] }, 0.0, 0.0]\ntensions = [[1.0, 0.0, -2.0]]";
+    expect(&with(custom), &["x0.x", "only 0"]);
+    let smooth = "kind = \"custom\"\nx0 = [[{ constant = 0.1 }, { sine = { amplitude = 0.2, frequency = 0.1 } }], 0.0, 0.0]\ntensions = [[1.0, 0.0, -2.0]]";
+    Scenario::from_toml(&with(smooth)).unwrap();
+    expect(
+        &format!(
+            "{BASE}\n[initial]\nkind = \"explicit\"\n[initial.state]\nx0 = [0.0, 0.0, 0.0]\nq = [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n[trajectory]\nkind = \"hold\"\n"
+        ),
+        &["trajectory.kind", "needs an initial equilibrium"],
+    );
+}
