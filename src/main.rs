@@ -101,6 +101,12 @@ enum BenchCommand {
         #[arg(long, default_value_t = 1e-3)]
         dt: f64,
     },
+    /// Cost of one flatness sample and the dynamics residual of the flat trajectory versus n.
+    Flatness {
+        /// Numbers of links to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [2usize, 5, 10, 20, 50])]
+        n: Vec<usize>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -109,6 +115,10 @@ fn main() -> ExitCode {
         Command::Equilibrium { scenario } => equilibrium(&scenario),
         Command::Plan { scenario, times, out } => plan(&scenario, times.as_deref(), &out),
         Command::Bench { which: BenchCommand::Dynamics { n, dt } } => bench_dynamics(&n, dt),
+        Command::Bench { which: BenchCommand::Flatness { n } } => {
+            print!("{}", bench::flatness::flatness_report(&bench::flatness::flatness_table(&n)));
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,6 +2,8 @@
 //!
 //! An edge module: it reads the clock. Nothing in the core depends on it.
 
+pub mod flatness;
+
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
