@@ -7,12 +7,13 @@
 //! Layers (dependencies point inward only):
 //!
 //! ```text
-//! config -> sim -> flatness -> model -> math
+//! config -> sim -> linearize -> flatness -> model -> math
 //! ```
 //!
 //! - [`math`]: SO(3)/S² maps, small linear-algebra kernels.
 //! - [`model`]: parameters, state, the equations of motion (two formulations), energy.
 //! - [`flatness`]: static equilibria (and, later, the full flatness map).
+//! - [`linearize`]: variation-based linearisation, numerical Jacobian, tangent reduction.
 //! - [`sim`]: the geometric integrator and open-loop scenario runs.
 //! - [`config`]: the TOML schema, validated into model types (no sockets, no tasks).
 //! - [`trace`]: the CSV trace writer (an edge: it writes files).
@@ -25,6 +26,7 @@ pub mod bench;
 pub mod config;
 pub mod export;
 pub mod flatness;
+pub mod linearize;
 pub mod math;
 pub mod model;
 pub mod sim;

@@ -90,8 +90,7 @@ pub fn flatness_table(ns: &[usize]) -> Vec<FlatnessRow> {
 /// The table as printed by `skyhose bench flatness`.
 pub fn flatness_report(rows: &[FlatnessRow]) -> String {
     use std::fmt::Write;
-    let mut out =
-        String::from("flatness map on a 1 m / 1 kg hose of n links, quadrotors at both ends, one core\n");
+    let mut out = String::from("flatness map on a 1 m / 1 kg hose of n links, quadrotors at both ends, one core\n");
     let _ = writeln!(
         out,
         "{:>6} {:>7} {:>12} {:>16} {:>18} {:>18}",

@@ -1,0 +1,17 @@
+//! Variation-based linearisation about a desired trajectory (the paper's Section 'Variation
+//! based linearization', Appendix C): error coordinates, the analytic A(t), B(t), C(t), a
+//! numerical Jacobian in the same coordinates, and the reduction to the tangent spaces.
+//!
+//! Depends on `flatness`, `model`, `math`; must not touch I/O, clocks or threads.
+
+pub mod analytic;
+pub mod error;
+mod layout;
+pub mod numeric;
+pub mod reduced;
+
+pub use analytic::{Linearization, constraint_rate_check, linearize};
+pub use error::{error_state, retract};
+pub use layout::Layout;
+pub use numeric::numeric_jacobian;
+pub use reduced::{Reduced, pbh_margin, reduce};

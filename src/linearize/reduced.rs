@@ -1,0 +1,145 @@
+//! Tangent-space reduction: the constrained system (A, B, C) as a plain linear system on the
+//! admissible subspace C δx = 0.
+//!
+//! Per link an orthonormal basis B_i = [b1 b2] of the plane ⊥ q_id: b1 = (e × q_id)/|e × q_id|
+//! for a fixed reference axis e (the coordinate axis least aligned with q_id where the
+//! reduction is built), b2 = q_id × b1. Reduced coordinates
+//! z = [δx_0, ζ_1..ζ_n, δv_0, ϖ_1..ϖ_n, η_j…, δΩ_j…] (n_z = 6 + 4n + 6n_Q; no δx_0, δv_0 when
+//! tethered) with ξ_i = B_i ζ_i and δω_i = B_i ϖ_i − q_id (q_id × ω_id)ᵀ B_i ζ_i (the second
+//! constraint row solved for the normal part of δω_i). With δx = T z:
+//! ż = T⁺ (A T − Ṫ) z + T⁺ B δu, T⁺ the exact left inverse (ζ_i = B_iᵀ ξ_i, ϖ_i = B_iᵀ δω_i).
+#![allow(non_snake_case)]
+
+use nalgebra::{Complex, DMatrix, Matrix3, Matrix3x2, Vector3};
+
+use super::{Layout, Linearization};
+use crate::flatness::FlatSample;
+
+/// The reduced linear system at one time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reduced {
+    /// T: z → δx (n_x × n_z).
+    pub T: DMatrix<f64>,
+    /// T⁺: δx → z (n_z × n_x), T⁺ T = I.
+    pub T_pinv: DMatrix<f64>,
+    /// Reduced A (n_z × n_z).
+    pub A: DMatrix<f64>,
+    /// Reduced B (n_z × n_u).
+    pub B: DMatrix<f64>,
+    /// The reference axis used for each link's basis.
+    pub reference_axes: Vec<Vector3<f64>>,
+}
+
+/// The coordinate axis least aligned with `q`.
+pub fn reference_axis(q: &Vector3<f64>) -> Vector3<f64> {
+    let k = (0..3).min_by(|&a, &b| q[a].abs().total_cmp(&q[b].abs())).unwrap_or(0);
+    Vector3::ith(k, 1.0)
+}
+
+/// (B_i, Ḃ_i) for link direction q with rate q̇ and reference axis e.
+fn basis(q: &Vector3<f64>, q_dot: &Vector3<f64>, e: &Vector3<f64>) -> (Matrix3x2<f64>, Matrix3x2<f64>) {
+    let c = e.cross(q);
+    let s = c.norm();
+    let b1 = c / s;
+    let b1_dot = (Matrix3::identity() - b1 * b1.transpose()) * e.cross(q_dot) / s;
+    let b2 = q.cross(&b1);
+    let b2_dot = q_dot.cross(&b1) + q.cross(&b1_dot);
+    (Matrix3x2::from_columns(&[b1, b2]), Matrix3x2::from_columns(&[b1_dot, b2_dot]))
+}
+
+/// Reduced-coordinate offsets, in the order of [`Layout`] with 2 per link block.
+struct ZLayout {
+    base: usize,
+    n: usize,
+}
+
+impl ZLayout {
+    fn zeta(&self, i: usize) -> usize {
+        self.base + 2 * (i - 1)
+    }
+    fn dv0(&self) -> usize {
+        self.base + 2 * self.n
+    }
+    fn varpi(&self, i: usize) -> usize {
+        2 * self.base + 2 * self.n + 2 * (i - 1)
+    }
+    fn rest(&self) -> usize {
+        2 * self.base + 4 * self.n
+    }
+}
+
+/// Reduces `lin` (built about `d`); `axes` fixes the basis reference per link (pass the
+/// same axes along a trajectory so that the bases vary smoothly), `None` picks them from `d`.
+pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>) -> Reduced {
+    let L: Layout = lin.layout;
+    let n = L.n;
+    let z = ZLayout { base: if L.base { 3 } else { 0 }, n };
+    let (nx, nz) = (L.nx(), L.nx() - 2 * n);
+    let reference_axes: Vec<Vector3<f64>> = match axes {
+        Some(a) => a.to_vec(),
+        None => d.q.iter().map(reference_axis).collect(),
+    };
+    let mut T = DMatrix::<f64>::zeros(nx, nz);
+    let mut T_dot = DMatrix::<f64>::zeros(nx, nz);
+    let mut T_pinv = DMatrix::<f64>::zeros(nz, nx);
+    if L.base {
+        for k in 0..3 {
+            T[(L.dx0() + k, k)] = 1.0;
+            T[(L.dv0() + k, z.dv0() + k)] = 1.0;
+            T_pinv[(k, L.dx0() + k)] = 1.0;
+            T_pinv[(z.dv0() + k, L.dv0() + k)] = 1.0;
+        }
+    }
+    for i in 1..=n {
+        let (q, w, w_dot) = (d.q[i - 1], d.omega[i - 1], d.omega_dot[i - 1]);
+        let q_dot = w.cross(&q);
+        let (Bi, Bi_dot) = basis(&q, &q_dot, &reference_axes[i - 1]);
+        let qw = q.cross(&w);
+        let qw_dot = q_dot.cross(&w) + q.cross(&w_dot);
+        // Normal part of δω_i: N ζ_i with N = −q (q × ω)ᵀ B.
+        let N = -(q * qw.transpose()) * Bi;
+        let N_dot = -(q_dot * qw.transpose()) * Bi - (q * qw_dot.transpose()) * Bi - (q * qw.transpose()) * Bi_dot;
+        T.fixed_view_mut::<3, 2>(L.xi(i), z.zeta(i)).copy_from(&Bi);
+        T.fixed_view_mut::<3, 2>(L.dw(i), z.varpi(i)).copy_from(&Bi);
+        T.fixed_view_mut::<3, 2>(L.dw(i), z.zeta(i)).copy_from(&N);
+        T_dot.fixed_view_mut::<3, 2>(L.xi(i), z.zeta(i)).copy_from(&Bi_dot);
+        T_dot.fixed_view_mut::<3, 2>(L.dw(i), z.varpi(i)).copy_from(&Bi_dot);
+        T_dot.fixed_view_mut::<3, 2>(L.dw(i), z.zeta(i)).copy_from(&N_dot);
+        T_pinv.fixed_view_mut::<2, 3>(z.zeta(i), L.xi(i)).copy_from(&Bi.transpose());
+        T_pinv.fixed_view_mut::<2, 3>(z.varpi(i), L.dw(i)).copy_from(&Bi.transpose());
+    }
+    let quad_block = 6 * L.n_q;
+    for k in 0..quad_block {
+        T[(L.eta(0) + k, z.rest() + k)] = 1.0;
+        T_pinv[(z.rest() + k, L.eta(0) + k)] = 1.0;
+    }
+    let A = &T_pinv * (&lin.A * &T - &T_dot);
+    let B = &T_pinv * &lin.B;
+    Reduced { T, T_pinv, A, B, reference_axes }
+}
+
+/// Popov–Belevitch–Hautus test: the smallest, over the eigenvalues λ of A, of
+/// σ_min([A − λI, B]) / ‖[A, B]‖. Zero (to round-off) means an uncontrollable mode; the
+/// second value is the eigenvalue where it occurs.
+pub fn pbh_margin(A: &DMatrix<f64>, B: &DMatrix<f64>) -> (f64, Complex<f64>) {
+    let n = A.nrows();
+    let scale = A.norm().max(B.norm()).max(1e-300);
+    let mut worst = (f64::INFINITY, Complex::new(0.0, 0.0));
+    for lambda in A.complex_eigenvalues().iter() {
+        let mut M = DMatrix::<Complex<f64>>::zeros(n, n + B.ncols());
+        for r in 0..n {
+            for c in 0..n {
+                M[(r, c)] = Complex::new(A[(r, c)], 0.0) - if r == c { *lambda } else { Complex::new(0.0, 0.0) };
+            }
+            for c in 0..B.ncols() {
+                M[(r, n + c)] = Complex::new(B[(r, c)], 0.0);
+            }
+        }
+        let sv = M.singular_values();
+        let smallest = sv.iter().copied().fold(f64::INFINITY, f64::min) / scale;
+        if smallest < worst.0 {
+            worst = (smallest, *lambda);
+        }
+    }
+    worst
+}
