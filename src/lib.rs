@@ -24,6 +24,7 @@
 /// Benchmarks (an edge: reads the clock).
 pub mod bench;
 pub mod config;
+pub mod control;
 pub mod export;
 pub mod flatness;
 pub mod linearize;
