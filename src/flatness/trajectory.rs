@@ -344,6 +344,12 @@ impl FlatTrajectory {
         }
     }
 
+    /// Whether every flat output is constant (a setpoint).
+    pub fn is_constant(&self) -> bool {
+        let c = |s: &Signal| matches!(s, Signal::Constant(_));
+        self.x0.0.iter().all(c) && self.tensions.iter().all(|t| t.0.iter().all(c)) && self.yaws.iter().all(c)
+    }
+
     /// Checks counts and smoothness against the system.
     pub fn validate(&self, p: &SystemParams) -> Result<(), TrajectoryError> {
         let expected = tension_count(p);

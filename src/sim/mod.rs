@@ -10,5 +10,5 @@ pub mod stability;
 
 pub use initial::perturb_cable;
 pub use integrator::{InputLaw, ORDER, Rkmk4};
-pub use run::{Accuracy, RunOutcome, RunSettings, Sample, run, run_open_loop};
+pub use run::{Accuracy, RunOutcome, RunSettings, Sample, Sampling, run, run_open_loop, run_sampled};
 pub use stability::stable_step;

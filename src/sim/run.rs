@@ -86,6 +86,33 @@ pub fn run<D: Dynamics>(
     law: &mut dyn InputLaw,
     external: &[Vector3<f64>],
     settings: &RunSettings,
+    observe: impl FnMut(&Sample),
+) -> RunOutcome {
+    run_sampled(p, dynamics, state, law, Sampling::Continuous, external, settings, observe)
+}
+
+/// When a law is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampling {
+    /// At every integrator stage (continuous time).
+    Continuous,
+    /// At the start of every `every`-th step, held in between (a sampled controller with a
+    /// zero-order hold, as on a vehicle).
+    Hold {
+        /// Steps per control period (≥ 1).
+        every: usize,
+    },
+}
+
+/// [`run`] with a choice of [`Sampling`].
+pub fn run_sampled<D: Dynamics>(
+    p: &SystemParams,
+    dynamics: D,
+    state: &mut State,
+    law: &mut dyn InputLaw,
+    sampling: Sampling,
+    external: &[Vector3<f64>],
+    settings: &RunSettings,
     mut observe: impl FnMut(&Sample),
 ) -> RunOutcome {
     let mut integrator = Rkmk4::new(p, dynamics);
@@ -99,11 +126,21 @@ pub fn run<D: Dynamics>(
         observe(&Sample { t, state: s, energy: energy::total(p, s), constraint_err: s.residuals().max() });
     };
     emit(0.0, state, &mut observe);
+    let mut held = Inputs::zeros(p.n_q());
     for step in 1..=steps {
         let t0 = (step - 1) as f64 * settings.dt;
+        if let Sampling::Hold { every } = sampling {
+            if (step - 1) % every.max(1) == 0 {
+                law.inputs(t0, state, &mut held);
+            }
+        }
         for i in 0..sub {
             let t = t0 + i as f64 * h;
-            if integrator.step_with(p, state, t, h, law, external) == Solve::Singular || !state.is_finite() {
+            let outcome = match sampling {
+                Sampling::Continuous => integrator.step_with(p, state, t, h, law, external),
+                Sampling::Hold { .. } => integrator.step(p, state, &held, external, h),
+            };
+            if outcome == Solve::Singular || !state.is_finite() {
                 return RunOutcome::Diverged { t: t0 };
             }
         }

@@ -1,0 +1,130 @@
+//! The paper's LQR tracking law (Section 'Finite-Horizon LQR'): u = u_d − K(t) δx, with δx the
+//! error of the measured state about the flat desired state and K = R⁻¹ Bᵀ P (erratum 4).
+#![allow(non_snake_case)]
+
+use nalgebra::{DMatrix, DVector, Vector3};
+
+use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant, solve_time_varying};
+use super::{Controller, Limits};
+use crate::flatness::{FlatSample, FlatTrajectory};
+use crate::linearize::{Layout, error_state, linearize};
+use crate::model::{Inputs, State, SystemParams};
+
+/// The LQR weights and horizon.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqrWeights {
+    /// diag(Q), n_x.
+    pub Q: DVector<f64>,
+    /// diag(R), n_u.
+    pub R: DVector<f64>,
+    /// P_T = this × I.
+    pub P_T: f64,
+    /// Horizon end T \[s\].
+    pub horizon: f64,
+    /// Spacing of the stored gains \[s\].
+    pub grid: f64,
+}
+
+impl LqrWeights {
+    /// The paper's weights in its code's block layout: Q = blkdiag(0.5 I_6, 0.75 I_6n, I_3nQ,
+    /// 0.75 I_3nQ) over [δx_0, ξ, δv_0, δω, η, δΩ] (so 0.5 on δx_0 and ξ_1), R = 0.2 I,
+    /// P_T = 0.01 I, horizon 25 s.
+    pub fn paper(L: &Layout) -> Self {
+        let (nx, nq) = (L.nx(), L.n_q);
+        let Q = DVector::from_fn(nx, |k, _| {
+            if k < 6 {
+                0.5
+            } else if k < nx - 6 * nq {
+                0.75
+            } else if k < nx - 3 * nq {
+                1.0
+            } else {
+                0.75
+            }
+        });
+        Self { Q, R: DVector::from_element(L.nu(), 0.2), P_T: 0.01, horizon: 25.0, grid: 0.01 }
+    }
+}
+
+/// LQR tracking of a flat trajectory.
+#[derive(Debug, Clone)]
+pub struct Lqr {
+    p: SystemParams,
+    trajectory: FlatTrajectory,
+    schedule: GainSchedule,
+    limits: Limits,
+    /// The desired sample when the trajectory is constant.
+    fixed: Option<FlatSample>,
+    K: DMatrix<f64>,
+}
+
+impl Lqr {
+    /// Solves the Riccati equation for `trajectory` on [0, horizon] (time-invariant sweep
+    /// for a constant trajectory, time-varying otherwise). `progress` gets the fraction done.
+    pub fn new(
+        p: &SystemParams,
+        trajectory: &FlatTrajectory,
+        weights: &LqrWeights,
+        limits: Limits,
+        progress: impl FnMut(f64),
+    ) -> Result<Self, RiccatiStatus> {
+        let L = Layout::of(p);
+        let Q = DMatrix::from_diagonal(&weights.Q);
+        let R = DMatrix::from_diagonal(&weights.R);
+        let P_T = DMatrix::identity(L.nx(), L.nx()) * weights.P_T;
+        let sample = |t: f64| trajectory.sample(p, t).expect("trajectory validated at load");
+        let (schedule, fixed) = if trajectory.is_constant() {
+            let d = sample(0.0);
+            let lin = linearize(p, &d);
+            // Stored on a coarser grid: the solution is exact at any step (module riccati).
+            let s = solve_time_invariant(&lin.A, &lin.B, &Q, &R, &P_T, weights.horizon, weights.grid.max(0.05))?;
+            (s, Some(d))
+        } else {
+            let system = |t: f64| {
+                let lin = linearize(p, &sample(t));
+                (lin.A, lin.B)
+            };
+            (solve_time_varying(system, &Q, &R, &P_T, (0.0, weights.horizon), weights.grid, progress)?, None)
+        };
+        let K = DMatrix::zeros(L.nu(), L.nx());
+        Ok(Self { p: p.clone(), trajectory: trajectory.clone(), schedule, limits, fixed, K })
+    }
+
+    /// The gain schedule.
+    pub fn schedule(&self) -> &GainSchedule {
+        &self.schedule
+    }
+}
+
+impl Controller for Lqr {
+    fn control(&mut self, t: f64, state: &State, out: &mut Inputs) {
+        let owned;
+        let d = match &self.fixed {
+            Some(d) => d,
+            None => match self.trajectory.sample(&self.p, t) {
+                Ok(d) => {
+                    owned = d;
+                    &owned
+                }
+                Err(_) => {
+                    // Beyond a regular trajectory: nothing safe to track; cut the moments.
+                    out.M.iter_mut().for_each(|m| *m = Vector3::zeros());
+                    return;
+                }
+            },
+        };
+        let e = error_state(&self.p, state, d);
+        self.schedule.gain_into(t, &mut self.K);
+        let du = &self.K * e;
+        let L = Layout::of(&self.p);
+        for (j, q) in d.quads.iter().enumerate() {
+            out.f[j] = q.f - du[L.df(j)];
+            out.M[j] = q.M - Vector3::new(du[L.dM(j)], du[L.dM(j) + 1], du[L.dM(j) + 2]);
+        }
+        self.limits.apply(out);
+    }
+
+    fn name(&self) -> &'static str {
+        "lqr"
+    }
+}
