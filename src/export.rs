@@ -146,3 +146,64 @@ pub fn parse_times(spec: &str) -> Result<Vec<f64>, String> {
     }
     Ok((0..count).map(|i| t0 + dt * i as f64).collect())
 }
+
+fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|r| m.row(r).iter().copied().collect()).collect()
+}
+
+/// `skyhose linearize`: A, B, C at one time, full and reduced, with the orderings spelled out.
+#[derive(Debug, Serialize)]
+pub struct LinearizationDoc {
+    /// Time \[s\].
+    pub t: f64,
+    /// Names of the entries of δx (see README).
+    pub state: Vec<String>,
+    /// Names of the entries of δu.
+    pub input: Vec<String>,
+    /// A, n_x × n_x, row major.
+    pub A: Vec<Vec<f64>>,
+    /// B, n_x × n_u.
+    pub B: Vec<Vec<f64>>,
+    /// C, 2n × n_x (C δx = 0 on admissible errors).
+    pub C: Vec<Vec<f64>>,
+    /// The reduced system.
+    pub reduced: ReducedDoc,
+}
+
+/// The tangent-space reduction.
+#[derive(Debug, Serialize)]
+pub struct ReducedDoc {
+    /// Names of the entries of z.
+    pub state: Vec<String>,
+    /// T: z → δx, n_x × n_z.
+    pub T: Vec<Vec<f64>>,
+    /// Reduced A, n_z × n_z.
+    pub A: Vec<Vec<f64>>,
+    /// Reduced B, n_z × n_u.
+    pub B: Vec<Vec<f64>>,
+    /// Reference axis e of each link's basis (b1 = e × q / |e × q|, b2 = q × b1).
+    pub reference_axes: Vec<[f64; 3]>,
+}
+
+impl LinearizationDoc {
+    /// Linearises `p` about `d` and documents it.
+    pub fn new(p: &crate::model::SystemParams, d: &FlatSample) -> Self {
+        let lin = crate::linearize::linearize(p, d);
+        let r = crate::linearize::reduce(&lin, d, None);
+        Self {
+            t: d.t,
+            state: lin.layout.state_names(),
+            input: lin.layout.input_names(),
+            A: rows(&lin.A),
+            B: rows(&lin.B),
+            C: rows(&lin.C),
+            reduced: ReducedDoc {
+                state: lin.layout.reduced_state_names(),
+                T: rows(&r.T),
+                A: rows(&r.A),
+                B: rows(&r.B),
+                reference_axes: list(&r.reference_axes),
+            },
+        }
+    }
+}

@@ -30,5 +30,7 @@ pub mod flatness;
 pub mod linearize;
 pub mod math;
 pub mod model;
+pub mod plot;
+pub mod scenario;
 pub mod sim;
 pub mod trace;

@@ -16,19 +16,32 @@ struct Errors {
     psi_R: Vec<(f64, f64)>,
 }
 
-fn fly(p: &SystemParams, traj: &FlatTrajectory, initial: &State, controller: &mut dyn Controller, duration: f64) -> Errors {
+fn fly(
+    p: &SystemParams,
+    traj: &FlatTrajectory,
+    initial: &State,
+    controller: &mut dyn Controller,
+    duration: f64,
+) -> Errors {
     let mut state = initial.clone();
     let mut law = |t: f64, s: &State, out: &mut Inputs| controller.control(t, s, out);
     let settings = RunSettings { duration, dt: 1e-3, sample_every: 10, accuracy: Accuracy::Default };
     let mut e = Errors { x0: vec![], psi_q: vec![], psi_R: vec![] };
-    let outcome = run_sampled(p, ChainDynamics::new(), &mut state, &mut law, Sampling::Hold { every: 1 }, &[], &settings, |s| {
-        let d = traj.sample(p, s.t).unwrap();
-        e.x0.push((s.t, (s.state.x0 - d.x[0]).norm()));
-        let pq = s.state.q.iter().zip(&d.q).map(|(q, qd)| 1.0 - qd.dot(q)).fold(0.0, f64::max);
-        e.psi_q.push((s.t, pq));
-        let pr = s.state.R.iter().zip(&d.quads).map(|(R, q)| 0.5 * (nalgebra::Matrix3::identity() - q.R.transpose() * R).trace()).fold(0.0, f64::max);
-        e.psi_R.push((s.t, pr));
-    });
+    let outcome =
+        run_sampled(p, ChainDynamics::new(), &mut state, &mut law, Sampling::Hold { every: 1 }, &[], &settings, |s| {
+            let d = traj.sample(p, s.t).unwrap();
+            e.x0.push((s.t, (s.state.x0 - d.x[0]).norm()));
+            let pq = s.state.q.iter().zip(&d.q).map(|(q, qd)| 1.0 - qd.dot(q)).fold(0.0, f64::max);
+            e.psi_q.push((s.t, pq));
+            let pr = s
+                .state
+                .R
+                .iter()
+                .zip(&d.quads)
+                .map(|(R, q)| 0.5 * (nalgebra::Matrix3::identity() - q.R.transpose() * R).trace())
+                .fold(0.0, f64::max);
+            e.psi_R.push((s.t, pr));
+        });
     assert!(matches!(outcome, RunOutcome::Completed { .. }), "{outcome:?}");
     e
 }
@@ -48,7 +61,12 @@ fn lqr_converges_on_both_setpoint_scenarios() {
         let traj = sc.trajectory.clone().unwrap();
         let mut lqr = lqr_for(&sc.system, &traj);
         let e = fly(&sc.system, &traj, &sc.initial, &mut lqr, 10.0);
-        eprintln!("{name} lqr at 10 s: |x0 - x0d| = {:.2e} m, max Psi_q = {:.2e}, max Psi_R = {:.2e}", last(&e.x0), last(&e.psi_q), last(&e.psi_R));
+        eprintln!(
+            "{name} lqr at 10 s: |x0 - x0d| = {:.2e} m, max Psi_q = {:.2e}, max Psi_R = {:.2e}",
+            last(&e.x0),
+            last(&e.psi_q),
+            last(&e.psi_R)
+        );
         assert!(last(&e.x0) <= 1e-3 && last(&e.psi_q) <= 1e-5 && last(&e.psi_R) <= 1e-5);
     }
 }
@@ -71,6 +89,10 @@ fn lqr_tracks_the_paper_trajectory() {
     let mut lqr = lqr_for(&sc.system, &traj);
     let e = fly(&sc.system, &traj, &sc.initial, &mut lqr, 10.0);
     let after5 = e.x0.iter().filter(|(t, _)| *t >= 5.0).map(|x| x.1).fold(0.0, f64::max);
-    eprintln!("trajectory-2quad lqr: max |x0 - x0d| after 5 s = {after5:.2e} m, at 10 s {:.2e}, Psi_q {:.2e}", last(&e.x0), last(&e.psi_q));
+    eprintln!(
+        "trajectory-2quad lqr: max |x0 - x0d| after 5 s = {after5:.2e} m, at 10 s {:.2e}, Psi_q {:.2e}",
+        last(&e.x0),
+        last(&e.psi_q)
+    );
     assert!(after5 <= 0.01);
 }

@@ -34,7 +34,8 @@ fn dopri_backwards(
         [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
         [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
     ];
-    const E: [f64; 7] = [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
+    const E: [f64; 7] =
+        [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
     let f = |s: f64, P: &DMatrix<f64>| {
         let (a, b) = system(t1 - s);
         rhs(&a, &b, Q, R, P)
@@ -134,7 +135,8 @@ fn time_varying_sweep_matches_adaptive_integration() {
 fn long_horizons_converge_to_the_care_solution() {
     let (A, B, Q, R, P_T) = small_lti();
     let P = care(&A, &B, &Q, &R).unwrap();
-    let residual = (A.transpose() * &P + &P * &A - &P * &B * R.clone().try_inverse().unwrap() * B.transpose() * &P + &Q).norm();
+    let residual =
+        (A.transpose() * &P + &P * &A - &P * &B * R.clone().try_inverse().unwrap() * B.transpose() * &P + &Q).norm();
     assert!(residual < 1e-10, "{residual:e}");
     let long = solve_time_invariant(&A, &B, &Q, &R, &P_T, 60.0, 0.1).unwrap();
     let e = rel(&long.P_first, &P);

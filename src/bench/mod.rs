@@ -2,6 +2,7 @@
 //!
 //! An edge module: it reads the clock. Nothing in the core depends on it.
 
+pub mod control;
 pub mod flatness;
 
 use std::hint::black_box;

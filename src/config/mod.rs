@@ -4,8 +4,11 @@
 //! works on strings. Every error names the field and the value.
 #![allow(non_snake_case)]
 
+mod control;
 pub mod schema;
 mod trajectory;
+
+pub use control::ControlSettings;
 
 use std::path::{Path, PathBuf};
 
@@ -75,6 +78,10 @@ pub struct Scenario {
     pub inputs: Inputs,
     /// Run settings.
     pub run: RunSettings,
+    /// The controller of closed-loop runs.
+    pub control: ControlSettings,
+    /// The simulated plant (the system itself unless `[plant]` says otherwise).
+    pub plant: SystemParams,
 }
 
 impl Scenario {
@@ -94,7 +101,8 @@ impl Scenario {
     pub fn from_file(file: ScenarioFile) -> Result<Self, ConfigError> {
         let mut order: Vec<usize> = (0..file.quadrotors.len()).collect();
         order.sort_by_key(|&j| file.quadrotors[j].index);
-        let system = SystemParams::new(system_spec(&file)?)?;
+        let spec = system_spec(&file)?;
+        let system = SystemParams::new(spec.clone())?;
         let yaws: Vec<f64> = order.iter().map(|&j| file.quadrotors[j].yaw).collect();
         let (mut equilibrium, mut initial) = initial_state(&file, &system, &order, &yaws)?;
         let traj = match (&file.trajectory, &equilibrium) {
@@ -124,6 +132,8 @@ impl Scenario {
         }
         let inputs = open_loop_inputs(&file, &system, &order, equilibrium.as_ref())?;
         let run = run_settings(&file)?;
+        let control = control::settings(&file.control, &system, run.dt)?;
+        let plant = control::plant(&spec, &file.plant)?;
         Ok(Self {
             name: file.name,
             description: file.description,
@@ -133,6 +143,8 @@ impl Scenario {
             trajectory: traj,
             inputs,
             run,
+            control,
+            plant,
         })
     }
 }

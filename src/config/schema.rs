@@ -48,6 +48,12 @@ pub struct ScenarioFile {
     /// The desired flat-output trajectory (default: hold the initial equilibrium, if any).
     #[serde(default)]
     pub trajectory: Option<TrajectoryFile>,
+    /// The controller of closed-loop runs.
+    #[serde(default)]
+    pub control: ControlFile,
+    /// Plant mismatch.
+    #[serde(default)]
+    pub plant: PlantFile,
 }
 
 fn default_gravity() -> f64 {
@@ -334,4 +340,81 @@ pub struct PieceFile {
     pub start: f64,
     /// c_0, c_1, … in t − start.
     pub coefficients: Vec<f64>,
+}
+
+/// The default control rate \[Hz\]: every plant step at the default 1 ms.
+pub const DEFAULT_CONTROL_RATE: f64 = 1000.0;
+
+/// Which controller.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The paper's LQR on the variation-linearised dynamics.
+    #[default]
+    Lqr,
+    /// The paper's baseline: position control with cable feed-forward.
+    Ff,
+    /// Flat feed-forward only.
+    OpenLoop,
+}
+
+/// `[control]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlFile {
+    /// Default "lqr".
+    #[serde(default)]
+    pub controller: ControllerKind,
+    /// Control rate \[Hz\], default 1000 (must be an integer divisor of the plant rate).
+    pub rate: Option<f64>,
+    /// Maximum thrust per quadrotor as a multiple of m_Q g, default 2.5.
+    pub thrust_factor: Option<f64>,
+    /// Per-axis moment limit \[N m\], default 2.
+    pub max_moment: Option<f64>,
+    /// LQR settings.
+    #[serde(default)]
+    pub lqr: LqrFile,
+    /// Baseline gains.
+    #[serde(default)]
+    pub ff: FfFile,
+}
+
+/// `[control.lqr]`: defaults are the paper's.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LqrFile {
+    /// diag(Q), n_x entries (default: the paper's block weights).
+    pub q: Option<Vec<f64>>,
+    /// R = r I, default 0.2.
+    pub r: Option<f64>,
+    /// P_T = p_terminal I, default 0.01.
+    pub p_terminal: Option<f64>,
+    /// Horizon \[s\], default 25.
+    pub horizon: Option<f64>,
+    /// Gain grid \[s\], default 0.01.
+    pub grid: Option<f64>,
+}
+
+/// `[control.ff]`: defaults are the authors' code's.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FfFile {
+    /// k_x, default 2.
+    pub k_x: Option<f64>,
+    /// k_v, default 1.6.
+    pub k_v: Option<f64>,
+    /// k_R, default 400.
+    pub k_R: Option<f64>,
+    /// k_Ω, default 80.
+    pub k_Omega: Option<f64>,
+}
+
+/// `[plant]`: the simulated hose differs from the controller's model.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantFile {
+    /// Every hose point mass × this, default 1.
+    pub hose_mass_scale: Option<f64>,
+    /// Every link length × this, default 1.
+    pub link_length_scale: Option<f64>,
 }

@@ -87,8 +87,10 @@ impl Controller for Baseline {
         let n = self.p.n();
         for (j, quad) in self.p.quads().iter().enumerate() {
             let k = quad.index;
-            let cable = if k < n { d.T[k] } else { Vector3::zeros() } - if k > 0 { d.T[k - 1] } else { Vector3::zeros() };
-            let F = (d.a[k] + Vector3::z() * self.p.g()) * self.p.m_bar()[k] - cable
+            let cable =
+                if k < n { d.T[k] } else { Vector3::zeros() } - if k > 0 { d.T[k - 1] } else { Vector3::zeros() };
+            let F = (d.a[k] + Vector3::z() * self.p.g()) * self.p.m_bar()[k]
+                - cable
                 - (x[k] - d.x[k]) * g.k_x
                 - (v[k] - d.v[k]) * g.k_v;
             let yaw_heading = d.quads[j].R.column(0);
@@ -96,7 +98,16 @@ impl Controller for Baseline {
             let R_c = attitude_from_thrust(&F, yaw).unwrap_or(d.quads[j].R);
             let R = &state.R[j];
             out.f[j] = F.dot(&R.column(2));
-            out.M[j] = attitude_moment(R, &state.Omega[j], &R_c, &d.quads[j].Omega, &d.quads[j].Omega_dot, &quad.J, g.k_R, g.k_Omega);
+            out.M[j] = attitude_moment(
+                R,
+                &state.Omega[j],
+                &R_c,
+                &d.quads[j].Omega,
+                &d.quads[j].Omega_dot,
+                &quad.J,
+                g.k_R,
+                g.k_Omega,
+            );
         }
         self.limits.apply(out);
     }

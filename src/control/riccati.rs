@@ -204,7 +204,12 @@ pub fn solve_time_varying(
 }
 
 /// The stabilising solution of the CARE AᵀP + PA − P B R⁻¹ Bᵀ P + Q = 0.
-pub fn care(A: &DMatrix<f64>, B: &DMatrix<f64>, Q: &DMatrix<f64>, R: &DMatrix<f64>) -> Result<DMatrix<f64>, RiccatiStatus> {
+pub fn care(
+    A: &DMatrix<f64>,
+    B: &DMatrix<f64>,
+    Q: &DMatrix<f64>,
+    R: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, RiccatiStatus> {
     let n = A.nrows();
     let (S, _) = input_weights(B, R)?;
     let mut Z = hamiltonian(A, &S, Q);

@@ -70,4 +70,58 @@ impl Layout {
     pub fn dM(&self, j: usize) -> usize {
         self.n_q + 3 * j
     }
+
+    /// Names of the entries of δx, in order: `dx0_x`, `xi{i}_x`, `dv0_x`, `dw{i}_x`,
+    /// `eta{j}_x`, `dOmega{j}_x` (… `_y`, `_z`; i = 1..n, j = 0..n_Q − 1).
+    pub fn state_names(&self) -> Vec<String> {
+        let axes = ["x", "y", "z"];
+        let mut names = Vec::with_capacity(self.nx());
+        let mut block = |prefix: String| names.extend(axes.iter().map(|a| format!("{prefix}_{a}")));
+        if self.base {
+            block("dx0".into());
+        }
+        (1..=self.n).for_each(|i| block(format!("xi{i}")));
+        if self.base {
+            block("dv0".into());
+        }
+        (1..=self.n).for_each(|i| block(format!("dw{i}")));
+        (0..self.n_q).for_each(|j| block(format!("eta{j}")));
+        (0..self.n_q).for_each(|j| block(format!("dOmega{j}")));
+        names
+    }
+
+    /// Names of the entries of z (reduced): as [`Self::state_names`] with `zeta{i}_{1,2}` and
+    /// `varpi{i}_{1,2}` (coordinates in the basis B_i) in place of ξ_i and δω_i.
+    pub fn reduced_state_names(&self) -> Vec<String> {
+        self.state_names()
+            .into_iter()
+            .filter_map(|name| {
+                let rename = |from: &str, to: &str| -> Option<Option<String>> {
+                    let rest = name.strip_prefix(from)?;
+                    let (i, axis) = rest.split_once('_')?;
+                    Some(match axis {
+                        "x" => Some(format!("{to}{i}_1")),
+                        "y" => Some(format!("{to}{i}_2")),
+                        _ => None,
+                    })
+                };
+                if name.starts_with("xi") {
+                    rename("xi", "zeta").flatten()
+                } else if name.starts_with("dw") {
+                    rename("dw", "varpi").flatten()
+                } else {
+                    Some(name)
+                }
+            })
+            .collect()
+    }
+
+    /// Names of the entries of δu: `df{j}`, then `dM{j}_{x,y,z}`.
+    pub fn input_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = (0..self.n_q).map(|j| format!("df{j}")).collect();
+        for j in 0..self.n_q {
+            names.extend(["x", "y", "z"].iter().map(|a| format!("dM{j}_{a}")));
+        }
+        names
+    }
 }

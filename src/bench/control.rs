@@ -1,0 +1,101 @@
+//! Cost of the LQR design and of one control step, and the paper's simulation-time study.
+
+use std::time::{Duration, Instant};
+
+use super::{time_per_call, two_quad_system};
+use crate::control::{Baseline, BaselineGains, Controller, Limits, Lqr, LqrWeights};
+use crate::flatness::{Equilibrium, FlatTrajectory};
+use crate::linearize::Layout;
+use crate::model::{ChainDynamics, Inputs, State};
+use crate::sim::{Accuracy, RunSettings, Sampling, run_sampled, stable_step};
+
+/// Figures of the control benchmark.
+#[derive(Debug, Clone)]
+pub struct ControlFigures {
+    /// n_x of the system.
+    pub nx: usize,
+    /// Riccati sweep over the 25 s horizon (median of 3).
+    pub riccati: Duration,
+    /// One LQR control step (form δx, look up K(t), compute u).
+    pub control_step: Duration,
+}
+
+/// The paper's setpoint-2quad system (n = 10, 0.1 m links, 0.0909 kg points, 0.6 m apart).
+fn setpoint_2quad() -> (crate::model::SystemParams, FlatTrajectory) {
+    let (p, _, _) = two_quad_system(10, 1.0, 0.0909 * 11.0);
+    let ends = [nalgebra::Vector3::zeros(), nalgebra::Vector3::new(0.6, 0.0, 0.0)];
+    let eq = Equilibrium::from_positions(&p, &ends, &[0.0, 0.0]).expect("reachable");
+    let traj = FlatTrajectory::hold(&p, &eq);
+    (p, traj)
+}
+
+/// Measures the LQR design and one control step on setpoint-2quad.
+pub fn control_figures() -> ControlFigures {
+    let (p, traj) = setpoint_2quad();
+    let layout = Layout::of(&p);
+    let weights = LqrWeights::paper(&layout);
+    let mut times: Vec<Duration> = (0..3)
+        .map(|_| {
+            let t = Instant::now();
+            let _ = Lqr::new(&p, &traj, &weights, Limits::default_for(&p), |_| {});
+            t.elapsed()
+        })
+        .collect();
+    times.sort();
+    let mut lqr = Lqr::new(&p, &traj, &weights, Limits::default_for(&p), |_| {}).expect("designable");
+    let mut state = traj.sample(&p, 0.0).expect("regular").state();
+    crate::sim::perturb_cable(&mut state, 0.5);
+    let mut u = Inputs::zeros(p.n_q());
+    let mut t = 0.0;
+    let control_step = time_per_call(|| {
+        t += 1e-3;
+        lqr.control(std::hint::black_box(t % 10.0), &state, &mut u);
+        std::hint::black_box(&u);
+    });
+    ControlFigures { nx: layout.nx(), riccati: times[1], control_step }
+}
+
+/// One row of the simulation-time study.
+#[derive(Debug, Clone)]
+pub struct SimtimeRow {
+    /// Links.
+    pub n: usize,
+    /// Step used \[s\].
+    pub dt: f64,
+    /// Wall time of 10 s under ff.
+    pub wall: Duration,
+}
+
+/// Simulates 10 s under the ff baseline for each n (1 m, 1 kg hose, perturb-cable start).
+pub fn simtime_table(ns: &[usize], mut progress: impl FnMut(usize)) -> Vec<SimtimeRow> {
+    ns.iter()
+        .map(|&n| {
+            progress(n);
+            let (p, s, inputs) = two_quad_system(n, 1.0, 1.0);
+            let eq = Equilibrium::from_positions(
+                &p,
+                &[nalgebra::Vector3::zeros(), nalgebra::Vector3::new(0.6, 0.0, 0.0)],
+                &[0.0, 0.0],
+            )
+            .expect("reachable");
+            let traj = FlatTrajectory::hold(&p, &eq);
+            let dt = stable_step(&p, &s, &inputs, 1e-3);
+            let mut ff = Baseline::new(&p, &traj, BaselineGains::default(), Limits::default_for(&p));
+            let mut law = |t: f64, x: &State, out: &mut Inputs| ff.control(t, x, out);
+            let settings = RunSettings { duration: 10.0, dt, sample_every: usize::MAX, accuracy: Accuracy::Default };
+            let mut state = s.clone();
+            let start = Instant::now();
+            let _ = run_sampled(
+                &p,
+                ChainDynamics::new(),
+                &mut state,
+                &mut law,
+                Sampling::Hold { every: 1 },
+                &[],
+                &settings,
+                |_| {},
+            );
+            SimtimeRow { n, dt, wall: start.elapsed() }
+        })
+        .collect()
+}

@@ -1,0 +1,97 @@
+//! `skyhose equilibrium`, `plan` and `bench`: look at a scenario without flying it.
+
+use std::fs::File;
+use std::io::BufWriter;
+
+use anyhow::{Context, Result, bail};
+
+use skyhose::bench;
+use skyhose::config::Scenario;
+use skyhose::export::{EquilibriumDoc, PlanSampleDoc, parse_times};
+
+/// `skyhose equilibrium`.
+pub fn equilibrium(path: &std::path::Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let Some(eq) = &sc.equilibrium else {
+        bail!("{}: the initial state is explicit, so there is no equilibrium to print", path.display());
+    };
+    println!("{}", serde_json::to_string_pretty(&EquilibriumDoc::from(eq))?);
+    Ok(())
+}
+
+/// `skyhose plan`.
+pub fn plan(path: &std::path::Path, times: Option<&str>, out: &std::path::Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let Some(traj) = &sc.trajectory else {
+        bail!("{}: no trajectory (explicit initial state without [trajectory])", path.display());
+    };
+    let spec = times.map(str::to_owned).unwrap_or_else(|| format!("0:0.01:{}", sc.run.duration));
+    let times = parse_times(&spec).map_err(anyhow::Error::msg)?;
+    let mut samples = Vec::with_capacity(times.len());
+    for t in times {
+        let s = traj.sample(&sc.system, t).with_context(|| format!("planning {}", sc.name))?;
+        samples.push(PlanSampleDoc::from(&s));
+    }
+    let file = File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    serde_json::to_writer(BufWriter::new(file), &samples).with_context(|| format!("writing {}", out.display()))?;
+    println!("{}: {} samples written to {}", sc.name, samples.len(), out.display());
+    Ok(())
+}
+
+/// `skyhose bench dynamics`.
+pub fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
+    if !(dt.is_finite() && dt > 0.0) {
+        bail!("--dt {dt}: must be finite and > 0");
+    }
+    let rows = bench::dynamics_table(ns, dt, |n| eprintln!("measuring n = {n} ..."));
+    print!("{}", bench::dynamics_report(&rows, dt));
+    Ok(())
+}
+
+/// `skyhose bench control`.
+pub fn bench_control() -> Result<()> {
+    let f = bench::control::control_figures();
+    println!("LQR on setpoint-2quad (n = 10, n_Q = 2, n_x = {}), one core", f.nx);
+    println!("  Riccati sweep, 25 s horizon (exact Hamiltonian steps): {:.1} ms", f.riccati.as_secs_f64() * 1e3);
+    println!(
+        "  one control step (error state, K(t) lookup, u = u_d - K dx): {:.2} us",
+        f.control_step.as_secs_f64() * 1e6
+    );
+    Ok(())
+}
+
+/// `skyhose bench simtime`.
+pub fn bench_simtime(ns: &[usize]) -> Result<()> {
+    let rows = bench::control::simtime_table(ns, |n| eprintln!("simulating n = {n} ..."));
+    println!("10 s under the ff baseline, 1 m / 1 kg hose, two quadrotors, one core");
+    println!("{:>6} {:>10} {:>12} {:>14}", "n", "dt ms", "wall ms", "per link ms");
+    for r in &rows {
+        let wall = r.wall.as_secs_f64() * 1e3;
+        println!("{:>6} {:>10.4} {:>12.1} {:>14.3}", r.n, r.dt * 1e3, wall, wall / r.n as f64);
+    }
+    Ok(())
+}
+
+/// `skyhose linearize`.
+pub fn linearize(path: &std::path::Path, t: f64, out: &std::path::Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let Some(traj) = &sc.trajectory else {
+        bail!("{}: no trajectory to linearise about", path.display());
+    };
+    if !t.is_finite() {
+        bail!("--t {t}: must be finite");
+    }
+    let d = traj.sample(&sc.system, t).with_context(|| format!("sampling {} at t = {t}", sc.name))?;
+    let doc = skyhose::export::LinearizationDoc::new(&sc.system, &d);
+    let file = File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    serde_json::to_writer(BufWriter::new(file), &doc).with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "{} at t = {t}: n_x = {}, n_z = {}, n_u = {} written to {}",
+        sc.name,
+        doc.state.len(),
+        doc.reduced.state.len(),
+        doc.input.len(),
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! The subcommands of the `skyhose` binary (edges: files, clocks, terminals).
+
+pub mod inspect;
+pub mod progress;
+pub mod sim;

@@ -1,0 +1,173 @@
+//! Closed-loop flights of a scenario (the paper's simulations): build the configured
+//! controller, fly the plant, record the paper's error measures, summarise.
+//!
+//! Pure orchestration of `config`, `control`, `sim` and `flatness`: no I/O, no clock.
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
+
+use crate::config::Scenario;
+use crate::config::schema::ControllerKind;
+use crate::control::{Baseline, Controller, Lqr, OpenLoop, RiccatiStatus};
+use crate::flatness::FlatTrajectory;
+use crate::model::{ChainDynamics, Inputs, State};
+use crate::sim::{RunOutcome, Sample, Sampling, run_sampled};
+
+mod summary;
+
+pub use summary::{Summary, summarize};
+
+/// Why a flight could not be flown.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum FlightError {
+    /// Nothing to track.
+    #[error("the scenario has no trajectory to track (explicit initial state without [trajectory])")]
+    NoTrajectory,
+    /// The LQR could not be designed.
+    #[error("the LQR design failed: {0:?}")]
+    Riccati(RiccatiStatus),
+}
+
+/// The hose's points at one time, flown and desired.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Time \[s\].
+    pub t: f64,
+    /// Flown points x_0..x_n.
+    pub x: Vec<Vector3<f64>>,
+    /// Desired points.
+    pub x_desired: Vec<Vector3<f64>>,
+}
+
+/// Time series of one flight (sampled every `sample_every` plant steps).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightRecord {
+    /// Scenario name.
+    pub scenario: String,
+    /// Controller name.
+    pub controller: &'static str,
+    /// Sample times \[s\].
+    pub t: Vec<f64>,
+    /// ‖x_0 − x_0d‖ \[m\].
+    pub x0_error: Vec<f64>,
+    /// ‖x_j − x_jd‖ per quadrotor \[m\] (`[j][k]`).
+    pub quad_error: Vec<Vec<f64>>,
+    /// Ψ_q = 1 − q_idᵀ q_i per link (`[i − 1][k]`).
+    pub psi_q: Vec<Vec<f64>>,
+    /// Ψ_R = ½ tr(I − R_jdᵀ R_j) per quadrotor.
+    pub psi_R: Vec<Vec<f64>>,
+    /// Commanded thrust per quadrotor \[N\].
+    pub thrust: Vec<Vec<f64>>,
+    /// f_max per quadrotor \[N\].
+    pub max_thrust: Vec<f64>,
+    /// Hose snapshots.
+    pub snapshots: Vec<Snapshot>,
+    /// How the run ended.
+    pub outcome: RunOutcome,
+}
+
+/// Builds the configured controller (or `kind`, overriding it) for the scenario's model.
+pub fn build_controller(
+    sc: &Scenario,
+    kind: ControllerKind,
+    progress: impl FnMut(f64),
+) -> Result<Box<dyn Controller>, FlightError> {
+    let traj = sc.trajectory.as_ref().ok_or(FlightError::NoTrajectory)?;
+    let (p, c) = (&sc.system, &sc.control);
+    Ok(match kind {
+        ControllerKind::Lqr => {
+            Box::new(Lqr::new(p, traj, &c.lqr, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
+        }
+        ControllerKind::Ff => Box::new(Baseline::new(p, traj, c.ff, c.limits.clone())),
+        ControllerKind::OpenLoop => Box::new(OpenLoop::new(p, traj, c.limits.clone())),
+    })
+}
+
+/// Records the paper's errors of `s` against `traj` at time `t`.
+struct Recorder<'a> {
+    sc: &'a Scenario,
+    traj: &'a FlatTrajectory,
+    record: FlightRecord,
+    snapshot_times: Vec<f64>,
+}
+
+impl Recorder<'_> {
+    fn observe(&mut self, t: f64, s: &State, u: &Inputs) {
+        let (p, plant) = (&self.sc.system, &self.sc.plant);
+        let Ok(d) = self.traj.sample(p, t) else { return };
+        let x = s.positions(plant);
+        let r = &mut self.record;
+        r.t.push(t);
+        r.x0_error.push((s.x0 - d.x[0]).norm());
+        for (j, q) in p.quads().iter().enumerate() {
+            r.quad_error[j].push((x[q.index] - d.x[q.index]).norm());
+            r.psi_R[j].push(0.5 * (Matrix3::identity() - d.quads[j].R.transpose() * s.R[j]).trace());
+            r.thrust[j].push(u.f[j]);
+        }
+        for i in 0..p.n() {
+            r.psi_q[i].push(1.0 - d.q[i].dot(&s.q[i]));
+        }
+        if let Some(&next) = self.snapshot_times.first() {
+            if t + 1e-9 >= next {
+                self.snapshot_times.remove(0);
+                r.snapshots.push(Snapshot { t, x, x_desired: d.x.clone() });
+            }
+        }
+    }
+}
+
+/// Flies `controller` on the scenario's plant from its initial state for its duration,
+/// sampling every `sample_every` plant steps (each sample also goes to `on_sample`) and
+/// snapshotting the hose at `snapshot_times`. The controller runs at the configured rate
+/// (rounded to a whole number of plant steps), its command held in between.
+pub fn fly(
+    sc: &Scenario,
+    controller: &mut dyn Controller,
+    sample_every: usize,
+    snapshot_times: &[f64],
+    mut on_sample: impl FnMut(&Sample),
+) -> Result<FlightRecord, FlightError> {
+    let traj = sc.trajectory.as_ref().ok_or(FlightError::NoTrajectory)?;
+    let (nq, n) = (sc.system.n_q(), sc.system.n());
+    let record = FlightRecord {
+        scenario: sc.name.clone(),
+        controller: controller.name(),
+        t: vec![],
+        x0_error: vec![],
+        quad_error: vec![vec![]; nq],
+        psi_q: vec![vec![]; n],
+        psi_R: vec![vec![]; nq],
+        thrust: vec![vec![]; nq],
+        max_thrust: sc.control.limits.max_thrust.clone(),
+        snapshots: vec![],
+        outcome: RunOutcome::Completed { steps: 0 },
+    };
+    let mut rec = Recorder { sc, traj, record, snapshot_times: snapshot_times.to_vec() };
+    let mut last = Inputs::zeros(nq);
+    controller.control(0.0, &sc.initial, &mut last);
+    let mut state = sc.initial.clone();
+    let mut settings = sc.run;
+    settings.sample_every = sample_every.max(1);
+    let command = std::cell::RefCell::new(last);
+    let mut law = |t: f64, s: &State, out: &mut Inputs| {
+        controller.control(t, s, out);
+        command.borrow_mut().clone_from(out);
+    };
+    let every = ((1.0 / (sc.control.rate * sc.run.dt)).round() as usize).max(1);
+    let outcome = run_sampled(
+        &sc.plant,
+        ChainDynamics::new(),
+        &mut state,
+        &mut law,
+        Sampling::Hold { every },
+        &[],
+        &settings,
+        |s| {
+            rec.observe(s.t, s.state, &command.borrow());
+            on_sample(s);
+        },
+    );
+    rec.record.outcome = outcome;
+    Ok(rec.record)
+}
