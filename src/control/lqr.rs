@@ -10,6 +10,10 @@ use crate::flatness::{FlatSample, FlatTrajectory};
 use crate::linearize::{Layout, error_state, linearize};
 use crate::model::{Inputs, State, SystemParams};
 
+/// Gain grid of time-invariant sweeps \[s\]: their steps are exact at any size, and K varies
+/// slowly except near the horizon's end.
+const TI_GRID: f64 = 0.1;
+
 /// The LQR weights and horizon.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LqrWeights {
@@ -77,7 +81,7 @@ impl Lqr {
             let d = sample(0.0);
             let lin = linearize(p, &d);
             // Stored on a coarser grid: the solution is exact at any step (module riccati).
-            let s = solve_time_invariant(&lin.A, &lin.B, &Q, &R, &P_T, weights.horizon, weights.grid.max(0.05))?;
+            let s = solve_time_invariant(&lin.A, &lin.B, &Q, &R, &P_T, weights.horizon, weights.grid.max(TI_GRID))?;
             (s, Some(d))
         } else {
             let system = |t: f64| {

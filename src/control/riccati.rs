@@ -9,7 +9,8 @@
 //!   after each step. Stepping stops early once P no longer changes (to [`CONVERGED`]); the
 //!   schedule then holds that gain for earlier times.
 //! - Time-varying A(t), B(t) (trajectories): classical RK4 on P with substeps small enough for
-//!   the fastest closed-loop mode (h·ρ(A) ≤ 0.5), symmetrised at every stage.
+//!   the fastest open-loop mode (h·ρ(A) ≤ 0.5, ρ re-estimated along the way), symmetrised at
+//!   every step; P S P is formed as (PB)(R⁻¹BᵀP), using the low rank of S.
 //! - CARE: the matrix sign function of H with determinant scaling (Byers 1987), then
 //!   P from [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁] in the least-squares sense.
 #![allow(non_snake_case)]
@@ -22,8 +23,11 @@ pub const CONVERGED: f64 = 1e-13;
 const SIGN_ITERATIONS: usize = 100;
 /// Sign-function convergence tolerance (relative change).
 const SIGN_TOLERANCE: f64 = 1e-13;
-/// RK4 substep bound for time-varying sweeps: h ‖A‖ ≤ this.
+/// RK4 substep bound for time-varying sweeps: h ρ(A) ≤ this.
 const RK4_H_RHO: f64 = 0.5;
+/// Grid steps between re-estimates of ρ(A) along a time-varying sweep (the largest seen is
+/// kept).
+const RHO_REFRESH: usize = 100;
 
 /// A numeric outcome of a Riccati solve that is not a solution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,11 +148,18 @@ pub fn solve_time_invariant(
     Ok(GainSchedule { times, gains, P_first: P })
 }
 
-/// The Riccati right-hand side −Ṗ = Q + AᵀP + PA − P S P.
-fn minus_p_dot(A: &DMatrix<f64>, S: &DMatrix<f64>, Q: &DMatrix<f64>, P: &DMatrix<f64>) -> DMatrix<f64> {
+/// The Riccati right-hand side −Ṗ = Q + AᵀP + PA − (PB) R⁻¹ (PB)ᵀ, using the low rank of
+/// S = B R⁻¹ Bᵀ (`R_inv_Bt` = R⁻¹Bᵀ, so (PB) R⁻¹ (PB)ᵀ = (PB)(R⁻¹Bᵀ P)).
+fn minus_p_dot(A: &DMatrix<f64>, B: &DMatrix<f64>, R_inv_Bt: &DMatrix<f64>, Q: &DMatrix<f64>, P: &DMatrix<f64>) -> DMatrix<f64> {
     let AtP = A.transpose() * P;
-    let PS = P * S;
-    Q + &AtP + AtP.transpose() - &PS * P
+    let PB = P * B;
+    let K = R_inv_Bt * P;
+    Q + &AtP + AtP.transpose() - PB * K
+}
+
+/// Spectral radius of A (largest |λ|).
+fn spectral_radius(A: &DMatrix<f64>) -> f64 {
+    A.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max)
 }
 
 /// Finite-horizon LQR for time-varying (A, B) = `system(t)` on [t0, t1], integrating backwards
@@ -164,29 +175,33 @@ pub fn solve_time_varying(
 ) -> Result<GainSchedule, RiccatiStatus> {
     let steps = ((t1 - t0) / dt).round().max(1.0) as usize;
     let dt = (t1 - t0) / steps as f64;
-    // (A, S = B R⁻¹ Bᵀ, R⁻¹ Bᵀ) at a time.
+    // (A, B, R⁻¹ Bᵀ) at a time.
     let mut at = |t: f64| -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), RiccatiStatus> {
         let (A, B) = system(t);
-        let (S, K_of_P) = input_weights(&B, R)?;
-        Ok((A, S, K_of_P))
+        let (_, R_inv_Bt) = input_weights(&B, R)?;
+        Ok((A, B, R_inv_Bt))
     };
     let mut P = P_T.clone();
     let mut here = at(t1)?;
     let mut times = vec![t1];
     let mut gains = vec![&here.2 * &P];
+    let mut rho = spectral_radius(&here.0);
     for k in 0..steps {
         let t = t1 - k as f64 * dt;
-        let sub = ((dt * here.0.norm() / RK4_H_RHO).ceil() as usize).max(1);
+        if k % RHO_REFRESH == 0 {
+            rho = rho.max(spectral_radius(&here.0));
+        }
+        let sub = ((dt * rho / RK4_H_RHO).ceil() as usize).max(1);
         let h = dt / sub as f64;
         for s in 0..sub {
             let ts = t - s as f64 * h;
             let mid = at(ts - 0.5 * h)?;
             let next = at(ts - h)?;
             // Backwards in time: dP/d(−t) = −Ṗ.
-            let k1 = minus_p_dot(&here.0, &here.1, Q, &P);
-            let k2 = minus_p_dot(&mid.0, &mid.1, Q, &(&P + &k1 * (0.5 * h)));
-            let k3 = minus_p_dot(&mid.0, &mid.1, Q, &(&P + &k2 * (0.5 * h)));
-            let k4 = minus_p_dot(&next.0, &next.1, Q, &(&P + &k3 * h));
+            let k1 = minus_p_dot(&here.0, &here.1, &here.2, Q, &P);
+            let k2 = minus_p_dot(&mid.0, &mid.1, &mid.2, Q, &(&P + &k1 * (0.5 * h)));
+            let k3 = minus_p_dot(&mid.0, &mid.1, &mid.2, Q, &(&P + &k2 * (0.5 * h)));
+            let k4 = minus_p_dot(&next.0, &next.1, &next.2, Q, &(&P + &k3 * h));
             P += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
             symmetrize(&mut P);
             here = next;
