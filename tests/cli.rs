@@ -139,3 +139,69 @@ fn plan_writes_every_state_and_input() {
         .unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--times"));
 }
+
+#[test]
+fn sim_with_controllers_writes_figures_and_summary() {
+    let dir = std::env::temp_dir().join(format!("skyhose-fig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (plot, summary, trace) = (dir.join("f.svg"), dir.join("s.json"), dir.join("t.csv"));
+    let out = skyhose()
+        .args(["sim", "--scenario"])
+        .arg(scenario("setpoint-2quad"))
+        .args(["--controller", "lqr,ff", "--duration", "2", "--plot"])
+        .arg(&plot)
+        .arg("--summary")
+        .arg(&summary)
+        .arg("--out")
+        .arg(&trace)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let flights = doc.as_array().unwrap();
+    assert_eq!(flights.iter().map(|f| f["controller"].as_str().unwrap()).collect::<Vec<_>>(), ["lqr", "ff"]);
+    for f in flights {
+        for key in ["final_x0_error", "peak_x0_error", "final_psi_q", "peak_psi_R", "wall_time", "peak_thrust"] {
+            assert!(!f[key].is_null(), "{key}");
+        }
+        assert_eq!(f["outcome"], "completed");
+        assert!((f["duration"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    }
+    for svg in [plot.clone(), dir.join("f-snapshots.svg")] {
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.starts_with("<svg") && text.contains("<polyline"), "{}", svg.display());
+    }
+    let rows = std::fs::read_to_string(&trace).unwrap().lines().count();
+    assert_eq!(rows, 1 + 201, "header + t = 0, 0.01, ..., 2.0 (sim.sample_every = 10 steps of 1 ms)");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn linearize_exports_full_and_reduced_systems() {
+    let out = std::env::temp_dir().join(format!("skyhose-lin-{}.json", std::process::id()));
+    let run = skyhose()
+        .args(["linearize", "--scenario"])
+        .arg(scenario("trajectory-2quad"))
+        .args(["--t", "1.0", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    std::fs::remove_file(&out).ok();
+    let names: Vec<&str> = doc["state"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(names.len(), 6 + 6 * 5 + 6 * 2);
+    assert_eq!(
+        (names[0], names[3], names[18], names[21], names[36], names[42]),
+        ("dx0_x", "xi1_x", "dv0_x", "dw1_x", "eta0_x", "dOmega0_x")
+    );
+    let dims = |key: &str| {
+        let m = doc[key].as_array().unwrap();
+        (m.len(), m[0].as_array().unwrap().len())
+    };
+    assert_eq!((dims("A"), dims("B"), dims("C")), ((48, 48), (48, 8), (10, 48)));
+    let reduced = &doc["reduced"];
+    assert_eq!(reduced["state"].as_array().unwrap().len(), 6 + 4 * 5 + 6 * 2);
+    assert_eq!(reduced["A"].as_array().unwrap().len(), 38);
+    assert_eq!(reduced["state"][3], "zeta1_1");
+}

@@ -104,7 +104,8 @@ fn lqr_stays_bounded_with_a_heavier_longer_hose_than_modelled() {
     use skyhose::scenario::{build_controller, fly, summarize};
     for name in common::SHIPPED {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/scenarios/{name}.toml"));
-        let text = std::fs::read_to_string(path).unwrap() + "\n[plant]\nhose_mass_scale = 1.2\nlink_length_scale = 1.1\n";
+        let text =
+            std::fs::read_to_string(path).unwrap() + "\n[plant]\nhose_mass_scale = 1.2\nlink_length_scale = 1.1\n";
         let sc = Scenario::from_toml(&text).unwrap();
         assert!((sc.plant.hose_length() - 1.1 * sc.system.hose_length()).abs() < 1e-12);
         let mut c = build_controller(&sc, ControllerKind::Lqr, |_| {}).unwrap();
@@ -113,7 +114,8 @@ fn lqr_stays_bounded_with_a_heavier_longer_hose_than_modelled() {
         // Bounded: over the last 2 s the error has settled to an offset (no integral action
         // compensates the unmodelled weight) rather than growing.
         let late: Vec<f64> = record.t.iter().zip(&record.x0_error).filter(|(t, _)| **t >= 8.0).map(|x| *x.1).collect();
-        let spread = late.iter().copied().fold(f64::NEG_INFINITY, f64::max) - late.iter().copied().fold(f64::INFINITY, f64::min);
+        let spread =
+            late.iter().copied().fold(f64::NEG_INFINITY, f64::max) - late.iter().copied().fold(f64::INFINITY, f64::min);
         eprintln!(
             "{name} with a 20% heavier, 10% longer hose: final |x0 - x0d| = {:.3e} m, peak {:.3e} m, final max Psi_q = {:.3e}, late max Psi_q = {:.3e}, final quad error {:.3e} m",
             s.final_x0_error, s.peak_x0_error, s.final_psi_q, s.late_psi_q, s.final_quad_error

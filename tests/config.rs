@@ -231,3 +231,20 @@ fn trajectories_in_configs_are_validated() {
         &["trajectory.kind", "needs an initial equilibrium"],
     );
 }
+
+#[test]
+fn control_and_plant_sections_are_validated() {
+    let sc = Scenario::from_toml(&format!(
+        "{BASE}\n[control]\ncontroller = \"ff\"\nrate = 500.0\n[control.lqr]\nr = 0.5\n[plant]\nhose_mass_scale = 1.2\n"
+    ))
+    .unwrap();
+    assert_eq!(sc.control.rate, 500.0);
+    assert!((sc.plant.hose_masses()[1] - 1.2 * sc.system.hose_masses()[1]).abs() < 1e-15);
+    assert!(sc.control.lqr.R.iter().all(|r| *r == 0.5));
+    expect(&format!("{BASE}\n[control]\nrate = 300.0\n"), &["control.rate", "300", "divide"]);
+    expect(&format!("{BASE}\n[control]\ncontroller = \"pid\"\n"), &["pid"]);
+    expect(&format!("{BASE}\n[control.lqr]\nq = [1.0, 2.0]\n"), &["control.lqr.q", "needs 42"]);
+    expect(&format!("{BASE}\n[control.ff]\nk_x = -2.0\n"), &["control.ff.k_x", "-2"]);
+    expect(&format!("{BASE}\n[plant]\nlink_length_scale = 0.0\n"), &["plant.link_length_scale", "> 0"]);
+    expect(&format!("{BASE}\n[control]\nthrust_factor = nan\n"), &["control.thrust_factor", "NaN"]);
+}

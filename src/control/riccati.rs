@@ -150,7 +150,13 @@ pub fn solve_time_invariant(
 
 /// The Riccati right-hand side −Ṗ = Q + AᵀP + PA − (PB) R⁻¹ (PB)ᵀ, using the low rank of
 /// S = B R⁻¹ Bᵀ (`R_inv_Bt` = R⁻¹Bᵀ, so (PB) R⁻¹ (PB)ᵀ = (PB)(R⁻¹Bᵀ P)).
-fn minus_p_dot(A: &DMatrix<f64>, B: &DMatrix<f64>, R_inv_Bt: &DMatrix<f64>, Q: &DMatrix<f64>, P: &DMatrix<f64>) -> DMatrix<f64> {
+fn minus_p_dot(
+    A: &DMatrix<f64>,
+    B: &DMatrix<f64>,
+    R_inv_Bt: &DMatrix<f64>,
+    Q: &DMatrix<f64>,
+    P: &DMatrix<f64>,
+) -> DMatrix<f64> {
     let AtP = A.transpose() * P;
     let PB = P * B;
     let K = R_inv_Bt * P;
