@@ -81,7 +81,7 @@ fn panel(
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
             }
         }
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     } else {
         let mut c = chart.build_cartesian_2d(0.0..t_max, 0.0..y_max * 1.1)?;
         c.configure_mesh().x_desc("t [s]").y_desc(y_desc).draw()?;
@@ -99,7 +99,7 @@ fn panel(
                 .label("thrust limit")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
         }
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
     Ok(())
 }
@@ -209,7 +209,11 @@ pub fn snapshots_figure(record: &FlightRecord, quad_points: &[usize], path: &Pat
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
             c.draw_series(quad_points.iter().map(|&q| Circle::new((s.x[q][a], s.x[q][b]), 4, col.filled())))?;
         }
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperMiddle)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())
