@@ -74,7 +74,9 @@ fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm()
 }
 
-fn small_lti() -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+type Lti = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
+fn small_lti() -> Lti {
     let A = dmatrix![0.0, 1.0, 0.0; -4.0, -0.1, 1.0; 0.0, 0.0, -0.5];
     let B = dmatrix![0.0, 0.0; 1.0, 0.0; 0.2, 1.0];
     let Q = DMatrix::from_diagonal(&nalgebra::dvector![1.0, 0.5, 0.2]);

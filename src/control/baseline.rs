@@ -10,7 +10,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Controller, Limits};
-use crate::flatness::{FlatSample, FlatTrajectory, attitude_from_thrust};
+use crate::flatness::{Desired, FlatTrajectory, attitude_from_thrust};
 use crate::math::so3::{hat, vee};
 use crate::model::{Inputs, State, SystemParams};
 
@@ -55,33 +55,21 @@ pub fn attitude_moment(
 #[derive(Debug, Clone)]
 pub struct Baseline {
     p: SystemParams,
-    trajectory: FlatTrajectory,
+    desired: Desired,
     gains: BaselineGains,
     limits: Limits,
-    fixed: Option<FlatSample>,
 }
 
 impl Baseline {
     /// A baseline tracking `trajectory`.
     pub fn new(p: &SystemParams, trajectory: &FlatTrajectory, gains: BaselineGains, limits: Limits) -> Self {
-        let fixed = trajectory.is_constant().then(|| trajectory.sample(p, 0.0).expect("validated"));
-        Self { p: p.clone(), trajectory: trajectory.clone(), gains, limits, fixed }
+        Self { p: p.clone(), desired: Desired::new(p, trajectory), gains, limits }
     }
 }
 
 impl Controller for Baseline {
     fn control(&mut self, t: f64, state: &State, out: &mut Inputs) {
-        let owned;
-        let d = match &self.fixed {
-            Some(d) => d,
-            None => match self.trajectory.sample(&self.p, t) {
-                Ok(d) => {
-                    owned = d;
-                    &owned
-                }
-                Err(_) => return,
-            },
-        };
+        let Some(d) = self.desired.at(&self.p, t) else { return };
         let (x, v) = (state.positions(&self.p), state.velocities(&self.p));
         let g = self.gains;
         let n = self.p.n();

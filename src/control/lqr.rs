@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant, solve_time_varying};
 use super::{Controller, Limits};
-use crate::flatness::{FlatSample, FlatTrajectory};
+use crate::flatness::{Desired, FlatTrajectory};
 use crate::linearize::{Layout, error_state, linearize};
 use crate::model::{Inputs, State, SystemParams};
 
@@ -54,11 +54,9 @@ impl LqrWeights {
 #[derive(Debug, Clone)]
 pub struct Lqr {
     p: SystemParams,
-    trajectory: FlatTrajectory,
+    desired: Desired,
     schedule: GainSchedule,
     limits: Limits,
-    /// The desired sample when the trajectory is constant.
-    fixed: Option<FlatSample>,
     K: DMatrix<f64>,
 }
 
@@ -77,21 +75,19 @@ impl Lqr {
         let R = DMatrix::from_diagonal(&weights.R);
         let P_T = DMatrix::identity(L.nx(), L.nx()) * weights.P_T;
         let sample = |t: f64| trajectory.sample(p, t).expect("trajectory validated at load");
-        let (schedule, fixed) = if trajectory.is_constant() {
-            let d = sample(0.0);
-            let lin = linearize(p, &d);
+        let schedule = if trajectory.is_constant() {
+            let lin = linearize(p, &sample(0.0));
             // Stored on a coarser grid: the solution is exact at any step (module riccati).
-            let s = solve_time_invariant(&lin.A, &lin.B, &Q, &R, &P_T, weights.horizon, weights.grid.max(TI_GRID))?;
-            (s, Some(d))
+            solve_time_invariant(&lin.A, &lin.B, &Q, &R, &P_T, weights.horizon, weights.grid.max(TI_GRID))?
         } else {
             let system = |t: f64| {
                 let lin = linearize(p, &sample(t));
                 (lin.A, lin.B)
             };
-            (solve_time_varying(system, &Q, &R, &P_T, (0.0, weights.horizon), weights.grid, progress)?, None)
+            solve_time_varying(system, &Q, &R, &P_T, (0.0, weights.horizon), weights.grid, progress)?
         };
         let K = DMatrix::zeros(L.nu(), L.nx());
-        Ok(Self { p: p.clone(), trajectory: trajectory.clone(), schedule, limits, fixed, K })
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, limits, K })
     }
 
     /// The gain schedule.
@@ -102,22 +98,12 @@ impl Lqr {
 
 impl Controller for Lqr {
     fn control(&mut self, t: f64, state: &State, out: &mut Inputs) {
-        let owned;
-        let d = match &self.fixed {
-            Some(d) => d,
-            None => match self.trajectory.sample(&self.p, t) {
-                Ok(d) => {
-                    owned = d;
-                    &owned
-                }
-                Err(_) => {
-                    // Beyond a regular trajectory: nothing safe to track; cut the moments.
-                    out.M.iter_mut().for_each(|m| *m = Vector3::zeros());
-                    return;
-                }
-            },
+        let Some(d) = self.desired.at(&self.p, t) else {
+            // Beyond a regular trajectory: nothing safe to track; cut the moments.
+            out.M.iter_mut().for_each(|m| *m = Vector3::zeros());
+            return;
         };
-        let e = error_state(&self.p, state, d);
+        let e = error_state(&self.p, state, &d);
         self.schedule.gain_into(t, &mut self.K);
         let du = &self.K * e;
         let L = Layout::of(&self.p);

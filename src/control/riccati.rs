@@ -182,7 +182,8 @@ pub fn solve_time_varying(
     let steps = ((t1 - t0) / dt).round().max(1.0) as usize;
     let dt = (t1 - t0) / steps as f64;
     // (A, B, R⁻¹ Bᵀ) at a time.
-    let mut at = |t: f64| -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), RiccatiStatus> {
+    type Stage = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+    let mut at = |t: f64| -> Result<Stage, RiccatiStatus> {
         let (A, B) = system(t);
         let (_, R_inv_Bt) = input_weights(&B, R)?;
         Ok((A, B, R_inv_Bt))

@@ -10,4 +10,4 @@ pub mod trajectory;
 
 pub use equilibrium::{Equilibrium, EquilibriumError, QuadAtRest, attitude_from_thrust};
 pub use map::{FlatOutputs, FlatSample, FlatnessError, QuadFlat, flat_sample, required_order};
-pub use trajectory::{FlatTrajectory, Piece, Signal, TrajectoryError, TransitionShape, VectorSignal};
+pub use trajectory::{Desired, FlatTrajectory, Piece, Signal, TrajectoryError, TransitionShape, VectorSignal};

@@ -391,3 +391,30 @@ impl FlatTrajectory {
         flat_sample(p, t, &self.outputs(p, t)).map_err(|error| TrajectoryError::Flatness { t, error })
     }
 }
+
+/// A trajectory as controllers read it: the desired sample at any time, computed once when
+/// the trajectory is constant.
+#[derive(Debug, Clone)]
+pub struct Desired {
+    trajectory: FlatTrajectory,
+    fixed: Option<FlatSample>,
+}
+
+impl Desired {
+    /// Wraps a validated trajectory of `p`.
+    pub fn new(p: &SystemParams, trajectory: &FlatTrajectory) -> Self {
+        let fixed = if trajectory.is_constant() { trajectory.sample(p, 0.0).ok() } else { None };
+        Self { trajectory: trajectory.clone(), fixed }
+    }
+    /// The trajectory.
+    pub fn trajectory(&self) -> &FlatTrajectory {
+        &self.trajectory
+    }
+    /// The desired sample at `t` (`None` where the flatness map is singular).
+    pub fn at(&self, p: &SystemParams, t: f64) -> Option<std::borrow::Cow<'_, FlatSample>> {
+        match &self.fixed {
+            Some(d) => Some(std::borrow::Cow::Borrowed(d)),
+            None => self.trajectory.sample(p, t).ok().map(std::borrow::Cow::Owned),
+        }
+    }
+}

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::scenario::FlightRecord;
@@ -47,6 +48,40 @@ struct Series<'a> {
     legend: bool,
 }
 
+/// Draws `series` (and an optional horizontal `limit`) into a chart with f64 axes.
+fn draw_lines<'a, Y>(
+    c: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<RangedCoordf64, Y>>,
+    series: &[Series],
+    log: bool,
+    limit: Option<(f64, f64)>,
+) -> PlotResult<()>
+where
+    Y: Ranged<ValueType = f64>,
+{
+    for s in series {
+        let points: Vec<(f64, f64)> =
+            s.t.iter().zip(s.y).map(|(t, y)| (*t, if log { y.max(LOG_FLOOR) } else { *y })).collect();
+        let drawn = c.draw_series(LineSeries::new(points, s.color.stroke_width(1)))?;
+        if s.legend {
+            let col = s.color;
+            drawn
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        }
+    }
+    if let Some((l, t_max)) = limit {
+        c.draw_series(LineSeries::new(vec![(0.0, l), (t_max, l)], BLACK.stroke_width(1)))?
+            .label("thrust limit")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 fn panel(
     area: &DrawingArea<SVGBackend, Shift>,
     title: &str,
@@ -60,48 +95,17 @@ fn panel(
         series.iter().flat_map(|s| s.y.iter().copied()).fold(limit.unwrap_or(0.0), f64::max).max(LOG_FLOOR * 10.0);
     let mut builder = ChartBuilder::on(area);
     let chart = builder.caption(title, ("sans-serif", 16)).margin(8).x_label_area_size(28).y_label_area_size(70);
-    let lines = |s: &Series| -> Vec<(f64, f64)> {
-        s.t.iter().zip(s.y).map(|(t, y)| (*t, if log { y.max(LOG_FLOOR) } else { *y })).collect()
-    };
     if log {
-        let y_min = series
-            .iter()
-            .flat_map(|s| s.y.iter().copied())
-            .filter(|y| *y > 0.0)
-            .fold(f64::INFINITY, f64::min)
-            .max(LOG_FLOOR);
+        let positive = series.iter().flat_map(|s| s.y.iter().copied()).filter(|y| *y > 0.0);
+        let y_min = positive.fold(f64::INFINITY, f64::min).max(LOG_FLOOR);
         let mut c = chart.build_cartesian_2d(0.0..t_max, (y_min.min(y_max / 10.0)..y_max * 2.0).log_scale())?;
         c.configure_mesh().x_desc("t [s]").y_desc(y_desc).y_label_formatter(&|v| format!("{v:.0e}")).draw()?;
-        for s in series {
-            let drawn = c.draw_series(LineSeries::new(lines(s), s.color.stroke_width(1)))?;
-            if s.legend {
-                let col = s.color;
-                drawn
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-            }
-        }
-        c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        draw_lines(&mut c, series, true, None)
     } else {
         let mut c = chart.build_cartesian_2d(0.0..t_max, 0.0..y_max * 1.1)?;
         c.configure_mesh().x_desc("t [s]").y_desc(y_desc).draw()?;
-        for s in series {
-            let drawn = c.draw_series(LineSeries::new(lines(s), s.color.stroke_width(1)))?;
-            if s.legend {
-                let col = s.color;
-                drawn
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-            }
-        }
-        if let Some(l) = limit {
-            c.draw_series(LineSeries::new(vec![(0.0, l), (t_max, l)], BLACK.stroke_width(1)))?
-                .label("thrust limit")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
-        }
-        c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        draw_lines(&mut c, series, false, limit.map(|l| (l, t_max)))
     }
-    Ok(())
 }
 
 /// The error figure: ‖x_0 − x_0d‖ and each quadrotor's position error; Ψ_q per link; Ψ_R per
@@ -135,7 +139,7 @@ pub fn errors_figure(records: &[&FlightRecord], path: &Path, title: &str) -> Plo
         }
         for (i, e) in r.psi_q.iter().enumerate() {
             psi_q.push(Series {
-                label: format!("{}", r.controller),
+                label: r.controller.to_string(),
                 color: shade(base, i, r.psi_q.len()),
                 t: &r.t,
                 y: e,
