@@ -25,6 +25,7 @@
 pub mod bench;
 pub mod config;
 pub mod control;
+pub mod estimate;
 pub mod export;
 pub mod flatness;
 pub mod linearize;

@@ -19,20 +19,25 @@ fn get3(v: &DVector<f64>, at: usize) -> Vector3<f64> {
 
 /// δx of `s` about `d` (definitions in [`Layout`]).
 pub fn error_state(p: &SystemParams, s: &State, d: &FlatSample) -> DVector<f64> {
+    error_from(p, s, &d.state())
+}
+
+/// δx of `s` about the reference state `r`.
+pub fn error_from(p: &SystemParams, s: &State, r: &State) -> DVector<f64> {
     let L = Layout::of(p);
     let mut e = DVector::zeros(L.nx());
     if L.base {
-        set3(&mut e, L.dx0(), &(s.x0 - d.x[0]));
-        set3(&mut e, L.dv0(), &(s.v0 - d.v[0]));
+        set3(&mut e, L.dx0(), &(s.x0 - r.x0));
+        set3(&mut e, L.dv0(), &(s.v0 - r.v0));
     }
     for i in 1..=p.n() {
-        set3(&mut e, L.xi(i), &d.q[i - 1].cross(&s.q[i - 1]));
-        set3(&mut e, L.dw(i), &(s.omega[i - 1] - d.omega[i - 1]));
+        set3(&mut e, L.xi(i), &r.q[i - 1].cross(&s.q[i - 1]));
+        set3(&mut e, L.dw(i), &(s.omega[i - 1] - r.omega[i - 1]));
     }
-    for (j, q) in d.quads.iter().enumerate() {
-        let E = q.R.transpose() * s.R[j];
+    for j in 0..p.n_q() {
+        let E = r.R[j].transpose() * s.R[j];
         set3(&mut e, L.eta(j), &(vee(&(E - E.transpose())) * 0.5));
-        set3(&mut e, L.dOmega(j), &(s.Omega[j] - q.Omega));
+        set3(&mut e, L.dOmega(j), &(s.Omega[j] - r.Omega[j]));
     }
     e
 }
@@ -40,18 +45,23 @@ pub fn error_state(p: &SystemParams, s: &State, d: &FlatSample) -> DVector<f64> 
 /// The state at error `e` about `d`: q_i = exp(ξ_i^×) q_id, R_j = R_jd exp(η_j^×), the rest
 /// added.
 pub fn retract(p: &SystemParams, d: &FlatSample, e: &DVector<f64>) -> State {
+    retract_from(p, &d.state(), e)
+}
+
+/// The state at error `e` about the reference state `r` (as [`retract`]).
+pub fn retract_from(p: &SystemParams, r: &State, e: &DVector<f64>) -> State {
     let L = Layout::of(p);
-    let mut s = d.state();
+    let mut s = r.clone();
     if L.base {
         s.x0 += get3(e, L.dx0());
         s.v0 += get3(e, L.dv0());
     }
     for i in 1..=p.n() {
-        s.q[i - 1] = so3::rotate(&get3(e, L.xi(i)), &d.q[i - 1]);
+        s.q[i - 1] = so3::rotate(&get3(e, L.xi(i)), &r.q[i - 1]);
         s.omega[i - 1] += get3(e, L.dw(i));
     }
     for j in 0..p.n_q() {
-        s.R[j] = d.quads[j].R * so3::exp(&get3(e, L.eta(j)));
+        s.R[j] = r.R[j] * so3::exp(&get3(e, L.eta(j)));
         s.Omega[j] += get3(e, L.dOmega(j));
     }
     s

@@ -8,10 +8,12 @@ pub mod analytic;
 pub mod error;
 mod layout;
 pub mod numeric;
+mod operating;
 pub mod reduced;
 
 pub use analytic::{Linearization, constraint_rate_check, linearize};
-pub use error::{error_state, retract};
+pub use error::{error_from, error_state, retract, retract_from};
 pub use layout::Layout;
 pub use numeric::numeric_jacobian;
-pub use reduced::{Reduced, pbh_margin, reduce};
+pub use operating::operating_point;
+pub use reduced::{Reduced, ZLayout, pbh_margin, reduce, reference_axis};

@@ -47,24 +47,53 @@ fn basis(q: &Vector3<f64>, q_dot: &Vector3<f64>, e: &Vector3<f64>) -> (Matrix3x2
     (Matrix3x2::from_columns(&[b1, b2]), Matrix3x2::from_columns(&[b1_dot, b2_dot]))
 }
 
-/// Reduced-coordinate offsets, in the order of [`Layout`] with 2 per link block.
-struct ZLayout {
+/// Reduced-coordinate offsets: [δx_0, ζ_1..ζ_n, δv_0, ϖ_1..ϖ_n, η_j…, δΩ_j…].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ZLayout {
     base: usize,
     n: usize,
+    n_q: usize,
 }
 
 impl ZLayout {
-    fn zeta(&self, i: usize) -> usize {
+    /// The reduced layout matching a full one.
+    pub fn of(l: &Layout) -> Self {
+        Self { base: if l.base { 3 } else { 0 }, n: l.n, n_q: l.n_q }
+    }
+    /// n_z.
+    pub fn nz(&self) -> usize {
+        2 * self.base + 4 * self.n + 6 * self.n_q
+    }
+    /// δx_0 (with a base).
+    pub fn dx0(&self) -> usize {
+        0
+    }
+    /// Whether δx_0, δv_0 exist.
+    pub fn has_base(&self) -> bool {
+        self.base == 3
+    }
+    /// ζ_i (2 entries), i ∈ {1..n}.
+    pub fn zeta(&self, i: usize) -> usize {
         self.base + 2 * (i - 1)
     }
-    fn dv0(&self) -> usize {
+    /// δv_0 (with a base).
+    pub fn dv0(&self) -> usize {
         self.base + 2 * self.n
     }
-    fn varpi(&self, i: usize) -> usize {
+    /// ϖ_i (2 entries).
+    pub fn varpi(&self, i: usize) -> usize {
         2 * self.base + 2 * self.n + 2 * (i - 1)
     }
     fn rest(&self) -> usize {
         2 * self.base + 4 * self.n
+    }
+    /// η_j.
+    pub fn eta(&self, j: usize) -> usize {
+        self.rest() + 3 * j
+    }
+    /// δΩ_j.
+    pub fn dOmega(&self, j: usize) -> usize {
+        self.rest() + 3 * self.n_q + 3 * j
     }
 }
 
@@ -73,7 +102,7 @@ impl ZLayout {
 pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>) -> Reduced {
     let L: Layout = lin.layout;
     let n = L.n;
-    let z = ZLayout { base: if L.base { 3 } else { 0 }, n };
+    let z = ZLayout::of(&L);
     let (nx, nz) = (L.nx(), L.nx() - 2 * n);
     let reference_axes: Vec<Vector3<f64>> = match axes {
         Some(a) => a.to_vec(),

@@ -3,5 +3,6 @@
 //! Owns nothing of the hose; knows no model type. Must not touch I/O, clocks or threads.
 
 pub mod jet;
+pub mod rng;
 pub mod so3;
 pub mod tridiagonal;

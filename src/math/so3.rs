@@ -64,10 +64,22 @@ pub fn dexp_inv_rk4(u: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     v - uv * 0.5 + u.cross(&uv) / 12.0
 }
 
-/// The logarithm SO(3) → so(3) as a rotation vector (angle in [0, π]).
+/// The logarithm SO(3) → so(3) as a rotation vector (angle in [0, π]). Accurate to
+/// round-off near the identity: θ = atan2(|w|, (tr R − 1)/2) with w = (R − Rᵀ)^∨/2 = sin θ·axis
+/// (an arccos of the trace would lose half the digits there).
 pub fn log(R: &Matrix3<f64>) -> Vector3<f64> {
-    let rot = Rotation3::from_matrix_unchecked(*R);
-    rot.scaled_axis()
+    let w = vee(R);
+    let s = w.norm();
+    let c = 0.5 * (R.trace() - 1.0);
+    let theta = s.atan2(c);
+    if theta < 1e-4 {
+        // θ/sin θ = 1 + θ²/6 + 7θ⁴/360.
+        w * (1.0 + theta * theta / 6.0 + 7.0 * theta.powi(4) / 360.0)
+    } else if theta < std::f64::consts::PI - 1e-3 {
+        w * (theta / s)
+    } else {
+        Rotation3::from_matrix_unchecked(*R).scaled_axis()
+    }
 }
 
 /// Unit quaternion (w, x, y, z) of a rotation matrix, with w ≥ 0.
@@ -127,9 +139,12 @@ mod tests {
 
     #[test]
     fn log_inverts_exp_and_quaternion_round_trips() {
+        for theta in [v(0.4, -0.9, 0.25), v(1e-7, -3e-8, 2e-7), v(2e-3, 1e-3, -5e-4), v(0.0, 3.1, 0.0)] {
+            let back = log(&exp(&theta));
+            assert!((back - theta).norm() <= 1e-13 * theta.norm().max(1e-3), "{theta:?}: {back:?}");
+        }
         let theta = v(0.4, -0.9, 0.25);
         let R = exp(&theta);
-        assert!((log(&R) - theta).norm() < 1e-13);
         let R2 = rotation_from_wxyz(quaternion_wxyz(&R)).unwrap();
         assert!((R - R2).norm() < 1e-14);
         assert!(rotation_from_wxyz([0.0; 4]).is_none());

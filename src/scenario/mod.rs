@@ -14,6 +14,7 @@ use crate::flatness::FlatTrajectory;
 use crate::model::{ChainDynamics, Inputs, State};
 use crate::sim::{RunOutcome, Sample, Sampling, run_sampled};
 
+pub mod sensors;
 mod summary;
 
 pub use summary::{Summary, summarize};

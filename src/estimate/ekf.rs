@@ -1,0 +1,275 @@
+//! A geometric error-state EKF for the whole team on R³ × (S²)ⁿ × SO(3)^{n_Q}.
+//!
+//! - Mean: the nonlinear model (RKMK4, tension-chain dynamics) under the commanded inputs.
+//! - Covariance: in the reduced tangent coordinates z of [`crate::linearize::reduce`]
+//!   (n_z = 6 + 4n + 6n_Q), so it stays well posed on the constraint manifold; propagated with
+//!   Φ = exp(A_r Δ) of the variation linearisation about the current estimate (re-linearised
+//!   at every update), plus white acceleration noise on δv_0, ϖ_i and δΩ_j.
+//! - Update: a batch of measurements with one time stamp; corrections applied through the
+//!   exponential maps (q ← exp(ξ^×) q, R ← R exp(η^×)); Joseph-form covariance.
+//! - Messy telemetry ([`super::buffer`]): late and out-of-order measurements roll back to a
+//!   checkpoint and re-propagate; gross errors are gated; divergence (mean NIS per degree of
+//!   freedom far above 1) resets the filter to the quasi-static estimate.
+#![allow(non_snake_case)]
+
+use nalgebra::{DMatrix, DVector, Vector3};
+
+use super::measurement::{Measurement, Rejection, SensorNoise};
+use crate::linearize::{ZLayout, linearize, operating_point, reduce, reference_axis, retract_from};
+use crate::model::{ChainDynamics, Inputs, Solve, State, SystemParams};
+use crate::sim::Rkmk4;
+
+/// Process noise: white accelerations driving the velocity-like coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessNoise {
+    /// On v_0 \[m/s² /√Hz\].
+    pub base: f64,
+    /// On each link rate ω_i (tangent components) \[rad/s² /√Hz\].
+    pub link: f64,
+    /// On body rates Ω_j \[rad/s² /√Hz\].
+    pub body: f64,
+}
+
+impl Default for ProcessNoise {
+    fn default() -> Self {
+        Self { base: 0.5, link: 2.0, body: 2.0 }
+    }
+}
+
+/// Filter settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EkfConfig {
+    /// Measurement noise.
+    pub noise: SensorNoise,
+    /// Process noise.
+    pub process: ProcessNoise,
+    /// Mean-propagation step \[s\].
+    pub step: f64,
+    /// Per-measurement innovation gate on NIS (χ²₃ at 99.99% ≈ 21.1).
+    pub gate: f64,
+    /// How long late measurements are still accepted \[s\].
+    pub window: f64,
+    /// A vehicle silent for this long is flagged \[s\].
+    pub silent_after: f64,
+    /// Divergence: mean NIS per degree of freedom over `divergence_count` updates above this.
+    pub divergence_nis: f64,
+    /// Updates averaged for the divergence test.
+    pub divergence_count: usize,
+    /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
+    /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
+    pub initial_sigma: [f64; 6],
+}
+
+impl Default for EkfConfig {
+    fn default() -> Self {
+        Self {
+            noise: SensorNoise::default(),
+            process: ProcessNoise::default(),
+            step: 1e-3,
+            gate: 21.1,
+            window: 0.5,
+            silent_after: 0.5,
+            divergence_nis: 25.0,
+            divergence_count: 10,
+            initial_sigma: [0.05, 0.35, 0.2, 1.0, 0.05, 0.2],
+        }
+    }
+}
+
+/// The filter's state at one time (mean, covariance in z, bases' reference axes).
+#[derive(Debug, Clone)]
+pub struct Belief {
+    /// Time \[s\].
+    pub t: f64,
+    /// Mean.
+    pub x: State,
+    /// Covariance in reduced coordinates.
+    pub P: DMatrix<f64>,
+    /// Reference axis of each link's tangent basis.
+    pub axes: Vec<Vector3<f64>>,
+}
+
+/// The initial covariance from per-block standard deviations.
+pub fn initial_covariance(p: &SystemParams, sigma: &[f64; 6]) -> DMatrix<f64> {
+    let z = ZLayout::of(&crate::linearize::Layout::of(p));
+    let mut d = DVector::zeros(z.nz());
+    let mut set = |at: usize, len: usize, s: f64| d.rows_mut(at, len).fill(s * s);
+    if z.has_base() {
+        set(z.dx0(), 3, sigma[0]);
+        set(z.dv0(), 3, sigma[2]);
+    }
+    for i in 1..=p.n() {
+        set(z.zeta(i), 2, sigma[1]);
+        set(z.varpi(i), 2, sigma[3]);
+    }
+    for j in 0..p.n_q() {
+        set(z.eta(j), 3, sigma[4]);
+        set(z.dOmega(j), 3, sigma[5]);
+    }
+    DMatrix::from_diagonal(&d)
+}
+
+/// exp(M) by scaling and squaring of a 6th-order Taylor polynomial (‖M/2^s‖₁ ≤ ½: relative
+/// truncation ≤ 3e-7 per factor, far below the process noise it is used with).
+pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
+    let norm = M.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm > 0.5 { (norm / 0.5).log2().ceil() as i32 } else { 0 };
+    let X = M / 2f64.powi(s);
+    let n = M.nrows();
+    let mut term = DMatrix::<f64>::identity(n, n);
+    let mut E = term.clone();
+    for k in 1..=6 {
+        term = &term * &X / k as f64;
+        E += &term;
+    }
+    for _ in 0..s {
+        E = &E * &E;
+    }
+    E
+}
+
+/// Propagates `b` to time `t` with inputs `inputs_at(t)` (piecewise constant). Returns
+/// `false` if the model became singular.
+pub fn propagate(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    b: &mut Belief,
+    t: f64,
+    inputs_at: &dyn Fn(f64) -> Inputs,
+    integrator: &mut Rkmk4<ChainDynamics>,
+) -> bool {
+    let dt_total = t - b.t;
+    if dt_total <= 0.0 {
+        return true;
+    }
+    // Covariance: linearise about the estimate at the start of the interval.
+    let u0 = inputs_at(b.t);
+    let Some(op) = operating_point(p, b.t, &b.x, &u0) else { return false };
+    let lin = linearize(p, &op);
+    let red = reduce(&lin, &op, Some(&b.axes));
+    let Phi = expm(&(&red.A * dt_total));
+    let mut P = &Phi * &b.P * Phi.transpose();
+    add_process_noise(p, cfg, &mut P, dt_total);
+    b.P = P;
+    // Mean: the nonlinear model.
+    let steps = (dt_total / cfg.step).ceil().max(1.0) as usize;
+    let h = dt_total / steps as f64;
+    for k in 0..steps {
+        let u = inputs_at(b.t + k as f64 * h);
+        if integrator.step(p, &mut b.x, &u, &[], h) == Solve::Singular || !b.x.is_finite() {
+            return false;
+        }
+    }
+    b.t = t;
+    true
+}
+
+fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt: f64) {
+    let z = ZLayout::of(&crate::linearize::Layout::of(p));
+    let mut add = |at: usize, len: usize, q: f64| {
+        for k in at..at + len {
+            P[(k, k)] += q * q * dt;
+        }
+    };
+    if z.has_base() {
+        add(z.dv0(), 3, cfg.process.base);
+    }
+    for i in 1..=p.n() {
+        add(z.varpi(i), 2, cfg.process.link);
+    }
+    for j in 0..p.n_q() {
+        add(z.dOmega(j), 3, cfg.process.body);
+    }
+}
+
+/// Outcome of a batch update.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UpdateReport {
+    /// Measurements used.
+    pub accepted: usize,
+    /// Measurements refused by the gate.
+    pub gated: Vec<Rejection>,
+    /// NIS of the accepted batch.
+    pub nis: f64,
+    /// Its degrees of freedom.
+    pub dof: usize,
+}
+
+/// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
+/// inputs `inputs` in force.
+pub fn update(p: &SystemParams, cfg: &EkfConfig, b: &mut Belief, batch: &[Measurement], inputs: &Inputs) -> Option<UpdateReport> {
+    let op = operating_point(p, b.t, &b.x, inputs)?;
+    let lin = linearize(p, &op);
+    let red = reduce(&lin, &op, Some(&b.axes));
+    let mut rows: Vec<(DVector<f64>, DMatrix<f64>, f64)> = Vec::with_capacity(batch.len());
+    let mut gated = Vec::new();
+    for m in batch {
+        let (r, H) = m.model(p, &op, &lin.A);
+        let Hz = H * &red.T;
+        let sigma = m.sigma(&cfg.noise);
+        let S = &Hz * &b.P * Hz.transpose() + DMatrix::identity(r.len(), r.len()) * (sigma * sigma);
+        let nis = S.clone().cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
+        if nis > cfg.gate * r.len() as f64 / 3.0 {
+            gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
+            continue;
+        }
+        rows.push((r, Hz, sigma));
+    }
+    let dof: usize = rows.iter().map(|(r, _, _)| r.len()).sum();
+    if dof == 0 {
+        return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0 });
+    }
+    let nz = b.P.nrows();
+    let mut r = DVector::zeros(dof);
+    let mut H = DMatrix::zeros(dof, nz);
+    let mut Rn = DVector::zeros(dof);
+    let mut at = 0;
+    for (ri, Hi, s) in &rows {
+        r.rows_mut(at, ri.len()).copy_from(ri);
+        H.rows_mut(at, ri.len()).copy_from(Hi);
+        Rn.rows_mut(at, ri.len()).fill(s * s);
+        at += ri.len();
+    }
+    let Rm = DMatrix::from_diagonal(&Rn);
+    let PHt = &b.P * H.transpose();
+    let S = &H * &PHt + &Rm;
+    let chol = S.cholesky()?;
+    let K = chol.solve(&PHt.transpose()).transpose();
+    let nis = (r.transpose() * chol.solve(&r))[(0, 0)];
+    let z = &K * &r;
+    let dx = &red.T * z;
+    b.x = retract_from(p, &b.x, &dx);
+    b.x.project_omega();
+    let I_KH = DMatrix::identity(nz, nz) - &K * &H;
+    let mut P = &I_KH * &b.P * I_KH.transpose() + &K * Rm * K.transpose();
+    let Pt = P.transpose();
+    P = (P + Pt) * 0.5;
+    b.P = P;
+    refresh_axes(p, b);
+    Some(UpdateReport { accepted: rows.len(), gated, nis, dof })
+}
+
+/// Re-picks a link's basis reference axis when the estimate's q_i comes too close to it, and
+/// rotates that link's covariance blocks into the new basis.
+fn refresh_axes(p: &SystemParams, b: &mut Belief) {
+    const MIN_SINE: f64 = 0.3;
+    let z = ZLayout::of(&crate::linearize::Layout::of(p));
+    for i in 1..=p.n() {
+        let q = b.x.q[i - 1];
+        if b.axes[i - 1].cross(&q).norm() >= MIN_SINE {
+            continue;
+        }
+        let basis = |e: &Vector3<f64>| {
+            let b1 = e.cross(&q).normalize();
+            nalgebra::Matrix3x2::from_columns(&[b1, q.cross(&b1)])
+        };
+        let new_axis = reference_axis(&q);
+        let rot = basis(&new_axis).transpose() * basis(&b.axes[i - 1]);
+        let mut J = DMatrix::<f64>::identity(z.nz(), z.nz());
+        for at in [z.zeta(i), z.varpi(i)] {
+            J.fixed_view_mut::<2, 2>(at, at).copy_from(&rot);
+        }
+        b.P = &J * &b.P * J.transpose();
+        b.axes[i - 1] = new_axis;
+    }
+}

@@ -1,0 +1,238 @@
+//! The hose-state estimator as the service uses it: a buffer in front of the EKF that takes
+//! measurements as they arrive (late, out of order, from vehicles at different rates), the
+//! commanded inputs, and answers with the estimate at any time.
+//!
+//! Late measurements within [`EkfConfig::window`] roll the filter back to the last checkpoint
+//! before them and replay everything after, in time order. Silent vehicles are flagged;
+//! divergence resets the filter to the quasi-static estimate (a defined outcome, counted).
+#![allow(non_snake_case)]
+
+use std::collections::VecDeque;
+
+use super::ekf::{Belief, EkfConfig, UpdateReport, initial_covariance, propagate, update};
+use super::measurement::{Measurement, Observation, Rejection};
+use super::quasi_static::quasi_static;
+use crate::linearize::reference_axis;
+use crate::model::{ChainDynamics, Inputs, State, SystemParams};
+use crate::sim::Rkmk4;
+
+/// Health of the estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Health {
+    /// Per quadrotor: no measurement for longer than `silent_after`.
+    pub silent: Vec<bool>,
+    /// Resets so far (divergence or a singular model).
+    pub resets: usize,
+    /// Measurements refused so far (not finite, invalid, too old, gated).
+    pub rejected: usize,
+    /// Mean NIS per degree of freedom over the recent updates.
+    pub mean_nis: f64,
+    /// Whether the last update window looked divergent (before a reset).
+    pub diverging: bool,
+}
+
+/// The buffered estimator.
+pub struct HoseFilter {
+    p: SystemParams,
+    cfg: EkfConfig,
+    committed: Belief,
+    checkpoints: VecDeque<Belief>,
+    log: VecDeque<Measurement>,
+    pending: Vec<Measurement>,
+    inputs: VecDeque<(f64, Inputs)>,
+    last_heard: Vec<f64>,
+    nis: VecDeque<f64>,
+    resets: usize,
+    rejected: usize,
+    integrator: Rkmk4<ChainDynamics>,
+    now: Belief,
+}
+
+impl HoseFilter {
+    /// A filter starting from `x0` at time `t0` with the configured initial covariance.
+    pub fn new(p: &SystemParams, cfg: EkfConfig, t0: f64, x0: State) -> Self {
+        let P = initial_covariance(p, &cfg.initial_sigma);
+        let axes = x0.q.iter().map(reference_axis).collect();
+        let b = Belief { t: t0, x: x0, P, axes };
+        Self {
+            p: p.clone(),
+            integrator: Rkmk4::new(p, ChainDynamics::new()),
+            committed: b.clone(),
+            checkpoints: VecDeque::from([b.clone()]),
+            log: VecDeque::new(),
+            pending: Vec::new(),
+            inputs: VecDeque::from([(t0, Inputs::zeros(p.n_q()))]),
+            last_heard: vec![t0; p.n_q()],
+            nis: VecDeque::new(),
+            resets: 0,
+            rejected: 0,
+            now: b,
+            cfg,
+        }
+    }
+
+    /// The committed belief (at the last processed measurement).
+    pub fn belief(&self) -> &Belief {
+        &self.committed
+    }
+
+    /// Records the inputs commanded from time `t` on.
+    pub fn set_inputs(&mut self, t: f64, inputs: &Inputs) {
+        self.inputs.push_back((t, inputs.clone()));
+    }
+
+    fn inputs_at(inputs: &VecDeque<(f64, Inputs)>, t: f64) -> Inputs {
+        let k = inputs.partition_point(|(s, _)| *s <= t);
+        inputs[k.saturating_sub(1)].1.clone()
+    }
+
+    /// Offers a measurement; it is used at the next [`Self::estimate`] that reaches its time.
+    pub fn push(&mut self, m: Measurement) -> Result<(), Rejection> {
+        if let Err(e) = m.validate(&self.p) {
+            self.rejected += 1;
+            return Err(e);
+        }
+        let oldest = self.checkpoints.front().map_or(self.committed.t, |c| c.t);
+        if m.t < oldest {
+            self.rejected += 1;
+            return Err(Rejection::TooOld { quad: m.quad, t: m.t, oldest });
+        }
+        self.last_heard[m.quad] = self.last_heard[m.quad].max(m.t);
+        if m.t < self.committed.t {
+            self.rollback(m.t);
+        }
+        let at = self.pending.partition_point(|x| x.t <= m.t);
+        self.pending.insert(at, m);
+        Ok(())
+    }
+
+    /// Restores the newest checkpoint before `t` and moves the log after it back to pending.
+    fn rollback(&mut self, t: f64) {
+        while self.checkpoints.len() > 1 && self.checkpoints.back().is_some_and(|c| c.t >= t) {
+            self.checkpoints.pop_back();
+        }
+        let base = self.checkpoints.back().expect("one checkpoint is always kept").clone();
+        while self.log.back().is_some_and(|m| m.t > base.t) {
+            let m = self.log.pop_back().expect("checked");
+            let at = self.pending.partition_point(|x| x.t <= m.t);
+            self.pending.insert(at, m);
+        }
+        self.committed = base.clone();
+        self.now = base;
+    }
+
+    /// Processes every pending measurement up to `t` and returns the estimate at `t`.
+    pub fn estimate(&mut self, t: f64) -> &State {
+        let ready = self.pending.partition_point(|m| m.t <= t);
+        let batch: Vec<Measurement> = self.pending.drain(..ready).collect();
+        let mut k = 0;
+        while k < batch.len() {
+            let stamp = batch[k].t;
+            let end = k + batch[k..].iter().take_while(|m| m.t == stamp).count();
+            self.process_group(&batch[k..end]);
+            k = end;
+        }
+        self.prune(t);
+        if self.now.t > t || self.now.t < self.committed.t {
+            self.now = self.committed.clone();
+        }
+        let inputs = &self.inputs;
+        // The prediction to `t` advances only the mean; its covariance is not needed here.
+        let steps = ((t - self.now.t) / self.cfg.step).ceil().max(0.0) as usize;
+        for s in 0..steps {
+            let h = (t - self.now.t) / (steps - s) as f64;
+            let u = Self::inputs_at(inputs, self.now.t);
+            if self.integrator.step(&self.p, &mut self.now.x, &u, &[], h) != crate::model::Solve::Solved || !self.now.x.is_finite() {
+                self.now = self.committed.clone();
+                break;
+            }
+            self.now.t += h;
+        }
+        &self.now.x
+    }
+
+    fn process_group(&mut self, group: &[Measurement]) {
+        let stamp = group[0].t;
+        let inputs = &self.inputs;
+        let ok = propagate(&self.p, &self.cfg, &mut self.committed, stamp, &|t| Self::inputs_at(inputs, t), &mut self.integrator);
+        let report = if ok { update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp)) } else { None };
+        match report {
+            Some(r) => self.account(r, group),
+            None => self.reset(stamp, group),
+        }
+        self.log.extend(group.iter().cloned());
+        self.checkpoints.push_back(self.committed.clone());
+        self.now = self.committed.clone();
+    }
+
+    fn account(&mut self, r: UpdateReport, group: &[Measurement]) {
+        self.rejected += r.gated.len();
+        if r.dof > 0 {
+            self.nis.push_back(r.nis / r.dof as f64);
+            if self.nis.len() > self.cfg.divergence_count {
+                self.nis.pop_front();
+            }
+        }
+        let all_gated = r.accepted == 0 && !r.gated.is_empty();
+        if self.diverging() || (all_gated && self.nis.len() >= self.cfg.divergence_count) {
+            self.reset(group[0].t, group);
+        }
+    }
+
+    fn diverging(&self) -> bool {
+        self.nis.len() >= self.cfg.divergence_count && self.mean_nis() > self.cfg.divergence_nis
+    }
+
+    fn mean_nis(&self) -> f64 {
+        if self.nis.is_empty() { 0.0 } else { self.nis.iter().sum::<f64>() / self.nis.len() as f64 }
+    }
+
+    /// Resets to the quasi-static estimate of the latest quadrotor positions and attitudes
+    /// (keeping the current estimate where they are missing), with the initial covariance.
+    fn reset(&mut self, t: f64, group: &[Measurement]) {
+        let points = self.committed.x.positions(&self.p);
+        let mut positions: Vec<_> = self.p.quads().iter().map(|q| points[q.index]).collect();
+        let mut attitudes = self.committed.x.R.clone();
+        for m in self.log.iter().chain(group) {
+            match &m.observation {
+                Observation::Position(x) => positions[m.quad] = *x,
+                Observation::Attitude(R) => attitudes[m.quad] = *R,
+                _ => {}
+            }
+        }
+        let x = quasi_static(&self.p, &positions, &attitudes).unwrap_or_else(|_| self.committed.x.clone());
+        self.committed = Belief {
+            t,
+            axes: x.q.iter().map(reference_axis).collect(),
+            x,
+            P: initial_covariance(&self.p, &self.cfg.initial_sigma),
+        };
+        self.nis.clear();
+        self.resets += 1;
+    }
+
+    fn prune(&mut self, t: f64) {
+        let horizon = t - self.cfg.window;
+        while self.checkpoints.len() > 1 && self.checkpoints[1].t <= horizon {
+            self.checkpoints.pop_front();
+        }
+        let oldest = self.checkpoints.front().map_or(t, |c| c.t);
+        while self.log.front().is_some_and(|m| m.t <= oldest) {
+            self.log.pop_front();
+        }
+        while self.inputs.len() > 1 && self.inputs[1].0 <= oldest {
+            self.inputs.pop_front();
+        }
+    }
+
+    /// Health at time `t`.
+    pub fn health(&self, t: f64) -> Health {
+        Health {
+            silent: self.last_heard.iter().map(|h| t - h > self.cfg.silent_after).collect(),
+            resets: self.resets,
+            rejected: self.rejected,
+            mean_nis: self.mean_nis(),
+            diverging: self.diverging(),
+        }
+    }
+}

@@ -1,0 +1,16 @@
+//! Estimating the hose's state from vehicle telemetry: measurement models, a geometric
+//! error-state EKF, the buffered filter that handles late and missing data, and the
+//! quasi-static estimate.
+//!
+//! Depends on `linearize`, `flatness`, `model`, `sim` (the integrator), `math`; must not touch
+//! I/O, clocks or threads: time stamps are arguments.
+
+pub mod ekf;
+pub mod filter;
+pub mod measurement;
+pub mod quasi_static;
+
+pub use ekf::{Belief, EkfConfig, ProcessNoise};
+pub use filter::{Health, HoseFilter};
+pub use measurement::{Measurement, Observation, Rejection, SensorNoise};
+pub use quasi_static::quasi_static;

@@ -1,0 +1,161 @@
+//! The hose-state estimator on simulated telemetry: convergence from a wrong hose, faults.
+#![allow(non_snake_case)]
+
+mod common;
+
+use nalgebra::Vector3;
+use skyhose::config::Scenario;
+use skyhose::control::{Controller, Lqr};
+use skyhose::estimate::{EkfConfig, HoseFilter};
+use skyhose::model::{ChainDynamics, Inputs, Solve, State};
+use skyhose::scenario::sensors::{Telemetry, TelemetryConfig};
+use skyhose::sim::Rkmk4;
+
+/// Angle between the true and estimated link directions, degrees.
+fn angles(truth: &State, est: &State) -> Vec<f64> {
+    truth.q.iter().zip(&est.q).map(|(a, b)| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()).collect()
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// Every link rotated by `angle` about a horizontal axis perpendicular to it.
+fn wrong_hose(s: &State, angle: f64) -> State {
+    let mut w = s.clone();
+    for (i, q) in w.q.iter_mut().enumerate() {
+        let axis = q.cross(&Vector3::new(0.3 * (i as f64).cos(), 1.0, 0.2)).normalize();
+        *q = skyhose::math::so3::rotate(&(axis * angle), q);
+    }
+    w.omega.iter_mut().for_each(|o| *o = Vector3::zeros());
+    w.project_omega();
+    w
+}
+
+struct Run {
+    t: Vec<f64>,
+    rms: Vec<f64>,
+    max: Vec<f64>,
+}
+
+/// Flies the scenario with LQR on the true state; the filter watches the telemetry.
+fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f64) -> Run {
+    let p = &sc.system;
+    let traj = sc.trajectory.clone().unwrap();
+    let mut lqr = Lqr::new(p, &traj, &sc.control.lqr, sc.control.limits.clone(), |_| {}).unwrap();
+    let mut truth = sc.initial.clone();
+    let mut filter = HoseFilter::new(p, cfg, 0.0, wrong_hose(&truth, 0.3));
+    let mut tel = Telemetry::new(p, telemetry);
+    let mut integ = Rkmk4::new(p, ChainDynamics::new());
+    let mut u = Inputs::zeros(p.n_q());
+    let dt = 1e-3;
+    let mut run = Run { t: vec![], rms: vec![], max: vec![] };
+    for k in 0..(duration / dt).round() as usize {
+        let t = k as f64 * dt;
+        lqr.control(t, &truth, &mut u);
+        filter.set_inputs(t, &u);
+        tel.sample(p, t, &truth, &u);
+        for m in tel.deliver(t) {
+            let _ = filter.push(m);
+        }
+        if k % 10 == 0 {
+            let est = filter.estimate(t).clone();
+            let a = angles(&truth, &est);
+            run.t.push(t);
+            run.rms.push(rms(&a));
+            run.max.push(a.iter().copied().fold(0.0, f64::max));
+        }
+        assert_eq!(integ.step(p, &mut truth, &u, &[], dt), Solve::Solved);
+    }
+    run
+}
+
+fn at(run: &Run, t: f64) -> (f64, f64) {
+    let k = run.t.iter().position(|s| *s >= t - 1e-9).unwrap();
+    (run.rms[k], run.max[k])
+}
+
+fn first_below(run: &Run, bound: f64) -> f64 {
+    // The time after which the RMS stays below `bound`.
+    let last_above = run.rms.iter().rposition(|r| *r >= bound);
+    last_above.map_or(0.0, |k| run.t[(k + 1).min(run.t.len() - 1)])
+}
+
+#[test]
+fn the_filter_finds_a_wrong_hose_within_seconds() {
+    for name in ["setpoint-2quad", "trajectory-2quad"] {
+        let sc = common::scenario(name);
+        let run = watch(&sc, TelemetryConfig::default(), EkfConfig::default(), 4.0);
+        let (r15, _) = at(&run, 1.5);
+        let (r3, m3) = at(&run, 3.0);
+        eprintln!(
+            "{name}: RMS link angle error {:.2} deg at 0, {r15:.2} at 1.5 s, {r3:.2} at 3 s (max link {m3:.2}); below 2 deg from {:.2} s, below 1 deg from {:.2} s",
+            run.rms[0],
+            first_below(&run, 2.0),
+            first_below(&run, 1.0)
+        );
+        assert!(first_below(&run, 2.0) <= 1.5, "{name}");
+        assert!(first_below(&run, 1.0) <= 3.0, "{name}");
+        assert!(m3 <= 2.0, "{name}: worst link {m3} deg at 3 s");
+    }
+}
+
+#[test]
+#[ignore]
+fn tune() {
+    let sc = common::scenario("setpoint-2quad");
+    for (b, l, w) in [(0.5, 2.0, 2.0), (0.2, 0.5, 0.5), (0.1, 0.2, 0.2), (0.05, 0.05, 0.1), (0.5, 0.2, 2.0)] {
+        let mut cfg = EkfConfig::default();
+        cfg.process = skyhose::estimate::ProcessNoise { base: b, link: l, body: w };
+        let run = watch(&sc, TelemetryConfig::default(), cfg, 4.0);
+        let pts: Vec<String> = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 3.9].iter().map(|t| format!("{:.2}", at(&run, *t).0)).collect();
+        eprintln!("process ({b}, {l}, {w}): rms {}", pts.join(" "));
+    }
+}
+
+#[test]
+fn measurement_jacobians_match_finite_differences() {
+    use skyhose::estimate::{Measurement, Observation};
+    use skyhose::linearize::{linearize, operating_point, reduce, retract_from};
+    let sc = common::scenario("setpoint-3quad");
+    let p = &sc.system;
+    let mut x = sc.initial.clone();
+    let mut rng = common::Rng::new(8);
+    for w in x.omega.iter_mut() {
+        *w = rng.vector(1.0);
+    }
+    x.project_omega();
+    x.Omega[1] = rng.vector(0.5);
+    let u = Inputs { f: vec![14.0, 12.0, 13.5], M: vec![rng.vector(0.01), rng.vector(0.01), rng.vector(0.01)] };
+    let op = operating_point(p, 0.0, &x, &u).unwrap();
+    let lin = linearize(p, &op);
+    let T = reduce(&lin, &op, None).T;
+    let kinds = [
+        Observation::Position(Vector3::zeros()),
+        Observation::Velocity(Vector3::zeros()),
+        Observation::Attitude(x.R[1]),
+        Observation::BodyRates(Vector3::zeros()),
+        Observation::SpecificForce(Vector3::zeros()),
+        Observation::Marker { link: 3, fraction: 0.4, position: Vector3::zeros() },
+        Observation::LoadCell { link: 6, tension: 0.0 },
+    ];
+    for obs in kinds {
+        let m = Measurement { t: 0.0, quad: 1, observation: obs.clone() };
+        let (_, H) = m.model(p, &op, &lin.A);
+        let Hz = &H * &T;
+        let h = 1e-6;
+        let mut worst = 0.0_f64;
+        for c in 0..T.ncols() {
+            let dx = T.column(c).into_owned();
+            let r = |s: f64| {
+                let xs = retract_from(p, &x, &(&dx * s));
+                let ops = operating_point(p, 0.0, &xs, &u).unwrap();
+                m.model(p, &ops, &linearize(p, &ops).A).0
+            };
+            let fd = -(r(h) - r(-h)) / (2.0 * h);
+            worst = worst.max((fd - Hz.column(c)).norm() / (1.0 + Hz.column(c).norm()));
+        }
+        eprintln!("{obs:?}: relative Jacobian error {worst:.2e}");
+        assert!(worst < 1e-5, "{obs:?}: {worst:e}");
+    }
+}
