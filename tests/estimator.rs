@@ -36,6 +36,18 @@ struct Run {
     t: Vec<f64>,
     rms: Vec<f64>,
     max: Vec<f64>,
+    /// NEES / n_z of the committed belief.
+    nees: Vec<f64>,
+    per_link: Vec<Vec<f64>>,
+}
+
+fn nees(p: &skyhose::model::SystemParams, truth_at: &State, b: &skyhose::estimate::Belief, u: &Inputs) -> f64 {
+    use skyhose::linearize::{error_from, linearize, operating_point, reduce};
+    let op = operating_point(p, b.t, &b.x, u).unwrap();
+    let red = reduce(&linearize(p, &op), &op, Some(&b.axes));
+    let z = &red.T_pinv * error_from(p, truth_at, &b.x);
+    let chol = b.P.clone().cholesky().unwrap();
+    (z.transpose() * chol.solve(&z))[(0, 0)] / z.len() as f64
 }
 
 /// Flies the scenario with LQR on the true state; the filter watches the telemetry.
@@ -49,7 +61,8 @@ fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f6
     let mut integ = Rkmk4::new(p, ChainDynamics::new());
     let mut u = Inputs::zeros(p.n_q());
     let dt = 1e-3;
-    let mut run = Run { t: vec![], rms: vec![], max: vec![] };
+    let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![] };
+    let mut history: std::collections::VecDeque<(f64, State)> = std::collections::VecDeque::new();
     for k in 0..(duration / dt).round() as usize {
         let t = k as f64 * dt;
         lqr.control(t, &truth, &mut u);
@@ -58,12 +71,20 @@ fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f6
         for m in tel.deliver(t) {
             let _ = filter.push(m);
         }
+        history.push_back((t, truth.clone()));
+        while history.len() > 200 {
+            history.pop_front();
+        }
         if k % 10 == 0 {
             let est = filter.estimate(t).clone();
             let a = angles(&truth, &est);
             run.t.push(t);
             run.rms.push(rms(&a));
             run.max.push(a.iter().copied().fold(0.0, f64::max));
+            run.per_link.push(a);
+            let b = filter.belief();
+            let then = history.iter().find(|(s, _)| (s - b.t).abs() < 5e-4).map(|x| x.1.clone());
+            run.nees.push(then.map_or(f64::NAN, |x| nees(p, &x, b, &u)));
         }
         assert_eq!(integ.step(p, &mut truth, &u, &[], dt), Solve::Solved);
     }
@@ -110,6 +131,13 @@ fn tune() {
         let run = watch(&sc, TelemetryConfig::default(), cfg, 4.0);
         let pts: Vec<String> = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 3.9].iter().map(|t| format!("{:.2}", at(&run, *t).0)).collect();
         eprintln!("process ({b}, {l}, {w}): rms {}", pts.join(" "));
+        let ne: Vec<String> = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 3.9].iter().map(|t| {
+            let k = run.t.iter().position(|s| *s >= t - 1e-9).unwrap();
+            format!("{:.2}", run.nees[k])
+        }).collect();
+        eprintln!("   nees/nz {}", ne.join(" "));
+        let k = run.t.iter().position(|s| *s >= 3.0 - 1e-9).unwrap();
+        eprintln!("   per link at 3 s: {:?}", run.per_link[k].iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>());
     }
 }
 

@@ -32,7 +32,7 @@ pub struct ProcessNoise {
 
 impl Default for ProcessNoise {
     fn default() -> Self {
-        Self { base: 0.5, link: 2.0, body: 2.0 }
+        Self { base: 0.1, link: 0.2, body: 0.2 }
     }
 }
 
