@@ -39,6 +39,8 @@ struct Run {
     /// NEES / n_z of the committed belief.
     nees: Vec<f64>,
     per_link: Vec<Vec<f64>>,
+    /// (NIS, dof) of every update.
+    nis: Vec<(f64, usize)>,
 }
 
 fn nees(p: &skyhose::model::SystemParams, truth_at: &State, b: &skyhose::estimate::Belief, u: &Inputs) -> f64 {
@@ -50,18 +52,39 @@ fn nees(p: &skyhose::model::SystemParams, truth_at: &State, b: &skyhose::estimat
     (z.transpose() * chol.solve(&z))[(0, 0)] / z.len() as f64
 }
 
-/// Flies the scenario with LQR on the true state; the filter watches the telemetry.
+/// An initial estimate whose error is drawn from the filter's own prior N(0, P0) (seeded).
+fn sampled_estimate(p: &skyhose::model::SystemParams, truth: &State, cfg: &EkfConfig, seed: u64) -> State {
+    use skyhose::linearize::{linearize, operating_point, reduce, retract_from};
+    let u = Inputs { f: vec![13.0; p.n_q()], M: vec![Vector3::zeros(); p.n_q()] };
+    let op = operating_point(p, 0.0, truth, &u).unwrap();
+    let T = reduce(&linearize(p, &op), &op, None).T;
+    let L = skyhose::estimate::ekf::initial_covariance(p, &cfg.initial_sigma).cholesky().unwrap().l();
+    let mut rng = skyhose::math::rng::Rng::new(seed);
+    let n = nalgebra::DVector::from_fn(L.nrows(), |_, _| rng.normal());
+    let mut x = retract_from(p, truth, &(&T * (L * n)));
+    x.project_omega();
+    x
+}
+
+/// Flies the scenario with LQR on the true state; the filter watches the telemetry, starting
+/// from the hose every link 0.3 rad off.
 fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f64) -> Run {
+    let start = wrong_hose(&sc.initial, 0.3);
+    watch_from(sc, telemetry, cfg, duration, start)
+}
+
+fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f64, start: State) -> Run {
     let p = &sc.system;
     let traj = sc.trajectory.clone().unwrap();
     let mut lqr = Lqr::new(p, &traj, &sc.control.lqr, sc.control.limits.clone(), |_| {}).unwrap();
     let mut truth = sc.initial.clone();
-    let mut filter = HoseFilter::new(p, cfg, 0.0, wrong_hose(&truth, 0.3));
+    let mut filter = HoseFilter::new(p, cfg, 0.0, start);
     let mut tel = Telemetry::new(p, telemetry);
     let mut integ = Rkmk4::new(p, ChainDynamics::new());
     let mut u = Inputs::zeros(p.n_q());
     let dt = 1e-3;
-    let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![] };
+    let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![], nis: vec![] };
+    let mut last_nis_t = f64::NEG_INFINITY;
     let mut history: std::collections::VecDeque<(f64, State)> = std::collections::VecDeque::new();
     for k in 0..(duration / dt).round() as usize {
         let t = k as f64 * dt;
@@ -85,6 +108,12 @@ fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f6
             let b = filter.belief();
             let then = history.iter().find(|(s, _)| (s - b.t).abs() < 5e-4).map(|x| x.1.clone());
             run.nees.push(then.map_or(f64::NAN, |x| nees(p, &x, b, &u)));
+        }
+        if let Some((tu, nis, dof)) = filter.last_update() {
+            if tu > last_nis_t {
+                last_nis_t = tu;
+                run.nis.push((nis, dof));
+            }
         }
         assert_eq!(integ.step(p, &mut truth, &u, &[], dt), Solve::Solved);
     }
@@ -118,26 +147,6 @@ fn the_filter_finds_a_wrong_hose_within_seconds() {
         assert!(first_below(&run, 2.0) <= 1.5, "{name}");
         assert!(first_below(&run, 1.0) <= 3.0, "{name}");
         assert!(m3 <= 2.0, "{name}: worst link {m3} deg at 3 s");
-    }
-}
-
-#[test]
-#[ignore]
-fn tune() {
-    let sc = common::scenario("setpoint-2quad");
-    for (b, l, w) in [(0.5, 2.0, 2.0), (0.2, 0.5, 0.5), (0.1, 0.2, 0.2), (0.05, 0.05, 0.1), (0.5, 0.2, 2.0)] {
-        let mut cfg = EkfConfig::default();
-        cfg.process = skyhose::estimate::ProcessNoise { base: b, link: l, body: w };
-        let run = watch(&sc, TelemetryConfig::default(), cfg, 4.0);
-        let pts: Vec<String> = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 3.9].iter().map(|t| format!("{:.2}", at(&run, *t).0)).collect();
-        eprintln!("process ({b}, {l}, {w}): rms {}", pts.join(" "));
-        let ne: Vec<String> = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 3.9].iter().map(|t| {
-            let k = run.t.iter().position(|s| *s >= t - 1e-9).unwrap();
-            format!("{:.2}", run.nees[k])
-        }).collect();
-        eprintln!("   nees/nz {}", ne.join(" "));
-        let k = run.t.iter().position(|s| *s >= 3.0 - 1e-9).unwrap();
-        eprintln!("   per link at 3 s: {:?}", run.per_link[k].iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>());
     }
 }
 
@@ -186,4 +195,78 @@ fn measurement_jacobians_match_finite_differences() {
         eprintln!("{obs:?}: relative Jacobian error {worst:.2e}");
         assert!(worst < 1e-5, "{obs:?}: {worst:e}");
     }
+}
+
+/// χ² quantile by the Wilson–Hilferty approximation.
+fn chi2_quantile(p: f64, k: usize) -> f64 {
+    let z = if p > 0.5 { 1.959964 } else { -1.959964 };
+    let k = k as f64;
+    k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3)
+}
+
+#[test]
+fn the_filter_is_consistent_over_twenty_seeds() {
+    let sc = common::scenario("setpoint-2quad");
+    let nz = 6 + 4 * 10 + 12;
+    let (lo, hi) = (chi2_quantile(0.025, nz) / nz as f64, chi2_quantile(0.975, nz) / nz as f64);
+    let (mut nees_in, mut nees_all, mut nis_in, mut nis_all) = (0usize, 0usize, 0usize, 0usize);
+    for seed in 0..20 {
+        let telemetry = TelemetryConfig { seed: 1000 + seed, ..TelemetryConfig::default() };
+        // Monte Carlo consistency: the initial error is drawn from the filter's own prior,
+        // here a moderate one (0.3 × the default: link angles 5°, link rates 0.09 rad/s).
+        let mut cfg = EkfConfig::default();
+        cfg.initial_sigma.iter_mut().for_each(|s| *s *= 0.3);
+        let start = sampled_estimate(&sc.system, &sc.initial, &cfg, 5000 + seed);
+        let run = watch_from(&sc, telemetry, cfg, 3.0, start);
+        if seed < 3 {
+            let bins: Vec<String> = (0..6)
+                .map(|b| {
+                    let v: Vec<f64> = run
+                        .t
+                        .iter()
+                        .zip(&run.nees)
+                        .filter(|(t, _)| **t >= b as f64 * 0.5 && **t < (b + 1) as f64 * 0.5)
+                        .map(|x| *x.1)
+                        .collect();
+                    format!("{:.2}", v.iter().sum::<f64>() / v.len().max(1) as f64)
+                })
+                .collect();
+            eprintln!("seed {seed}: mean NEES/nz per 0.5 s: {}", bins.join(" "));
+        }
+        for v in run.nees.iter().filter(|v| v.is_finite()) {
+            nees_all += 1;
+            nees_in += usize::from(*v >= lo && *v <= hi);
+        }
+        for (nis, dof) in &run.nis {
+            nis_all += 1;
+            nis_in += usize::from(*nis >= chi2_quantile(0.025, *dof) && *nis <= chi2_quantile(0.975, *dof));
+        }
+    }
+    let (fe, fi) = (nees_in as f64 / nees_all as f64, nis_in as f64 / nis_all as f64);
+    eprintln!(
+        "20 seeds, setpoint-2quad, 3 s: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates",
+        100.0 * fe,
+        100.0 * fi
+    );
+    assert!(fe > 0.5 && fi > 0.8, "NEES {fe}, NIS {fi}");
+}
+
+#[test]
+fn accelerometer_noise_and_absence_degrade_the_estimate() {
+    use skyhose::scenario::sensors::SensorSet;
+    let sc = common::scenario("setpoint-2quad");
+    let mut rows = Vec::new();
+    for (label, sigma, accel) in [("0.1", 0.1, true), ("0.3", 0.3, true), ("1.0", 1.0, true), ("none", 0.1, false)] {
+        let mut telemetry = TelemetryConfig::default();
+        telemetry.noise.specific_force = sigma;
+        telemetry.sensors = SensorSet { specific_force: accel, ..SensorSet::default() };
+        let mut cfg = EkfConfig::default();
+        cfg.noise.specific_force = sigma;
+        let run = watch(&sc, telemetry, cfg, 4.0);
+        let (r15, r3) = (at(&run, 1.5).0, at(&run, 3.0).0);
+        eprintln!("accelerometer sigma {label} m/s^2: RMS link angle error {r15:.2} deg at 1.5 s, {r3:.2} deg at 3 s");
+        rows.push(r3);
+    }
+    assert!(rows[0] < rows[3], "the accelerometer must help: {rows:?}");
+    assert!(rows[0] <= rows[2] * 1.05, "noisier accelerometer should not help: {rows:?}");
 }

@@ -71,7 +71,7 @@ impl Default for EkfConfig {
             silent_after: 0.5,
             divergence_nis: 25.0,
             divergence_count: 10,
-            initial_sigma: [0.05, 0.35, 0.2, 1.0, 0.05, 0.2],
+            initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }
     }
 }
@@ -195,50 +195,96 @@ pub struct UpdateReport {
     pub dof: usize,
 }
 
-/// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
-/// inputs `inputs` in force.
-pub fn update(p: &SystemParams, cfg: &EkfConfig, b: &mut Belief, batch: &[Measurement], inputs: &Inputs) -> Option<UpdateReport> {
-    let op = operating_point(p, b.t, &b.x, inputs)?;
+/// Stacked residual, Jacobian in full coordinates δx, and noise variances of `batch` at
+/// state `x`, and the reduction T at `x`.
+type Stacked = (DVector<f64>, DMatrix<f64>, DVector<f64>, DMatrix<f64>);
+
+fn stack(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    b: &Belief,
+    x: &State,
+    batch: &[&Measurement],
+    inputs: &Inputs,
+) -> Option<Stacked> {
+    let op = operating_point(p, b.t, x, inputs)?;
     let lin = linearize(p, &op);
     let red = reduce(&lin, &op, Some(&b.axes));
-    let mut rows: Vec<(DVector<f64>, DMatrix<f64>, f64)> = Vec::with_capacity(batch.len());
-    let mut gated = Vec::new();
+    let dof: usize = batch.iter().map(|m| m.dim()).sum();
+    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, lin.A.nrows()), DVector::zeros(dof));
+    let mut at = 0;
     for m in batch {
-        let (r, H) = m.model(p, &op, &lin.A);
-        let Hz = H * &red.T;
-        let sigma = m.sigma(&cfg.noise);
-        let S = &Hz * &b.P * Hz.transpose() + DMatrix::identity(r.len(), r.len()) * (sigma * sigma);
-        let nis = S.clone().cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
-        if nis > cfg.gate * r.len() as f64 / 3.0 {
-            gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
-            continue;
-        }
-        rows.push((r, Hz, sigma));
+        let (ri, Hi) = m.model(p, &op, &lin.A);
+        let d = ri.len();
+        r.rows_mut(at, d).copy_from(&ri);
+        H.rows_mut(at, d).copy_from(&Hi);
+        Rn.rows_mut(at, d).fill(m.sigma(&cfg.noise).powi(2));
+        at += d;
     }
-    let dof: usize = rows.iter().map(|(r, _, _)| r.len()).sum();
+    Some((r, H, Rn, red.T))
+}
+
+/// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
+/// inputs `inputs` in force. Each measurement is first gated on its own NIS; the accepted ones
+/// form one batch. When the batch is far from its prediction (NIS per degree of freedom above
+/// [`ITERATE_ABOVE`]) the update is iterated Gauss–Newton style (IEKF), re-linearising the
+/// measurement models at the corrected state, which keeps large initial errors from making
+/// the filter overconfident.
+pub fn update(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    b: &mut Belief,
+    batch: &[Measurement],
+    inputs: &Inputs,
+) -> Option<UpdateReport> {
+    let mut gated = Vec::new();
+    let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
+    let (r_all, H_full, R_all, T) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
+    let H_all = H_full * &T;
+    let mut at = 0;
+    for m in batch {
+        let d = m.dim();
+        let (r, H) = (r_all.rows(at, d).into_owned(), H_all.rows(at, d).into_owned());
+        at += d;
+        let S = &H * &b.P * H.transpose() + DMatrix::from_diagonal(&R_all.rows(at - d, d).into_owned());
+        let nis = S.cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
+        if nis > cfg.gate * d as f64 / 3.0 {
+            gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
+        } else {
+            accepted.push(m);
+        }
+    }
+    let dof: usize = accepted.iter().map(|m| m.dim()).sum();
     if dof == 0 {
         return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0 });
     }
     let nz = b.P.nrows();
-    let mut r = DVector::zeros(dof);
-    let mut H = DMatrix::zeros(dof, nz);
-    let mut Rn = DVector::zeros(dof);
-    let mut at = 0;
-    for (ri, Hi, s) in &rows {
-        r.rows_mut(at, ri.len()).copy_from(ri);
-        H.rows_mut(at, ri.len()).copy_from(Hi);
-        Rn.rows_mut(at, ri.len()).fill(s * s);
-        at += ri.len();
-    }
+    let prior = b.x.clone();
+    let (mut r, H_full, Rn, T) = stack(p, cfg, b, &prior, &accepted, inputs)?;
+    // Jacobians stay in the prior's tangent coordinates z (δx = T z about the prior).
+    let mut H = H_full * &T;
     let Rm = DMatrix::from_diagonal(&Rn);
-    let PHt = &b.P * H.transpose();
-    let S = &H * &PHt + &Rm;
-    let chol = S.cholesky()?;
-    let K = chol.solve(&PHt.transpose()).transpose();
-    let nis = (r.transpose() * chol.solve(&r))[(0, 0)];
-    let z = &K * &r;
-    let dx = &red.T * z;
-    b.x = retract_from(p, &b.x, &dx);
+    let mut z = DVector::zeros(nz);
+    let mut nis = f64::NAN;
+    let mut K = DMatrix::zeros(nz, dof);
+    for iteration in 0..=MAX_ITERATIONS {
+        let PHt = &b.P * H.transpose();
+        let chol = (&H * &PHt + &Rm).cholesky()?;
+        K = chol.solve(&PHt.transpose()).transpose();
+        // Gauss–Newton: z ← K (r(x_i) + H_i z_i); the first pass is the plain EKF.
+        let innovation = &r + &H * &z;
+        if iteration == 0 {
+            nis = (r.transpose() * chol.solve(&r))[(0, 0)];
+        }
+        z = &K * innovation;
+        if iteration == MAX_ITERATIONS || nis / (dof as f64) < ITERATE_ABOVE {
+            break;
+        }
+        let xi = retract_from(p, &prior, &(&T * &z));
+        let Some((ri, Hi, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
+        (r, H) = (ri, Hi * &T);
+    }
+    b.x = retract_from(p, &prior, &(&T * &z));
     b.x.project_omega();
     let I_KH = DMatrix::identity(nz, nz) - &K * &H;
     let mut P = &I_KH * &b.P * I_KH.transpose() + &K * Rm * K.transpose();
@@ -246,8 +292,13 @@ pub fn update(p: &SystemParams, cfg: &EkfConfig, b: &mut Belief, batch: &[Measur
     P = (P + Pt) * 0.5;
     b.P = P;
     refresh_axes(p, b);
-    Some(UpdateReport { accepted: rows.len(), gated, nis, dof })
+    Some(UpdateReport { accepted: accepted.len(), gated, nis, dof })
 }
+
+/// Batch NIS per degree of freedom above which the update is iterated.
+pub const ITERATE_ABOVE: f64 = 2.0;
+/// Extra Gauss–Newton iterations at most.
+const MAX_ITERATIONS: usize = 3;
 
 /// Re-picks a link's basis reference axis when the estimate's q_i comes too close to it, and
 /// rotates that link's covariance blocks into the new basis.

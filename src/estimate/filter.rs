@@ -16,6 +16,10 @@ use crate::linearize::reference_axis;
 use crate::model::{ChainDynamics, Inputs, State, SystemParams};
 use crate::sim::Rkmk4;
 
+/// Divergence when more than 1 in this many recent measurements fail the gate (a healthy
+/// filter gates about 1 in 10⁴ at the default χ² threshold).
+const GATED_FRACTION_DENOMINATOR: usize = 10;
+
 /// Health of the estimate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Health {
@@ -42,6 +46,9 @@ pub struct HoseFilter {
     inputs: VecDeque<(f64, Inputs)>,
     last_heard: Vec<f64>,
     nis: VecDeque<f64>,
+    /// Per recent update: (measurements gated, measurements offered).
+    gating: VecDeque<(usize, usize)>,
+    last_update: Option<(f64, f64, usize)>,
     resets: usize,
     rejected: usize,
     integrator: Rkmk4<ChainDynamics>,
@@ -64,6 +71,8 @@ impl HoseFilter {
             inputs: VecDeque::from([(t0, Inputs::zeros(p.n_q()))]),
             last_heard: vec![t0; p.n_q()],
             nis: VecDeque::new(),
+            gating: VecDeque::new(),
+            last_update: None,
             resets: 0,
             rejected: 0,
             now: b,
@@ -142,7 +151,9 @@ impl HoseFilter {
         for s in 0..steps {
             let h = (t - self.now.t) / (steps - s) as f64;
             let u = Self::inputs_at(inputs, self.now.t);
-            if self.integrator.step(&self.p, &mut self.now.x, &u, &[], h) != crate::model::Solve::Solved || !self.now.x.is_finite() {
+            if self.integrator.step(&self.p, &mut self.now.x, &u, &[], h) != crate::model::Solve::Solved
+                || !self.now.x.is_finite()
+            {
                 self.now = self.committed.clone();
                 break;
             }
@@ -154,8 +165,19 @@ impl HoseFilter {
     fn process_group(&mut self, group: &[Measurement]) {
         let stamp = group[0].t;
         let inputs = &self.inputs;
-        let ok = propagate(&self.p, &self.cfg, &mut self.committed, stamp, &|t| Self::inputs_at(inputs, t), &mut self.integrator);
-        let report = if ok { update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp)) } else { None };
+        let ok = propagate(
+            &self.p,
+            &self.cfg,
+            &mut self.committed,
+            stamp,
+            &|t| Self::inputs_at(inputs, t),
+            &mut self.integrator,
+        );
+        let report = if ok {
+            update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp))
+        } else {
+            None
+        };
         match report {
             Some(r) => self.account(r, group),
             None => self.reset(stamp, group),
@@ -168,19 +190,30 @@ impl HoseFilter {
     fn account(&mut self, r: UpdateReport, group: &[Measurement]) {
         self.rejected += r.gated.len();
         if r.dof > 0 {
+            self.last_update = Some((group[0].t, r.nis, r.dof));
             self.nis.push_back(r.nis / r.dof as f64);
             if self.nis.len() > self.cfg.divergence_count {
                 self.nis.pop_front();
             }
         }
-        let all_gated = r.accepted == 0 && !r.gated.is_empty();
-        if self.diverging() || (all_gated && self.nis.len() >= self.cfg.divergence_count) {
+        self.gating.push_back((r.gated.len(), r.gated.len() + r.accepted));
+        if self.gating.len() > self.cfg.divergence_count {
+            self.gating.pop_front();
+        }
+        if self.diverging() {
             self.reset(group[0].t, group);
         }
     }
 
+    /// Divergence: over the recent updates, either the accepted innovations are far larger
+    /// than their covariance says, or most measurements fail the gate (the filter no longer
+    /// recognises the vehicles it is watching).
     fn diverging(&self) -> bool {
-        self.nis.len() >= self.cfg.divergence_count && self.mean_nis() > self.cfg.divergence_nis
+        let n = self.cfg.divergence_count;
+        let nis_high = self.nis.len() >= n && self.mean_nis() > self.cfg.divergence_nis;
+        let (gated, offered) = self.gating.iter().fold((0, 0), |(g, o), (a, b)| (g + a, o + b));
+        let mostly_gated = self.gating.len() >= n && gated * GATED_FRACTION_DENOMINATOR > offered;
+        nis_high || mostly_gated
     }
 
     fn mean_nis(&self) -> f64 {
@@ -208,6 +241,7 @@ impl HoseFilter {
             P: initial_covariance(&self.p, &self.cfg.initial_sigma),
         };
         self.nis.clear();
+        self.gating.clear();
         self.resets += 1;
     }
 
@@ -223,6 +257,11 @@ impl HoseFilter {
         while self.inputs.len() > 1 && self.inputs[1].0 <= oldest {
             self.inputs.pop_front();
         }
+    }
+
+    /// (time, NIS, degrees of freedom) of the last update that used any measurement.
+    pub fn last_update(&self) -> Option<(f64, f64, usize)> {
+        self.last_update
     }
 
     /// Health at time `t`.

@@ -138,18 +138,27 @@ impl Measurement {
         let finite3 = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite());
         let ok = t.is_finite()
             && match &self.observation {
-                Observation::Position(v) | Observation::Velocity(v) | Observation::BodyRates(v) | Observation::SpecificForce(v) => finite3(v),
+                Observation::Position(v)
+                | Observation::Velocity(v)
+                | Observation::BodyRates(v)
+                | Observation::SpecificForce(v) => finite3(v),
                 Observation::Attitude(R) => R.iter().all(|c| c.is_finite()) && so3::orthogonality_error(R) < 1e-6,
                 Observation::Marker { link, fraction, position } => {
                     if *link == 0 || *link > p.n() {
-                        return Err(Rejection::Invalid { quad, reason: format!("marker on link {link}: links are 1..={}", p.n()) });
+                        return Err(Rejection::Invalid {
+                            quad,
+                            reason: format!("marker on link {link}: links are 1..={}", p.n()),
+                        });
                     }
                     fraction.is_finite() && finite3(position)
                 }
                 Observation::LoadCell { link, tension } => {
                     let k = p.quads()[quad].index;
                     if *link != k && *link != k + 1 || *link == 0 || *link > p.n() {
-                        return Err(Rejection::Invalid { quad, reason: format!("load cell on link {link} does not touch point {k}") });
+                        return Err(Rejection::Invalid {
+                            quad,
+                            reason: format!("load cell on link {link} does not touch point {k}"),
+                        });
                     }
                     tension.is_finite()
                 }
@@ -260,7 +269,13 @@ fn point_velocity_jacobian(p: &SystemParams, op: &FlatSample, L: &Layout, k: usi
 /// ∂a_k/∂δx, with q̈_i = ω̇_i × q_i − |ω_i|² q_i:
 /// δa_k = δv̇_0 + Σ_{i ≤ k} l_i (−q̂^× δω̇_i + ω̇̂^× δq_i − 2 q̂ ω̂ᵀ δω_i − |ω̂|² δq_i), δq_i = −q̂^× ξ_i,
 /// with δv̇_0 and δω̇_i the rows of A.
-fn point_acceleration_jacobian(p: &SystemParams, op: &FlatSample, A: &DMatrix<f64>, L: &Layout, k: usize) -> DMatrix<f64> {
+fn point_acceleration_jacobian(
+    p: &SystemParams,
+    op: &FlatSample,
+    A: &DMatrix<f64>,
+    L: &Layout,
+    k: usize,
+) -> DMatrix<f64> {
     let mut H = DMatrix::zeros(3, L.nx());
     if L.base {
         H += A.rows(L.dv0(), 3);
@@ -281,7 +296,14 @@ fn point_acceleration_jacobian(p: &SystemParams, op: &FlatSample, A: &DMatrix<f6
 /// ∂τ_i/∂δx for the link next to a quadrotor, from the balance of the point after it:
 /// T_i = T_{i+1} + u_i − m̄_i a_i (T_{n+1} = 0), τ_i = T_i · q_i, evaluated for the last link
 /// (i = n) or the first (i = 1, T_1 = m̄_0 a_0 − u_0 + ...) through a_i's Jacobian.
-fn tension_jacobian(p: &SystemParams, op: &FlatSample, A: &DMatrix<f64>, L: &Layout, link: usize, H: &mut DMatrix<f64>) {
+fn tension_jacobian(
+    p: &SystemParams,
+    op: &FlatSample,
+    A: &DMatrix<f64>,
+    L: &Layout,
+    link: usize,
+    H: &mut DMatrix<f64>,
+) {
     // Sum the point balances beyond the link: T_i = Σ_{k ≥ i} (u_k − m̄_k a_k). The forces u_k
     // depend on the state only through quadrotor attitudes (thrust directions).
     let n = p.n();

@@ -15,7 +15,11 @@ pub fn yaw_of(R: &Matrix3<f64>) -> f64 {
 
 /// The quasi-static state for quadrotor `positions` and `attitudes` (order of
 /// [`SystemParams::quads`]): the equilibrium's shape, at rest, with the given attitudes.
-pub fn quasi_static(p: &SystemParams, positions: &[Vector3<f64>], attitudes: &[Matrix3<f64>]) -> Result<State, EquilibriumError> {
+pub fn quasi_static(
+    p: &SystemParams,
+    positions: &[Vector3<f64>],
+    attitudes: &[Matrix3<f64>],
+) -> Result<State, EquilibriumError> {
     let yaws: Vec<f64> = attitudes.iter().map(yaw_of).collect();
     let eq = Equilibrium::from_positions(p, positions, &yaws)?;
     let mut s = eq.state(p);

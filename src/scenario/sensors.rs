@@ -8,7 +8,9 @@ use nalgebra::Vector3;
 
 use crate::estimate::{Measurement, Observation, SensorNoise};
 use crate::math::{rng::Rng, so3};
-use crate::model::{Accelerations, ChainDynamics, Dynamics, Inputs, State, SystemParams, point_accelerations, point_forces};
+use crate::model::{
+    Accelerations, ChainDynamics, Dynamics, Inputs, State, SystemParams, point_accelerations, point_forces,
+};
 
 /// Which measurements each vehicle sends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +52,14 @@ pub struct TelemetryConfig {
 
 impl Default for TelemetryConfig {
     fn default() -> Self {
-        Self { rate: 50.0, latency: 0.02, loss: 0.0, noise: SensorNoise::default(), sensors: SensorSet::default(), seed: 1 }
+        Self {
+            rate: 50.0,
+            latency: 0.02,
+            loss: 0.0,
+            noise: SensorNoise::default(),
+            sensors: SensorSet::default(),
+            seed: 1,
+        }
     }
 }
 
