@@ -101,7 +101,7 @@ fn lqr_tracks_the_paper_trajectory() {
 fn lqr_stays_bounded_with_a_heavier_longer_hose_than_modelled() {
     use skyhose::config::Scenario;
     use skyhose::config::schema::ControllerKind;
-    use skyhose::scenario::{build_controller, fly, summarize};
+    use skyhose::scenario::{EstimatorKind, StateSource, build_controller, fly, summarize};
     for name in common::SHIPPED {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/scenarios/{name}.toml"));
         let text =
@@ -109,7 +109,8 @@ fn lqr_stays_bounded_with_a_heavier_longer_hose_than_modelled() {
         let sc = Scenario::from_toml(&text).unwrap();
         assert!((sc.plant.hose_length() - 1.1 * sc.system.hose_length()).abs() < 1e-12);
         let mut c = build_controller(&sc, ControllerKind::Lqr, |_| {}).unwrap();
-        let record = fly(&sc, c.as_mut(), 10, &[], |_| {}).unwrap();
+        let mut truth = StateSource::new(&sc, EstimatorKind::Truth, Default::default());
+        let record = fly(&sc, c.as_mut(), &mut truth, 10, &[], |_| {}).unwrap();
         let s = summarize(&record);
         // Bounded: over the last 2 s the error has settled to an offset (no integral action
         // compensates the unmodelled weight) rather than growing.

@@ -11,8 +11,9 @@ use clap::ValueEnum;
 use super::progress::LazyProgress;
 use skyhose::config::Scenario;
 use skyhose::config::schema::ControllerKind;
+use skyhose::estimate::EkfConfig;
 use skyhose::model::{ChainDynamics, DenseDynamics, Dynamics, SystemParams};
-use skyhose::scenario::{FlightRecord, build_controller, fly, summarize};
+use skyhose::scenario::{EstimatorKind, FlightRecord, StateSource, build_controller, fly, summarize};
 use skyhose::sim::{Accuracy, RunOutcome, Sample, run_open_loop};
 use skyhose::trace::TraceWriter;
 
@@ -32,6 +33,17 @@ pub enum ControllerArg {
     OpenLoop,
     /// Constant inputs (the equilibrium's thrusts or `[open_loop]`), no trajectory.
     Constant,
+}
+
+/// What the controller is fed.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
+pub enum EstimatorArg {
+    /// The simulator's true state.
+    Truth,
+    /// The EKF on simulated telemetry (`[sensors]`).
+    Ekf,
+    /// The quasi-static shape of the measured formation.
+    QuasiStatic,
 }
 
 /// Equations of motion to integrate in constant-input runs.
@@ -73,6 +85,12 @@ pub struct SimArgs {
     /// times, wall time).
     #[arg(long)]
     pub summary: Option<PathBuf>,
+    /// The state the controller uses: truth, or an estimate from simulated telemetry.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Truth)]
+    pub estimator: EstimatorArg,
+    /// Seed of the simulated sensor noise [default: the scenario's sensors.seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Equations of motion for `--controller constant`.
     #[arg(long, value_enum, default_value_t = Formulation::Chain)]
     pub dynamics: Formulation,
@@ -102,6 +120,9 @@ fn apply_overrides(sc: &mut Scenario, args: &SimArgs) -> Result<()> {
     }
     if args.reference {
         sc.run.accuracy = Accuracy::Reference;
+    }
+    if let Some(seed) = args.seed {
+        sc.telemetry.seed = seed;
     }
     Ok(())
 }
@@ -224,7 +245,13 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
         let every = gcd(sc.run.sample_every, RECORD_EVERY);
         let trace_stride = sc.run.sample_every / every;
         let mut calls = 0usize;
-        let record = fly(sc, controller.as_mut(), every, &snapshots, |s| {
+        let kind = match args.estimator {
+            EstimatorArg::Truth => EstimatorKind::Truth,
+            EstimatorArg::Ekf => EstimatorKind::Ekf,
+            EstimatorArg::QuasiStatic => EstimatorKind::QuasiStatic,
+        };
+        let mut source = StateSource::new(sc, kind, EkfConfig::default());
+        let record = fly(sc, controller.as_mut(), &mut source, every, &snapshots, |s| {
             if calls % trace_stride == 0 {
                 write_sample(&mut writer, &mut io_error, p, s);
             }

@@ -72,3 +72,35 @@ pub(super) fn plant(spec: &SystemSpec, f: &PlantFile) -> Result<SystemParams, Co
     s.lengths.iter_mut().for_each(|l| *l *= length);
     Ok(SystemParams::new(s)?)
 }
+
+/// Validates `[sensors]` into the telemetry settings of simulated runs.
+pub(super) fn telemetry(
+    f: &super::schema::SensorsFile,
+) -> Result<crate::scenario::sensors::TelemetryConfig, ConfigError> {
+    use crate::scenario::sensors::{SensorSet, TelemetryConfig};
+    let d = TelemetryConfig::default();
+    let nonneg = |field: &str, v: Option<f64>, default: f64| -> Result<f64, ConfigError> {
+        let v = v.unwrap_or(default);
+        if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(invalid(field, v, "must be finite and >= 0")) }
+    };
+    let loss = nonneg("sensors.loss", f.loss, d.loss)?;
+    if loss >= 1.0 {
+        return Err(invalid("sensors.loss", loss, "must be < 1"));
+    }
+    let mut noise = d.noise;
+    noise.position = nonneg("sensors.position_sigma", f.position_sigma, noise.position)?;
+    noise.velocity = nonneg("sensors.velocity_sigma", f.velocity_sigma, noise.velocity)?;
+    noise.attitude =
+        nonneg("sensors.attitude_sigma_deg", f.attitude_sigma_deg, noise.attitude.to_degrees())?.to_radians();
+    noise.body_rates =
+        nonneg("sensors.body_rate_sigma_deg", f.body_rate_sigma_deg, noise.body_rates.to_degrees())?.to_radians();
+    noise.specific_force = nonneg("sensors.specific_force_sigma", f.specific_force_sigma, noise.specific_force)?;
+    Ok(TelemetryConfig {
+        rate: positive("sensors.rate", f.rate, d.rate)?,
+        latency: nonneg("sensors.latency", f.latency, d.latency)?,
+        loss,
+        noise,
+        sensors: SensorSet { specific_force: f.accelerometer.unwrap_or(true), ..SensorSet::default() },
+        seed: f.seed.unwrap_or(d.seed),
+    })
+}

@@ -82,6 +82,8 @@ pub struct Scenario {
     pub control: ControlSettings,
     /// The simulated plant (the system itself unless `[plant]` says otherwise).
     pub plant: SystemParams,
+    /// Simulated telemetry for runs on an estimate.
+    pub telemetry: crate::scenario::sensors::TelemetryConfig,
 }
 
 impl Scenario {
@@ -134,6 +136,7 @@ impl Scenario {
         let run = run_settings(&file)?;
         let control = control::settings(&file.control, &system, run.dt)?;
         let plant = control::plant(&spec, &file.plant)?;
+        let telemetry = control::telemetry(&file.sensors)?;
         Ok(Self {
             name: file.name,
             description: file.description,
@@ -145,6 +148,7 @@ impl Scenario {
             run,
             control,
             plant,
+            telemetry,
         })
     }
 }

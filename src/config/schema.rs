@@ -54,6 +54,9 @@ pub struct ScenarioFile {
     /// Plant mismatch.
     #[serde(default)]
     pub plant: PlantFile,
+    /// Simulated telemetry.
+    #[serde(default)]
+    pub sensors: SensorsFile,
 }
 
 fn default_gravity() -> f64 {
@@ -417,4 +420,30 @@ pub struct PlantFile {
     pub hose_mass_scale: Option<f64>,
     /// Every link length × this, default 1.
     pub link_length_scale: Option<f64>,
+}
+
+/// `[sensors]`: simulated telemetry (defaults of the estimation issue).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsFile {
+    /// Samples per second per vehicle, default 50.
+    pub rate: Option<f64>,
+    /// Delivery delay \[s\], default 0.02.
+    pub latency: Option<f64>,
+    /// Probability a message is lost, default 0.
+    pub loss: Option<f64>,
+    /// Position σ \[m\], default 0.01.
+    pub position_sigma: Option<f64>,
+    /// Velocity σ \[m/s\], default 0.02.
+    pub velocity_sigma: Option<f64>,
+    /// Attitude σ \[deg\], default 0.5.
+    pub attitude_sigma_deg: Option<f64>,
+    /// Body-rate σ \[deg/s\], default 1.
+    pub body_rate_sigma_deg: Option<f64>,
+    /// Accelerometer σ \[m/s²\], default 0.1.
+    pub specific_force_sigma: Option<f64>,
+    /// Whether the accelerometer is used, default true.
+    pub accelerometer: Option<bool>,
+    /// Noise seed, default 1.
+    pub seed: Option<u64>,
 }

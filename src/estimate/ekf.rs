@@ -55,6 +55,11 @@ pub struct EkfConfig {
     pub divergence_nis: f64,
     /// Updates averaged for the divergence test.
     pub divergence_count: usize,
+    /// After a start or reset, for this long the filter is converging: no divergence test,
+    /// and the gate is widened by `grace_gate_factor` \[s\].
+    pub grace: f64,
+    /// Gate multiplier during the grace period.
+    pub grace_gate_factor: f64,
     /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
     /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
     pub initial_sigma: [f64; 6],
@@ -71,6 +76,8 @@ impl Default for EkfConfig {
             silent_after: 0.5,
             divergence_nis: 25.0,
             divergence_count: 10,
+            grace: 1.0,
+            grace_gate_factor: 10.0,
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }
     }
@@ -225,7 +232,8 @@ fn stack(
 }
 
 /// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
-/// inputs `inputs` in force. Each measurement is first gated on its own NIS; the accepted ones
+/// inputs `inputs` in force. Each measurement is first gated on its own NIS (χ² threshold
+/// `gate` per 3 degrees of freedom); the accepted ones
 /// form one batch. When the batch is far from its prediction (NIS per degree of freedom above
 /// [`ITERATE_ABOVE`]) the update is iterated Gauss–Newton style (IEKF), re-linearising the
 /// measurement models at the corrected state, which keeps large initial errors from making
@@ -236,6 +244,7 @@ pub fn update(
     b: &mut Belief,
     batch: &[Measurement],
     inputs: &Inputs,
+    gate: f64,
 ) -> Option<UpdateReport> {
     let mut gated = Vec::new();
     let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
@@ -248,7 +257,7 @@ pub fn update(
         at += d;
         let S = &H * &b.P * H.transpose() + DMatrix::from_diagonal(&R_all.rows(at - d, d).into_owned());
         let nis = S.cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
-        if nis > cfg.gate * d as f64 / 3.0 {
+        if nis > gate * d as f64 / 3.0 {
             gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
         } else {
             accepted.push(m);

@@ -4,7 +4,8 @@
 //!
 //! Late measurements within [`EkfConfig::window`] roll the filter back to the last checkpoint
 //! before them and replay everything after, in time order. Silent vehicles are flagged;
-//! divergence resets the filter to the quasi-static estimate (a defined outcome, counted).
+//! divergence resets the filter (re-anchored on the measured formation, or the quasi-static
+//! estimate when the shape no longer fits it), a defined and counted outcome.
 #![allow(non_snake_case)]
 
 use std::collections::VecDeque;
@@ -19,6 +20,10 @@ use crate::sim::Rkmk4;
 /// Divergence when more than 1 in this many recent measurements fail the gate (a healthy
 /// filter gates about 1 in 10⁴ at the default χ² threshold).
 const GATED_FRACTION_DENOMINATOR: usize = 10;
+
+/// A reset keeps the estimated shape, translated, if the measured quadrotors are then all
+/// within this of it \[m\].
+const REANCHOR_TOLERANCE: f64 = 0.05;
 
 /// Health of the estimate.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,6 +55,8 @@ pub struct HoseFilter {
     gating: VecDeque<(usize, usize)>,
     last_update: Option<(f64, f64, usize)>,
     resets: usize,
+    /// Time of the start or of the last reset.
+    since: f64,
     rejected: usize,
     integrator: Rkmk4<ChainDynamics>,
     now: Belief,
@@ -74,6 +81,7 @@ impl HoseFilter {
             gating: VecDeque::new(),
             last_update: None,
             resets: 0,
+            since: t0,
             rejected: 0,
             now: b,
             cfg,
@@ -173,8 +181,10 @@ impl HoseFilter {
             &|t| Self::inputs_at(inputs, t),
             &mut self.integrator,
         );
+        let converging = stamp - self.since < self.cfg.grace;
+        let gate = if converging { self.cfg.gate * self.cfg.grace_gate_factor } else { self.cfg.gate };
         let report = if ok {
-            update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp))
+            update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp), gate)
         } else {
             None
         };
@@ -200,7 +210,7 @@ impl HoseFilter {
         if self.gating.len() > self.cfg.divergence_count {
             self.gating.pop_front();
         }
-        if self.diverging() {
+        if group[0].t - self.since >= self.cfg.grace && self.diverging() {
             self.reset(group[0].t, group);
         }
     }
@@ -220,11 +230,14 @@ impl HoseFilter {
         if self.nis.is_empty() { 0.0 } else { self.nis.iter().sum::<f64>() / self.nis.len() as f64 }
     }
 
-    /// Resets to the quasi-static estimate of the latest quadrotor positions and attitudes
-    /// (keeping the current estimate where they are missing), with the initial covariance.
+    /// Resets after divergence: the estimate is re-anchored on the latest measured quadrotor
+    /// positions (translated so that they match, shape and rates kept) when that explains
+    /// them to [`REANCHOR_TOLERANCE`]; otherwise it becomes the quasi-static estimate of those
+    /// positions and attitudes. Either way the covariance returns to its initial value.
     fn reset(&mut self, t: f64, group: &[Measurement]) {
         let points = self.committed.x.positions(&self.p);
-        let mut positions: Vec<_> = self.p.quads().iter().map(|q| points[q.index]).collect();
+        let estimated: Vec<_> = self.p.quads().iter().map(|q| points[q.index]).collect();
+        let mut positions = estimated.clone();
         let mut attitudes = self.committed.x.R.clone();
         for m in self.log.iter().chain(group) {
             match &m.observation {
@@ -233,7 +246,16 @@ impl HoseFilter {
                 _ => {}
             }
         }
-        let x = quasi_static(&self.p, &positions, &attitudes).unwrap_or_else(|_| self.committed.x.clone());
+        let shift = positions.iter().zip(&estimated).map(|(a, b)| a - b).sum::<nalgebra::Vector3<f64>>()
+            / positions.len() as f64;
+        let misfit = positions.iter().zip(&estimated).map(|(a, b)| (a - b - shift).norm()).fold(0.0, f64::max);
+        let x = if misfit <= REANCHOR_TOLERANCE {
+            let mut x = self.committed.x.clone();
+            x.x0 += shift;
+            x
+        } else {
+            quasi_static(&self.p, &positions, &attitudes).unwrap_or_else(|_| self.committed.x.clone())
+        };
         self.committed = Belief {
             t,
             axes: x.q.iter().map(reference_axis).collect(),
@@ -243,6 +265,7 @@ impl HoseFilter {
         self.nis.clear();
         self.gating.clear();
         self.resets += 1;
+        self.since = t;
     }
 
     fn prune(&mut self, t: f64) {
@@ -257,6 +280,12 @@ impl HoseFilter {
         while self.inputs.len() > 1 && self.inputs[1].0 <= oldest {
             self.inputs.pop_front();
         }
+    }
+
+    /// Whether the filter is past its grace period (converging since the start or the last
+    /// reset) at time `t`.
+    pub fn settled(&self, t: f64) -> bool {
+        t - self.since >= self.cfg.grace
     }
 
     /// (time, NIS, degrees of freedom) of the last update that used any measurement.

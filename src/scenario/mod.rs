@@ -14,8 +14,11 @@ use crate::flatness::FlatTrajectory;
 use crate::model::{ChainDynamics, Inputs, State};
 use crate::sim::{RunOutcome, Sample, Sampling, run_sampled};
 
+mod estimation;
 pub mod sensors;
 mod summary;
+
+pub use estimation::{EstimatorKind, StateSource, link_sigma_deg as estimation_sigma};
 
 pub use summary::{Summary, summarize};
 
@@ -64,6 +67,14 @@ pub struct FlightRecord {
     pub max_thrust: Vec<f64>,
     /// Hose snapshots.
     pub snapshots: Vec<Snapshot>,
+    /// What the controller was fed.
+    pub estimator: EstimatorKind,
+    /// RMS over links of the angle between true and estimated q_i \[deg\].
+    pub estimate_link_rms: Vec<f64>,
+    /// Largest such angle \[deg\].
+    pub estimate_link_max: Vec<f64>,
+    /// ‖x̂_0 − x_0‖ \[m\].
+    pub estimate_x0_error: Vec<f64>,
     /// How the run ended.
     pub outcome: RunOutcome,
 }
@@ -94,7 +105,7 @@ struct Recorder<'a> {
 }
 
 impl Recorder<'_> {
-    fn observe(&mut self, t: f64, s: &State, u: &Inputs) {
+    fn observe(&mut self, t: f64, s: &State, u: &Inputs, estimate: &State) {
         let (p, plant) = (&self.sc.system, &self.sc.plant);
         let Ok(d) = self.traj.sample(p, t) else { return };
         let x = s.positions(plant);
@@ -109,6 +120,11 @@ impl Recorder<'_> {
         for i in 0..p.n() {
             r.psi_q[i].push(1.0 - d.q[i].dot(&s.q[i]));
         }
+        let angles: Vec<f64> =
+            s.q.iter().zip(&estimate.q).map(|(a, b)| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()).collect();
+        r.estimate_link_rms.push((angles.iter().map(|a| a * a).sum::<f64>() / angles.len() as f64).sqrt());
+        r.estimate_link_max.push(angles.iter().copied().fold(0.0, f64::max));
+        r.estimate_x0_error.push((estimate.x0 - s.x0).norm());
         if let Some(&next) = self.snapshot_times.first() {
             if t + 1e-9 >= next {
                 self.snapshot_times.remove(0);
@@ -125,6 +141,7 @@ impl Recorder<'_> {
 pub fn fly(
     sc: &Scenario,
     controller: &mut dyn Controller,
+    source: &mut StateSource,
     sample_every: usize,
     snapshot_times: &[f64],
     mut on_sample: impl FnMut(&Sample),
@@ -142,6 +159,10 @@ pub fn fly(
         thrust: vec![vec![]; nq],
         max_thrust: sc.control.limits.max_thrust.clone(),
         snapshots: vec![],
+        estimator: source.kind(),
+        estimate_link_rms: vec![],
+        estimate_link_max: vec![],
+        estimate_x0_error: vec![],
         outcome: RunOutcome::Completed { steps: 0 },
     };
     let mut rec = Recorder { sc, traj, record, snapshot_times: snapshot_times.to_vec() };
@@ -151,8 +172,20 @@ pub fn fly(
     let mut settings = sc.run;
     settings.sample_every = sample_every.max(1);
     let command = std::cell::RefCell::new(last);
+    let source = std::cell::RefCell::new(source);
+    // Until the estimate can be trusted, every vehicle holds its position with the hose's
+    // desired force fed forward (the paper's ff baseline, which needs only the vehicles' own,
+    // directly measured, states).
+    let mut warmup = Baseline::new(&sc.system, traj, sc.control.ff, sc.control.limits.clone());
     let mut law = |t: f64, s: &State, out: &mut Inputs| {
-        controller.control(t, s, out);
+        let mut src = source.borrow_mut();
+        let estimate = src.observe(sc, t, s).clone();
+        if src.trusted(t) {
+            controller.control(t, &estimate, out);
+        } else {
+            warmup.control(t, &estimate, out);
+        }
+        src.command(sc, t, s, out);
         command.borrow_mut().clone_from(out);
     };
     let every = ((1.0 / (sc.control.rate * sc.run.dt)).round() as usize).max(1);
@@ -165,7 +198,7 @@ pub fn fly(
         &[],
         &settings,
         |s| {
-            rec.observe(s.t, s.state, &command.borrow());
+            rec.observe(s.t, s.state, &command.borrow(), source.borrow().last());
             on_sample(s);
         },
     );

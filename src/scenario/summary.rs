@@ -51,6 +51,14 @@ pub struct Summary {
     pub max_thrust: Vec<f64>,
     /// Fraction of samples with some thrust at its limit.
     pub saturated_fraction: f64,
+    /// What the controller was fed: "truth", "ekf" or "quasi-static".
+    pub estimator: String,
+    /// RMS link-angle estimation error at the end \[deg\].
+    pub final_estimate_link_rms: f64,
+    /// Its largest value after the first second \[deg\].
+    pub peak_estimate_link_rms_after_1s: f64,
+    /// ‖x̂_0 − x_0‖ at the end \[m\].
+    pub final_estimate_x0_error: f64,
     /// Wall time of the flight \[s\] (set by the caller that owns a clock).
     pub wall_time: Option<f64>,
     /// Wall time of the controller design (Riccati) \[s\].
@@ -104,6 +112,18 @@ pub fn summarize(r: &FlightRecord) -> Summary {
         peak_thrust: r.thrust.iter().map(|s| s.iter().copied().fold(0.0, f64::max)).collect(),
         max_thrust: r.max_thrust.clone(),
         saturated_fraction: if n > 0 { saturated as f64 / n as f64 } else { 0.0 },
+        estimator: match r.estimator {
+            super::EstimatorKind::Truth => "truth",
+            super::EstimatorKind::Ekf => "ekf",
+            super::EstimatorKind::QuasiStatic => "quasi-static",
+        }
+        .into(),
+        final_estimate_link_rms: r.estimate_link_rms.last().copied().unwrap_or(0.0),
+        peak_estimate_link_rms_after_1s: (0..n)
+            .filter(|&k| r.t[k] >= 1.0)
+            .map(|k| r.estimate_link_rms[k])
+            .fold(0.0, f64::max),
+        final_estimate_x0_error: r.estimate_x0_error.last().copied().unwrap_or(0.0),
         wall_time: None,
         design_time: None,
     }
