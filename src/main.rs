@@ -49,6 +49,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Which directions of the hose state a sensor set can see (observability Gramian).
+    Observability {
+        /// Scenario TOML file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Horizon of the Gramian [s].
+        #[arg(long, default_value_t = 2.0)]
+        horizon: f64,
+    },
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
@@ -89,6 +98,7 @@ fn main() -> ExitCode {
         Command::Equilibrium { scenario } => cli::inspect::equilibrium(&scenario),
         Command::Plan { scenario, times, out } => cli::inspect::plan(&scenario, times.as_deref(), &out),
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
+        Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {

@@ -99,3 +99,39 @@ pub fn simtime_table(ns: &[usize], mut progress: impl FnMut(usize)) -> Vec<Simti
         })
         .collect()
 }
+
+/// Cost of one EKF cycle on setpoint-2quad (n = 10, n_Q = 2): propagate 20 ms, then update
+/// with one message of every kind from both vehicles (10 measurements).
+pub fn estimator_cycle(n: usize) -> Duration {
+    use crate::estimate::ekf::{Belief, EkfConfig, initial_covariance, propagate, update};
+    use crate::estimate::{Measurement, Observation};
+    let (p, s, inputs) = two_quad_system(n, 1.0, 1.0);
+    let cfg = EkfConfig::default();
+    let b0 = Belief {
+        t: 0.0,
+        x: s.clone(),
+        P: initial_covariance(&p, &cfg.initial_sigma),
+        axes: s.q.iter().map(crate::linearize::reference_axis).collect(),
+    };
+    let x = s.positions(&p);
+    let batch: Vec<Measurement> = (0..2)
+        .flat_map(|j| {
+            let k = p.quads()[j].index;
+            [
+                Observation::Position(x[k]),
+                Observation::Velocity(nalgebra::Vector3::zeros()),
+                Observation::Attitude(s.R[j]),
+                Observation::BodyRates(nalgebra::Vector3::zeros()),
+                Observation::SpecificForce(nalgebra::Vector3::new(0.0, 0.0, 9.81)),
+            ]
+            .map(|observation| Measurement { t: 0.02, quad: j, observation })
+        })
+        .collect();
+    let mut integrator = crate::sim::Rkmk4::new(&p, crate::model::ChainDynamics::new());
+    time_per_call(|| {
+        let mut b = b0.clone();
+        propagate(&p, &cfg, &mut b, 0.02, &|_| inputs.clone(), &mut integrator);
+        let r = update(&p, &cfg, &mut b, &batch, &inputs, cfg.gate);
+        std::hint::black_box(r);
+    })
+}

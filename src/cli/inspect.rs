@@ -57,6 +57,10 @@ pub fn bench_control() -> Result<()> {
         "  one control step (error state, K(t) lookup, u = u_d - K dx): {:.2} us",
         f.control_step.as_secs_f64() * 1e6
     );
+    println!("EKF cycle (propagate 20 ms + update with 10 measurements), two quadrotors, 1 m hose:");
+    for n in [5, 10, 20] {
+        println!("  n = {n:>2}: {:.3} ms", bench::control::estimator_cycle(n).as_secs_f64() * 1e3);
+    }
     Ok(())
 }
 
@@ -93,5 +97,44 @@ pub fn linearize(path: &std::path::Path, t: f64, out: &std::path::Path) -> Resul
         doc.input.len(),
         out.display()
     );
+    Ok(())
+}
+
+/// `skyhose observability`.
+pub fn observability(path: &std::path::Path, horizon: f64) -> Result<()> {
+    use skyhose::estimate::SensorNoise;
+    use skyhose::estimate::observability::{SensorKind::*, observability};
+    let sc = Scenario::load(path)?;
+    let Some(traj) = &sc.trajectory else {
+        bail!("{}: no trajectory to linearise about", path.display());
+    };
+    if !(horizon.is_finite() && horizon > 0.0) {
+        bail!("--horizon {horizon}: must be finite and > 0");
+    }
+    let noise = SensorNoise::default();
+    let sets: [(&str, &[_]); 4] = [
+        (
+            "position, velocity, attitude, rates, accelerometer",
+            &[Position, Velocity, Attitude, BodyRates, SpecificForce],
+        ),
+        ("without the accelerometer", &[Position, Velocity, Attitude, BodyRates]),
+        ("position and attitude only", &[Position, Attitude]),
+        ("position only", &[Position]),
+    ];
+    println!("{}: observability Gramian of the reduced linearisation over {horizon} s (default noise)", sc.name);
+    println!("{:>52} {:>6} {:>12} {:>12}", "sensors on every vehicle", "rank", "lambda_min", "condition");
+    let mut default = None;
+    for (label, set) in sets {
+        let o = observability(&sc.system, traj, set, &noise, horizon, 0.01).context("the trajectory is singular")?;
+        println!("{label:>52} {:>3}/{:<2} {:>12.3e} {:>12.3e}", o.rank, o.dim, o.eigenvalues[0], o.condition);
+        default.get_or_insert(o);
+    }
+    if let Some(o) = default {
+        println!("weakest directions with every sensor (eigenvalue: dominant coordinates, weight):");
+        for (lambda, parts) in &o.weakest {
+            let p: Vec<String> = parts.iter().map(|(n, w)| format!("{n} {w:.2}")).collect();
+            println!("  {lambda:.3e}: {}", p.join(", "));
+        }
+    }
     Ok(())
 }

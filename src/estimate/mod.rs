@@ -8,6 +8,7 @@
 pub mod ekf;
 pub mod filter;
 pub mod measurement;
+pub mod observability;
 pub mod quasi_static;
 
 pub use ekf::{Belief, EkfConfig, ProcessNoise};

@@ -111,11 +111,13 @@ fn panel(
 /// The error figure: ‖x_0 − x_0d‖ and each quadrotor's position error; Ψ_q per link; Ψ_R per
 /// quadrotor; thrust per quadrotor against its limit. One colour per flight.
 pub fn errors_figure(records: &[&FlightRecord], path: &Path, title: &str) -> PlotResult<()> {
-    let root = SVGBackend::new(path, (WIDTH, 4 * PANEL_HEIGHT + 30)).into_drawing_area();
+    let estimated = records.iter().any(|r| r.estimator != crate::scenario::EstimatorKind::Truth);
+    let count = if estimated { 5 } else { 4 };
+    let root = SVGBackend::new(path, (WIDTH, count as u32 * PANEL_HEIGHT + 30)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(30);
     head.titled(title, ("sans-serif", 20))?;
-    let panels = body.split_evenly((4, 1));
+    let panels = body.split_evenly((count, 1));
     let mut pos = Vec::new();
     let (mut psi_q, mut psi_r, mut thrust) = (Vec::new(), Vec::new(), Vec::new());
     for (c, r) in records.iter().enumerate() {
@@ -170,6 +172,31 @@ pub fn errors_figure(records: &[&FlightRecord], path: &Path, title: &str) -> Plo
     panel(&panels[1], "hose link errors Psi_q = 1 - q_d . q (every link)", "Psi_q", true, &psi_q, None)?;
     panel(&panels[2], "quadrotor attitude errors Psi_R = tr(I - Rd^T R)/2", "Psi_R", true, &psi_r, None)?;
     panel(&panels[3], "thrust", "f [N]", false, &thrust, limit)?;
+    if estimated {
+        let est: Vec<Series> = records
+            .iter()
+            .enumerate()
+            .flat_map(|(c, r)| {
+                [
+                    Series {
+                        label: format!("{}: RMS over links", r.controller),
+                        color: color(c),
+                        t: &r.t,
+                        y: &r.estimate_link_rms,
+                        legend: true,
+                    },
+                    Series {
+                        label: format!("{}: worst link", r.controller),
+                        color: shade(color(c), 0, 3),
+                        t: &r.t,
+                        y: &r.estimate_link_max,
+                        legend: true,
+                    },
+                ]
+            })
+            .collect();
+        panel(&panels[4], "estimation error: angle between true and estimated links", "[deg]", true, &est, None)?;
+    }
     root.present()?;
     Ok(())
 }
