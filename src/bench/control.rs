@@ -113,16 +113,23 @@ pub fn estimator_cycle(n: usize) -> Duration {
         P: initial_covariance(&p, &cfg.initial_sigma),
         axes: s.q.iter().map(crate::linearize::reference_axis).collect(),
     };
-    let x = s.positions(&p);
+    // Measurements consistent with the state 20 ms on (what the vehicles would report).
+    let mut later = s.clone();
+    let mut integrator = crate::sim::Rkmk4::new(&p, crate::model::ChainDynamics::new());
+    for _ in 0..20 {
+        let _ = integrator.step(&p, &mut later, &inputs, &[], 1e-3);
+    }
+    let op = crate::linearize::operating_point(&p, 0.02, &later, &inputs).expect("regular");
     let batch: Vec<Measurement> = (0..2)
         .flat_map(|j| {
             let k = p.quads()[j].index;
+            let rot = later.R[j];
             [
-                Observation::Position(x[k]),
-                Observation::Velocity(nalgebra::Vector3::zeros()),
-                Observation::Attitude(s.R[j]),
-                Observation::BodyRates(nalgebra::Vector3::zeros()),
-                Observation::SpecificForce(nalgebra::Vector3::new(0.0, 0.0, 9.81)),
+                Observation::Position(op.x[k]),
+                Observation::Velocity(op.v[k]),
+                Observation::Attitude(rot),
+                Observation::BodyRates(later.Omega[j]),
+                Observation::SpecificForce(rot.transpose() * (op.a[k] + nalgebra::Vector3::z() * p.g())),
             ]
             .map(|observation| Measurement { t: 0.02, quad: j, observation })
         })

@@ -116,13 +116,17 @@ pub fn initial_covariance(p: &SystemParams, sigma: &[f64; 6]) -> DMatrix<f64> {
     DMatrix::from_diagonal(&d)
 }
 
-/// exp(M) by scaling and squaring of a 6th-order Taylor polynomial (‖M/2^s‖₁ ≤ ½: relative
-/// truncation ≤ 3e-7 per factor, far below the process noise it is used with).
+/// exp(M) by scaling and squaring of a 6th-order Taylor polynomial, after a diagonal
+/// balancing D⁻¹MD (Parlett & Reinsch 1969; powers of two, so exact) that evens out row and
+/// column norms: the error state mixes metres, radians and rates, and balancing lowers the
+/// norm that decides the number of squarings. ‖X‖₁ ≤ ½ per factor keeps the truncation below
+/// 3e-7, far below the process noise this is used with.
 pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
-    let norm = M.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
-    let s = if norm > 0.5 { (norm / 0.5).log2().ceil() as i32 } else { 0 };
-    let X = M / 2f64.powi(s);
     let n = M.nrows();
+    let (B, d) = balance(M);
+    let norm = B.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm > 0.5 { (norm / 0.5).log2().ceil() as i32 } else { 0 };
+    let X = B / 2f64.powi(s);
     let mut term = DMatrix::<f64>::identity(n, n);
     let mut E = term.clone();
     for k in 1..=6 {
@@ -132,7 +136,73 @@ pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
     for _ in 0..s {
         E = &E * &E;
     }
+    // exp(M) = D exp(D⁻¹ M D) D⁻¹.
+    for r in 0..n {
+        for c in 0..n {
+            E[(r, c)] *= d[r] / d[c];
+        }
+    }
     E
+}
+
+/// Balances `M` by powers of two: returns (D⁻¹ M D, diag D).
+fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
+    const SWEEPS: usize = 5;
+    let n = M.nrows();
+    let mut B = M.clone();
+    let mut d = vec![1.0; n];
+    for _ in 0..SWEEPS {
+        let mut changed = false;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&k| k != i).map(|k| B[(k, i)].abs()).sum();
+            let r: f64 = (0..n).filter(|&k| k != i).map(|k| B[(i, k)].abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let (mut cc, mut rr) = (c, r);
+            while cc < rr / 2.0 {
+                cc *= 2.0;
+                rr /= 2.0;
+                f *= 2.0;
+            }
+            while cc > rr * 2.0 {
+                cc /= 2.0;
+                rr *= 2.0;
+                f /= 2.0;
+            }
+            if f != 1.0 && (cc + rr) < 0.95 * (c + r) {
+                changed = true;
+                d[i] *= f;
+                for k in 0..n {
+                    B[(i, k)] /= f;
+                    B[(k, i)] *= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    (B, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expm_matches_nalgebra_on_a_badly_scaled_matrix() {
+        let mut M = DMatrix::<f64>::from_fn(6, 6, |r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
+        for k in 0..6 {
+            M[(0, k)] *= 300.0;
+            M[(k, 0)] /= 300.0;
+        }
+        let M = M * 0.05;
+        let ours = expm(&M);
+        let theirs = M.clone().exp();
+        assert!((&ours - &theirs).norm() <= 1e-6 * theirs.norm(), "{}", (&ours - &theirs).norm() / theirs.norm());
+    }
 }
 
 /// Propagates `b` to time `t` with inputs `inputs_at(t)` (piecewise constant). Returns
@@ -269,9 +339,20 @@ pub fn update(
     }
     let nz = b.P.nrows();
     let prior = b.x.clone();
-    let (mut r, H_full, Rn, T) = stack(p, cfg, b, &prior, &accepted, inputs)?;
-    // Jacobians stay in the prior's tangent coordinates z (δx = T z about the prior).
-    let mut H = H_full * &T;
+    // The accepted rows of the first stack; Jacobians stay in the prior's tangent
+    // coordinates z (δx = T z about the prior).
+    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nz), DVector::zeros(dof));
+    let (mut from, mut to) = (0, 0);
+    for m in batch {
+        let d = m.dim();
+        if accepted.iter().any(|a| std::ptr::eq(*a, m)) {
+            r.rows_mut(to, d).copy_from(&r_all.rows(from, d));
+            H.rows_mut(to, d).copy_from(&H_all.rows(from, d));
+            Rn.rows_mut(to, d).copy_from(&R_all.rows(from, d));
+            to += d;
+        }
+        from += d;
+    }
     let Rm = DMatrix::from_diagonal(&Rn);
     let mut z = DVector::zeros(nz);
     let mut nis = f64::NAN;
