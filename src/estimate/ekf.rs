@@ -78,7 +78,7 @@ impl Default for EkfConfig {
             divergence_count: 10,
             grace: 1.0,
             grace_gate_factor: 10.0,
-            initial_sigma: [0.05, 0.3, 0.2, 0.5, 0.05, 0.2],
+            initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }
     }
 }
