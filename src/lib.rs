@@ -7,19 +7,22 @@
 //! Layers (dependencies point inward only):
 //!
 //! ```text
-//! config -> sim -> linearize -> flatness -> model -> math
+//! cli/bench/plot/export/trace (edges) -> scenario -> config -> estimate -> sim, control
+//!     -> linearize -> flatness -> model -> math
 //! ```
 //!
 //! - [`math`]: SO(3)/S² maps, small linear-algebra kernels.
 //! - [`model`]: parameters, state, the equations of motion (two formulations), energy.
-//! - [`flatness`]: static equilibria (and, later, the full flatness map).
+//! - [`flatness`]: the flatness map, static equilibria, flat-output trajectories.
 //! - [`linearize`]: variation-based linearisation, numerical Jacobian, tangent reduction.
-//! - [`sim`]: the geometric integrator and open-loop scenario runs.
+//! - [`sim`]: the geometric integrator and fixed-step runs (continuous or sampled control).
+//! - [`control`]: Riccati solvers, the LQR, the paper's ff baseline, actuator limits.
+//! - [`estimate`]: the hose-state estimator (EKF, buffering, quasi-static, observability).
+//! - [`scenario`]: closed-loop flights of a scenario with simulated telemetry.
 //! - [`config`]: the TOML schema, validated into model types (no sockets, no tasks).
-//! - [`trace`]: the CSV trace writer (an edge: it writes files).
+//! - [`trace`], [`export`], [`plot`], [`bench`]: edges (CSV, JSON, SVG, timing).
 //!
-//! The core (`math`, `model`, `flatness`, `sim`) performs no I/O and reads no clock: time is
-//! an argument.
+//! The core (`math` .. `scenario`) performs no I/O and reads no clock: time is an argument.
 
 /// Benchmarks (an edge: reads the clock).
 pub mod bench;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-const CORE: [&str; 7] = ["math", "model", "flatness", "linearize", "control", "estimate", "sim"];
+const CORE: [&str; 8] = ["math", "model", "flatness", "linearize", "control", "estimate", "sim", "scenario"];
 const FORBIDDEN: [&str; 10] = [
     "std::fs",
     "std::net",

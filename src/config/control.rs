@@ -76,8 +76,8 @@ pub(super) fn plant(spec: &SystemSpec, f: &PlantFile) -> Result<SystemParams, Co
 /// Validates `[sensors]` into the telemetry settings of simulated runs.
 pub(super) fn telemetry(
     f: &super::schema::SensorsFile,
-) -> Result<crate::scenario::sensors::TelemetryConfig, ConfigError> {
-    use crate::scenario::sensors::{SensorSet, TelemetryConfig};
+) -> Result<crate::estimate::telemetry::TelemetryConfig, ConfigError> {
+    use crate::estimate::telemetry::{SensorSet, TelemetryConfig};
     let d = TelemetryConfig::default();
     let nonneg = |field: &str, v: Option<f64>, default: f64| -> Result<f64, ConfigError> {
         let v = v.unwrap_or(default);

@@ -83,7 +83,7 @@ pub struct Scenario {
     /// The simulated plant (the system itself unless `[plant]` says otherwise).
     pub plant: SystemParams,
     /// Simulated telemetry for runs on an estimate.
-    pub telemetry: crate::scenario::sensors::TelemetryConfig,
+    pub telemetry: crate::estimate::telemetry::TelemetryConfig,
 }
 
 impl Scenario {

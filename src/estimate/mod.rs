@@ -10,6 +10,7 @@ pub mod filter;
 pub mod measurement;
 pub mod observability;
 pub mod quasi_static;
+pub mod telemetry;
 
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
 pub use filter::{Health, HoseFilter};
