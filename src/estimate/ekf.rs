@@ -94,6 +94,9 @@ pub struct Belief {
     pub P: DMatrix<f64>,
     /// Reference axis of each link's tangent basis.
     pub axes: Vec<Vector3<f64>>,
+    /// The reduced A of the last update's linearisation (about the estimate just before that
+    /// update), reused by the next propagation instead of linearising again.
+    pub A_r: Option<DMatrix<f64>>,
 }
 
 /// The initial covariance from per-block standard deviations.
@@ -219,12 +222,17 @@ pub fn propagate(
     if dt_total <= 0.0 {
         return true;
     }
-    // Covariance: linearise about the estimate at the start of the interval.
-    let u0 = inputs_at(b.t);
-    let Some(op) = operating_point(p, b.t, &b.x, &u0) else { return false };
-    let lin = linearize(p, &op);
-    let red = reduce(&lin, &op, Some(&b.axes));
-    let Phi = expm(&(&red.A * dt_total));
+    // Covariance: the linearisation of the last update, or about the estimate now.
+    let A_r = match b.A_r.take() {
+        Some(a) => a,
+        None => {
+            let u0 = inputs_at(b.t);
+            let Some(op) = operating_point(p, b.t, &b.x, &u0) else { return false };
+            let lin = linearize(p, &op);
+            reduce(&lin, &op, Some(&b.axes)).A
+        }
+    };
+    let Phi = expm(&(&A_r * dt_total));
     let mut P = &Phi * &b.P * Phi.transpose();
     add_process_noise(p, cfg, &mut P, dt_total);
     b.P = P;
@@ -274,7 +282,7 @@ pub struct UpdateReport {
 
 /// Stacked residual, Jacobian in full coordinates δx, and noise variances of `batch` at
 /// state `x`, and the reduction T at `x`.
-type Stacked = (DVector<f64>, DMatrix<f64>, DVector<f64>, DMatrix<f64>);
+type Stacked = (DVector<f64>, DMatrix<f64>, DVector<f64>, DMatrix<f64>, DMatrix<f64>);
 
 fn stack(
     p: &SystemParams,
@@ -298,7 +306,7 @@ fn stack(
         Rn.rows_mut(at, d).fill(m.sigma(&cfg.noise).powi(2));
         at += d;
     }
-    Some((r, H, Rn, red.T))
+    Some((r, H, Rn, red.T, red.A))
 }
 
 /// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
@@ -318,7 +326,8 @@ pub fn update(
 ) -> Option<UpdateReport> {
     let mut gated = Vec::new();
     let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
-    let (r_all, H_full, R_all, T) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
+    let (r_all, H_full, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
+    b.A_r = Some(A_r);
     let H_all = H_full * &T;
     let mut at = 0;
     for m in batch {
@@ -371,7 +380,7 @@ pub fn update(
             break;
         }
         let xi = retract_from(p, &prior, &(&T * &z));
-        let Some((ri, Hi, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
+        let Some((ri, Hi, _, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
         (r, H) = (ri, Hi * &T);
     }
     b.x = retract_from(p, &prior, &(&T * &z));
@@ -412,5 +421,6 @@ fn refresh_axes(p: &SystemParams, b: &mut Belief) {
         }
         b.P = &J * &b.P * J.transpose();
         b.axes[i - 1] = new_axis;
+        b.A_r = None; // it was in the old basis
     }
 }

@@ -67,7 +67,7 @@ impl HoseFilter {
     pub fn new(p: &SystemParams, cfg: EkfConfig, t0: f64, x0: State) -> Self {
         let P = initial_covariance(p, &cfg.initial_sigma);
         let axes = x0.q.iter().map(reference_axis).collect();
-        let b = Belief { t: t0, x: x0, P, axes };
+        let b = Belief { t: t0, x: x0, P, axes, A_r: None };
         Self {
             p: p.clone(),
             integrator: Rkmk4::new(p, ChainDynamics::new()),
@@ -257,6 +257,7 @@ impl HoseFilter {
             quasi_static(&self.p, &positions, &attitudes).unwrap_or_else(|_| self.committed.x.clone())
         };
         self.committed = Belief {
+            A_r: None,
             t,
             axes: x.q.iter().map(reference_axis).collect(),
             x,

@@ -13,6 +13,9 @@ use crate::model::{Inputs, State};
 /// until then the team flies the ff baseline.
 pub const TRUSTED_LINK_SIGMA_DEG: f64 = 2.0;
 
+/// How long the EKF must stay confident before the LQR uses it \[s\].
+pub const TRUST_AFTER: f64 = 0.5;
+
 /// The largest angular standard deviation of any link in the filter's covariance \[deg\].
 pub fn link_sigma_deg(f: &HoseFilter) -> f64 {
     let b = f.belief();
@@ -46,6 +49,8 @@ pub struct StateSource {
     positions: Vec<Vector3<f64>>,
     attitudes: Vec<Matrix3<f64>>,
     last: State,
+    /// Since when the EKF's covariance has been below the trust threshold.
+    confident_since: Option<f64>,
 }
 
 impl StateSource {
@@ -66,6 +71,7 @@ impl StateSource {
             positions: p.quads().iter().map(|q| x[q.index]).collect(),
             attitudes: nominal.R.clone(),
             last: nominal,
+            confident_since: None,
         }
     }
 
@@ -121,10 +127,17 @@ impl StateSource {
 
     /// Whether the controller may trust the estimate at `t`: always for the truth and the
     /// quasi-static shape; for the EKF once it is past its grace period and every link's
-    /// angular standard deviation is below [`TRUSTED_LINK_SIGMA_DEG`] (the covariance alone is
-    /// optimistic during the first, strongly nonlinear, fraction of a second).
-    pub fn trusted(&self, t: f64) -> bool {
-        self.filter.as_ref().is_none_or(|f| f.settled(t) && link_sigma_deg(f) < TRUSTED_LINK_SIGMA_DEG)
+    /// angular standard deviation has stayed below [`TRUSTED_LINK_SIGMA_DEG`] for
+    /// [`TRUST_AFTER`] (the covariance alone is optimistic during the first, strongly
+    /// nonlinear, fraction of a second).
+    pub fn trusted(&mut self, t: f64) -> bool {
+        let Some(f) = self.filter.as_ref() else { return true };
+        if !(f.settled(t) && link_sigma_deg(f) < TRUSTED_LINK_SIGMA_DEG) {
+            self.confident_since = None;
+            return false;
+        }
+        let since = *self.confident_since.get_or_insert(t);
+        t - since >= TRUST_AFTER
     }
 
     /// The filter, when there is one.
