@@ -32,6 +32,7 @@ pub mod estimate;
 pub mod export;
 pub mod flatness;
 pub mod linearize;
+pub mod link;
 pub mod math;
 pub mod model;
 pub mod plot;
