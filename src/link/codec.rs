@@ -1,0 +1,270 @@
+//! The pure MAVLink codec: MAVLink messages ↔ domain types in model frames (ENU/FLU), and
+//! raw frames ↔ messages. No sockets here; the async tasks only move the bytes.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::{
+    ATTITUDE_QUATERNION_DATA, AttitudeTargetTypemask, HEARTBEAT_DATA, HIGHRES_IMU_DATA, LOCAL_POSITION_NED_DATA,
+    MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
+};
+use mavlink::{MavHeader, MavlinkVersion};
+use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
+
+use super::frames::{attitude_from_mavlink, attitude_to_mavlink, flu_to_frd, frd_to_flu, ned_to_enu};
+use crate::estimate::{Measurement, Observation};
+
+/// PX4 keeps its main mode in bits 16–23 of HEARTBEAT.custom_mode.
+const PX4_MAIN_MODE_SHIFT: u32 = 16;
+/// PX4's OFFBOARD main mode.
+pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
+
+/// A message that cannot be turned into domain data.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum LinkError {
+    /// A field is NaN or infinite.
+    #[error("{message}.{field} = {value}: not finite")]
+    NotFinite {
+        /// The message.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f32,
+    },
+    /// The attitude quaternion is zero or not finite.
+    #[error("{message}.q = {q:?}: not a rotation")]
+    BadQuaternion {
+        /// The message.
+        message: &'static str,
+        /// The quaternion (w, x, y, z).
+        q: [f32; 4],
+    },
+    /// The bytes are not a MAVLink frame of the common dialect (bad CRC, truncated, unknown).
+    #[error("undecodable frame: {0}")]
+    Frame(String),
+}
+
+/// What a vehicle's message says, in model frames. Times are the vehicle's boot clock \[s\].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Telemetry {
+    /// ATTITUDE_QUATERNION: attitude R_ENU←FLU and body rates (FLU).
+    Attitude {
+        /// Vehicle time \[s\].
+        t: f64,
+        /// Attitude.
+        R: Matrix3<f64>,
+        /// Body rates \[rad/s\].
+        Omega: Vector3<f64>,
+    },
+    /// LOCAL_POSITION_NED: position and velocity (ENU).
+    LocalPosition {
+        /// Vehicle time \[s\].
+        t: f64,
+        /// Position \[m\].
+        position: Vector3<f64>,
+        /// Velocity \[m/s\].
+        velocity: Vector3<f64>,
+    },
+    /// HIGHRES_IMU: accelerometer specific force and gyro rates (FLU).
+    Imu {
+        /// Vehicle time \[s\].
+        t: f64,
+        /// Specific force \[m/s²\] (+g along body z at rest, level).
+        specific_force: Vector3<f64>,
+        /// Gyro rates \[rad/s\].
+        gyro: Vector3<f64>,
+    },
+    /// HEARTBEAT of a vehicle.
+    Heartbeat {
+        /// PX4 main mode (bits 16–23 of custom_mode).
+        main_mode: u8,
+        /// Armed flag.
+        armed: bool,
+    },
+    /// A well-formed message the ground station does not use.
+    Other,
+}
+
+fn finite(message: &'static str, fields: &[(&'static str, f32)]) -> Result<(), LinkError> {
+    match fields.iter().find(|(_, v)| !v.is_finite()) {
+        Some(&(field, value)) => Err(LinkError::NotFinite { message, field, value }),
+        None => Ok(()),
+    }
+}
+
+fn v3(x: f32, y: f32, z: f32) -> Vector3<f64> {
+    Vector3::new(x.into(), y.into(), z.into())
+}
+
+/// Decodes a message into model-frame telemetry; non-finite values are errors naming the
+/// field.
+pub fn decode(msg: &MavMessage) -> Result<Telemetry, LinkError> {
+    Ok(match msg {
+        MavMessage::ATTITUDE_QUATERNION(a) => {
+            let m = "ATTITUDE_QUATERNION";
+            finite(m, &[("rollspeed", a.rollspeed), ("pitchspeed", a.pitchspeed), ("yawspeed", a.yawspeed)])?;
+            let q = [a.q1, a.q2, a.q3, a.q4];
+            let R = attitude_from_mavlink(q).ok_or(LinkError::BadQuaternion { message: m, q })?;
+            let Omega = frd_to_flu(&v3(a.rollspeed, a.pitchspeed, a.yawspeed));
+            Telemetry::Attitude { t: f64::from(a.time_boot_ms) * 1e-3, R, Omega }
+        }
+        MavMessage::LOCAL_POSITION_NED(p) => {
+            let fields = [("x", p.x), ("y", p.y), ("z", p.z), ("vx", p.vx), ("vy", p.vy), ("vz", p.vz)];
+            finite("LOCAL_POSITION_NED", &fields)?;
+            Telemetry::LocalPosition {
+                t: f64::from(p.time_boot_ms) * 1e-3,
+                position: ned_to_enu(&v3(p.x, p.y, p.z)),
+                velocity: ned_to_enu(&v3(p.vx, p.vy, p.vz)),
+            }
+        }
+        MavMessage::HIGHRES_IMU(i) => {
+            let fields = [
+                ("xacc", i.xacc),
+                ("yacc", i.yacc),
+                ("zacc", i.zacc),
+                ("xgyro", i.xgyro),
+                ("ygyro", i.ygyro),
+                ("zgyro", i.zgyro),
+            ];
+            finite("HIGHRES_IMU", &fields)?;
+            Telemetry::Imu {
+                t: i.time_usec as f64 * 1e-6,
+                specific_force: frd_to_flu(&v3(i.xacc, i.yacc, i.zacc)),
+                gyro: frd_to_flu(&v3(i.xgyro, i.ygyro, i.zgyro)),
+            }
+        }
+        MavMessage::HEARTBEAT(h) => Telemetry::Heartbeat {
+            main_mode: ((h.custom_mode >> PX4_MAIN_MODE_SHIFT) & 0xff) as u8,
+            armed: h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        },
+        _ => Telemetry::Other,
+    })
+}
+
+/// The estimator's measurements in a telemetry message from quadrotor `quad`, stamped `t`
+/// (the ground clock, after the vehicle's clock is mapped to it).
+pub fn measurements(telemetry: &Telemetry, quad: usize, t: f64) -> Vec<Measurement> {
+    let m = |observation| Measurement { t, quad, observation };
+    match telemetry {
+        Telemetry::Attitude { R, Omega, .. } => vec![m(Observation::Attitude(*R)), m(Observation::BodyRates(*Omega))],
+        Telemetry::LocalPosition { position, velocity, .. } => {
+            vec![m(Observation::Position(*position)), m(Observation::Velocity(*velocity))]
+        }
+        Telemetry::Imu { specific_force, .. } => vec![m(Observation::SpecificForce(*specific_force))],
+        Telemetry::Heartbeat { .. } | Telemetry::Other => vec![],
+    }
+}
+
+/// An attitude and collective-thrust setpoint in model frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeSetpoint {
+    /// Desired attitude R_ENU←FLU.
+    pub R: Matrix3<f64>,
+    /// Body-rate feed-forward (FLU) \[rad/s\]; `None` ignores rates (mask 7).
+    pub Omega: Option<Vector3<f64>>,
+    /// Normalised collective thrust in \[0, 1\].
+    pub thrust: f64,
+}
+
+/// SET_ATTITUDE_TARGET for `target_system` (PX4 semantics: attitude + thrust, type mask 7
+/// when rates are ignored, 0 with rate feed-forward; thrust also as thrust_body = (0, 0, −T)).
+pub fn attitude_target(sp: &AttitudeSetpoint, target_system: u8, time_boot_ms: u32) -> MavMessage {
+    let rates = sp.Omega.map(|w| flu_to_frd(&w)).unwrap_or_else(Vector3::zeros);
+    let mask = if sp.Omega.is_some() {
+        AttitudeTargetTypemask::empty()
+    } else {
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+            | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+            | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+    };
+    let thrust = sp.thrust.clamp(0.0, 1.0) as f32;
+    MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms,
+        q: attitude_to_mavlink(&sp.R),
+        body_roll_rate: rates.x as f32,
+        body_pitch_rate: rates.y as f32,
+        body_yaw_rate: rates.z as f32,
+        thrust,
+        target_system,
+        target_component: 1,
+        type_mask: mask,
+        thrust_body: [0.0, 0.0, -thrust],
+    })
+}
+
+/// Serialises one message as a MAVLink 2 frame.
+pub fn to_frame(header: MavHeader, msg: &MavMessage) -> Vec<u8> {
+    let mut out = Vec::with_capacity(64);
+    // Writing into a Vec cannot fail.
+    let _ = mavlink::write_versioned_msg(&mut out, MavlinkVersion::V2, header, msg);
+    out
+}
+
+/// Parses one MAVLink 2 frame (the whole slice).
+pub fn from_frame(bytes: &[u8]) -> Result<(MavHeader, MavMessage), LinkError> {
+    let mut reader = mavlink::MavlinkReader::new(bytes);
+    reader.read_message(MavlinkVersion::V2).map_err(|e| LinkError::Frame(format!("{e:?}")))
+}
+
+/// Messages a vehicle sends, for tests and the emulator: attitude and rates (model frames).
+pub fn attitude_quaternion(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> MavMessage {
+    let q = attitude_to_mavlink(R);
+    let w = flu_to_frd(Omega);
+    MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
+        time_boot_ms: (t * 1e3) as u32,
+        q1: q[0],
+        q2: q[1],
+        q3: q[2],
+        q4: q[3],
+        rollspeed: w.x as f32,
+        pitchspeed: w.y as f32,
+        yawspeed: w.z as f32,
+        repr_offset_q: [0.0; 4],
+    })
+}
+
+/// LOCAL_POSITION_NED of a model-frame position and velocity.
+pub fn local_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> MavMessage {
+    let (p, u) = (super::frames::enu_to_ned(x), super::frames::enu_to_ned(v));
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: (t * 1e3) as u32,
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: u.x as f32,
+        vy: u.y as f32,
+        vz: u.z as f32,
+    })
+}
+
+/// HIGHRES_IMU of a model-frame specific force and gyro rate.
+pub fn highres_imu(t: f64, specific_force: &Vector3<f64>, gyro: &Vector3<f64>) -> MavMessage {
+    let (a, w) = (flu_to_frd(specific_force), flu_to_frd(gyro));
+    MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+        time_usec: (t * 1e6) as u64,
+        xacc: a.x as f32,
+        yacc: a.y as f32,
+        zacc: a.z as f32,
+        xgyro: w.x as f32,
+        ygyro: w.y as f32,
+        zgyro: w.z as f32,
+        ..Default::default()
+    })
+}
+
+/// A HEARTBEAT as PX4 sends it (quadrotor, PX4 autopilot) in `main_mode`, armed or not.
+pub fn px4_heartbeat(main_mode: u8, armed: bool) -> MavMessage {
+    use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
+    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if armed {
+        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: u32::from(main_mode) << PX4_MAIN_MODE_SHIFT,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode,
+        system_status: if armed { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
+        mavlink_version: 3,
+    })
+}
