@@ -1,8 +1,16 @@
 #!/usr/bin/env bash
-# The whole test suite, with every set-up step it needs on a fresh machine.
-# Numerical tests run in release mode (the integrator tests simulate tens of seconds).
+# The whole test suite, with every set-up step it needs on a fresh machine:
+# - pymavlink (PyPI) in a virtual environment under target/, as an independent MAVLink peer;
+# - then every Rust test in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+venv=target/peers-venv
+if ! "$venv/bin/python" -c "import pymavlink" 2>/dev/null; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check "pymavlink==2.4.50"
+fi
+export SKYHOSE_PYTHON="$PWD/$venv/bin/python"
+export SKYHOSE_REQUIRE_PEERS=1
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
