@@ -28,6 +28,7 @@
 pub mod bench;
 pub mod config;
 pub mod control;
+pub mod emulator;
 pub mod estimate;
 pub mod export;
 pub mod flatness;

@@ -1,0 +1,230 @@
+//! A PX4-like autopilot for one emulated quadrotor: arming, modes, the offboard handshake
+//! and its loss failsafe, command acknowledgements, and the onboard loops (attitude tracking
+//! of SET_ATTITUDE_TARGET, a position hold of its own). Pure: time is an argument, messages
+//! in and out are values; the UDP endpoint around it only moves bytes.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::{
+    COMMAND_ACK_DATA, COMMAND_LONG_DATA, MavCmd, MavMessage, MavResult, SET_ATTITUDE_TARGET_DATA,
+};
+use nalgebra::{Matrix3, Vector3};
+
+use crate::control::baseline::attitude_moment;
+use crate::flatness::attitude_from_thrust;
+use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
+use crate::link::frames::attitude_from_mavlink;
+
+/// PX4 needs setpoints streaming this long before it accepts OFFBOARD \[s\].
+pub const OFFBOARD_PREROLL: f64 = 1.0;
+/// Without setpoints for this long PX4 leaves OFFBOARD (COM_OF_LOSS_T) \[s\].
+pub const OFFBOARD_LOSS: f64 = 1.0;
+/// After an offboard loss the vehicle holds for this long, then lands \[s\].
+pub const HOLD_BEFORE_LAND: f64 = 5.0;
+/// PX4 main mode POSCTL.
+pub const MAIN_MODE_POSCTL: u8 = 3;
+/// PX4 main mode AUTO (sub mode LAND when landing).
+pub const MAIN_MODE_AUTO: u8 = 4;
+
+/// Flight modes of the emulated autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Position hold at `hold` (PX4 POSCTL without sticks).
+    Hold,
+    /// Tracking the ground station's attitude + thrust setpoints.
+    Offboard,
+    /// Descending at a fixed rate to the ground, then disarming.
+    Land,
+}
+
+/// The vehicle's physical parameters the onboard loops need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Airframe {
+    /// Mass \[kg\].
+    pub mass: f64,
+    /// Inertia \[kg m²\].
+    pub J: Matrix3<f64>,
+    /// Thrust at a normalised thrust of 1 \[N\].
+    pub max_thrust: f64,
+}
+
+/// A PX4-like autopilot.
+#[derive(Debug, Clone)]
+pub struct Autopilot {
+    sysid: u8,
+    airframe: Airframe,
+    armed: bool,
+    mode: Mode,
+    hold: Vector3<f64>,
+    setpoint: Option<(Matrix3<f64>, f64)>,
+    stream_since: Option<f64>,
+    last_setpoint: Option<f64>,
+    failsafe_since: Option<f64>,
+}
+
+/// The vehicle state the onboard loops see (model frames).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Position \[m\].
+    pub x: Vector3<f64>,
+    /// Velocity \[m/s\].
+    pub v: Vector3<f64>,
+    /// Attitude.
+    pub R: Matrix3<f64>,
+    /// Body rates \[rad/s\].
+    pub Omega: Vector3<f64>,
+}
+
+fn ack(command: MavCmd, result: MavResult, to: (u8, u8)) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        target_system: to.0,
+        target_component: to.1,
+        ..Default::default()
+    })
+}
+
+impl Autopilot {
+    /// A disarmed vehicle with system id `sysid`, holding where it stands.
+    pub fn new(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {
+        Self {
+            sysid,
+            airframe,
+            armed: false,
+            mode: Mode::Hold,
+            hold: position,
+            setpoint: None,
+            stream_since: None,
+            last_setpoint: None,
+            failsafe_since: None,
+        }
+    }
+
+    /// Its system id.
+    pub fn sysid(&self) -> u8 {
+        self.sysid
+    }
+    /// Whether armed.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The HEARTBEAT it sends.
+    pub fn heartbeat(&self) -> MavMessage {
+        let main = match self.mode {
+            Mode::Hold => MAIN_MODE_POSCTL,
+            Mode::Offboard => PX4_MAIN_MODE_OFFBOARD,
+            Mode::Land => MAIN_MODE_AUTO,
+        };
+        px4_heartbeat(main, self.armed)
+    }
+
+    fn stream_alive(&self, t: f64) -> bool {
+        self.last_setpoint.is_some_and(|s| t - s <= OFFBOARD_LOSS)
+    }
+
+    /// Handles one message from `from` = (sysid, compid) at time `t`; returns the replies.
+    pub fn handle(&mut self, t: f64, from: (u8, u8), msg: &MavMessage, state: &VehicleState) -> Vec<MavMessage> {
+        match msg {
+            MavMessage::SET_ATTITUDE_TARGET(sp) if sp.target_system == self.sysid => {
+                self.take_setpoint(t, sp);
+                vec![]
+            }
+            MavMessage::COMMAND_LONG(c) if c.target_system == self.sysid || c.target_system == 0 => {
+                vec![ack(c.command, self.command(t, c, state), from)]
+            }
+            _ => vec![],
+        }
+    }
+
+    fn take_setpoint(&mut self, t: f64, sp: &SET_ATTITUDE_TARGET_DATA) {
+        let Some(R) = attitude_from_mavlink(sp.q) else { return };
+        if !sp.thrust.is_finite() {
+            return;
+        }
+        if !self.stream_alive(t) {
+            self.stream_since = Some(t);
+        }
+        self.last_setpoint = Some(t);
+        self.setpoint = Some((R, f64::from(sp.thrust).clamp(0.0, 1.0)));
+    }
+
+    fn command(&mut self, t: f64, c: &COMMAND_LONG_DATA, state: &VehicleState) -> MavResult {
+        match c.command {
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                self.armed = c.param1 >= 0.5;
+                if !self.armed {
+                    self.mode = Mode::Hold;
+                }
+                self.hold = state.x;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_DO_SET_MODE => {
+                let main = c.param2.round() as i64;
+                if main == i64::from(PX4_MAIN_MODE_OFFBOARD) {
+                    let preroll = self.stream_since.is_some_and(|s| t - s >= OFFBOARD_PREROLL);
+                    if !(self.stream_alive(t) && preroll) {
+                        return MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
+                    }
+                    self.mode = Mode::Offboard;
+                    self.failsafe_since = None;
+                } else if main == i64::from(MAIN_MODE_POSCTL) {
+                    self.mode = Mode::Hold;
+                    self.hold = state.x;
+                } else {
+                    return MavResult::MAV_RESULT_UNSUPPORTED;
+                }
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL | MavCmd::MAV_CMD_REQUEST_MESSAGE => MavResult::MAV_RESULT_ACCEPTED,
+            MavCmd::MAV_CMD_NAV_LAND => {
+                self.mode = Mode::Land;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// Advances the mode logic to `t`: the offboard-loss failsafe holds, then lands.
+    pub fn tick(&mut self, t: f64, state: &VehicleState) {
+        if self.mode == Mode::Offboard && !self.stream_alive(t) {
+            self.mode = Mode::Hold;
+            self.hold = state.x;
+            self.failsafe_since = Some(t);
+        }
+        if let Some(since) = self.failsafe_since {
+            if self.mode == Mode::Hold && t - since >= HOLD_BEFORE_LAND {
+                self.mode = Mode::Land;
+            }
+        }
+    }
+
+    /// The onboard loops: (thrust f \[N\], moment M \[N m\]) for `state` under gravity `g`.
+    /// Attitude tracking is Lee's geometric controller (ω_n ≈ 20 rad/s, critically damped for
+    /// the paper's airframe); position hold is a PD on the vehicle's own mass.
+    pub fn control(&self, state: &VehicleState, g: f64) -> (f64, Vector3<f64>) {
+        if !self.armed {
+            return (0.0, Vector3::zeros());
+        }
+        let a = &self.airframe;
+        let (R_c, f) = match (self.mode, self.setpoint) {
+            (Mode::Offboard, Some((R, thrust))) => (R, thrust * a.max_thrust),
+            _ => {
+                // Position hold (or a 0.5 m/s descent when landing): a PD on position.
+                let (kx, kv) = (4.0 * a.mass, 3.0 * a.mass);
+                let target_v = if self.mode == Mode::Land { Vector3::new(0.0, 0.0, -0.5) } else { Vector3::zeros() };
+                let e_x = if self.mode == Mode::Land { Vector3::zeros() } else { state.x - self.hold };
+                let F = Vector3::z() * (a.mass * g) - e_x * kx - (state.v - target_v) * kv;
+                let R = attitude_from_thrust(&F, 0.0).unwrap_or_else(Matrix3::identity);
+                (R, F.dot(&(state.R * Vector3::z())).clamp(0.0, a.max_thrust))
+            }
+        };
+        let (k_R, k_W) = (16.0 * a.J.trace() / 3.0 * 25.0, 8.0 * a.J.trace() / 3.0 * 5.0);
+        let M = attitude_moment(&state.R, &state.Omega, &R_c, &Vector3::zeros(), &Vector3::zeros(), &a.J, k_R, k_W);
+        (f.clamp(0.0, a.max_thrust), M)
+    }
+}

@@ -1,0 +1,6 @@
+//! The emulated fleet: PX4-like autopilots around the simulated plant. So far the pure
+//! autopilot logic; the UDP endpoints come with the MAVLink issue.
+
+pub mod autopilot;
+
+pub use autopilot::{Airframe, Autopilot, Mode, VehicleState};

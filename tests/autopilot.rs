@@ -1,0 +1,133 @@
+//! The emulated PX4-like autopilot: the offboard handshake, acknowledgements, the loss
+//! failsafe, and the onboard attitude loop.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage, MavResult};
+use nalgebra::{Matrix3, Vector3};
+use skyhose::emulator::{Airframe, Autopilot, Mode, VehicleState};
+use skyhose::link::codec::{AttitudeSetpoint, PX4_MAIN_MODE_OFFBOARD, Telemetry, attitude_target, decode};
+use skyhose::math::so3;
+
+fn airframe() -> Airframe {
+    Airframe { mass: 0.85, J: Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)), max_thrust: 20.0 }
+}
+
+fn rest() -> VehicleState {
+    VehicleState { x: Vector3::zeros(), v: Vector3::zeros(), R: Matrix3::identity(), Omega: Vector3::zeros() }
+}
+
+fn command(cmd: MavCmd, p1: f32, p2: f32) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        command: cmd,
+        param1: p1,
+        param2: p2,
+        target_system: 2,
+        target_component: 1,
+        ..Default::default()
+    })
+}
+
+fn result(replies: &[MavMessage]) -> MavResult {
+    match replies {
+        [MavMessage::COMMAND_ACK(a)] => a.result,
+        other => panic!("expected one COMMAND_ACK, got {other:?}"),
+    }
+}
+
+fn setpoint(R: Matrix3<f64>, thrust: f64) -> MavMessage {
+    attitude_target(&AttitudeSetpoint { R, Omega: None, thrust }, 2, 0)
+}
+
+#[test]
+fn offboard_needs_a_second_of_setpoints_and_every_command_is_acknowledged() {
+    let mut ap = Autopilot::new(2, airframe(), Vector3::zeros());
+    let gcs = (255, 190);
+    assert_eq!(
+        result(&ap.handle(0.0, gcs, &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0), &rest())),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert!(ap.armed());
+    let offboard = command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, PX4_MAIN_MODE_OFFBOARD as f32);
+    assert_eq!(
+        result(&ap.handle(0.1, gcs, &offboard, &rest())),
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        "no stream yet"
+    );
+    for k in 0..=50 {
+        ap.handle(0.2 + k as f64 * 0.02, gcs, &setpoint(Matrix3::identity(), 0.42), &rest());
+    }
+    assert_eq!(result(&ap.handle(1.25, gcs, &offboard, &rest())), MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(ap.mode(), Mode::Offboard);
+    assert_eq!(
+        decode(&ap.heartbeat()).unwrap(),
+        Telemetry::Heartbeat { main_mode: PX4_MAIN_MODE_OFFBOARD, armed: true }
+    );
+    assert_eq!(
+        result(&ap.handle(1.3, gcs, &command(MavCmd::MAV_CMD_DO_REPOSITION, 0.0, 0.0), &rest())),
+        MavResult::MAV_RESULT_UNSUPPORTED
+    );
+    assert_eq!(
+        result(&ap.handle(1.3, gcs, &command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 31.0, 20000.0), &rest())),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // Setpoints for another vehicle are ignored.
+    let mut other = setpoint(Matrix3::identity(), 0.9);
+    if let MavMessage::SET_ATTITUDE_TARGET(sp) = &mut other {
+        sp.target_system = 3;
+    }
+    assert!(ap.handle(1.3, gcs, &other, &rest()).is_empty());
+}
+
+#[test]
+fn losing_the_setpoint_stream_holds_then_lands() {
+    let mut ap = Autopilot::new(2, airframe(), Vector3::zeros());
+    let gcs = (255, 190);
+    ap.handle(0.0, gcs, &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0), &rest());
+    for k in 0..60 {
+        ap.handle(k as f64 * 0.02, gcs, &setpoint(Matrix3::identity(), 0.42), &rest());
+    }
+    ap.handle(1.2, gcs, &command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 6.0), &rest());
+    assert_eq!(ap.mode(), Mode::Offboard);
+    // The stream stops at 1.18 s.
+    ap.tick(2.0, &rest());
+    assert_eq!(ap.mode(), Mode::Offboard, "within the 1 s loss time");
+    ap.tick(2.25, &rest());
+    assert_eq!(ap.mode(), Mode::Hold);
+    ap.tick(7.0, &rest());
+    assert_eq!(ap.mode(), Mode::Hold);
+    ap.tick(7.3, &rest());
+    assert_eq!(ap.mode(), Mode::Land);
+}
+
+#[test]
+fn the_attitude_loop_tracks_the_setpoint() {
+    let mut ap = Autopilot::new(2, airframe(), Vector3::zeros());
+    let gcs = (255, 190);
+    ap.handle(0.0, gcs, &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0), &rest());
+    let target = so3::exp(&Vector3::new(0.3, -0.2, 0.5));
+    let mut s = rest();
+    let J = airframe().J;
+    let dt = 1e-3;
+    for k in 0..60 {
+        ap.handle(k as f64 * 0.02, gcs, &setpoint(target, 0.5), &s);
+    }
+    ap.handle(1.2, gcs, &command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 6.0), &s);
+    let mut t: f64 = 1.2;
+    let mut f = 0.0;
+    while t < 2.2 {
+        if ((t * 1000.0).round() as i64) % 20 == 0 {
+            ap.handle(t, gcs, &setpoint(target, 0.5), &s);
+        }
+        let (thrust, M) = ap.control(&s, 9.81);
+        f = thrust;
+        // Rigid-body attitude: J Ω̇ = M − Ω × JΩ, Ṙ = R Ω^.
+        let W_dot = J.try_inverse().unwrap() * (M - s.Omega.cross(&(J * s.Omega)));
+        s.Omega += W_dot * dt;
+        s.R *= so3::exp(&(s.Omega * dt));
+        t += dt;
+    }
+    let err = so3::log(&(target.transpose() * s.R)).norm();
+    eprintln!("attitude error after 1 s of OFFBOARD: {err:.2e} rad");
+    assert!(err < 1e-3, "{err}");
+    assert!((f - 10.0).abs() < 1e-9, "thrust 0.5 of 20 N");
+}
