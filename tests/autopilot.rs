@@ -118,7 +118,7 @@ fn the_attitude_loop_tracks_the_setpoint() {
         if ((t * 1000.0).round() as i64) % 20 == 0 {
             ap.handle(t, gcs, &setpoint(target, 0.5), &s);
         }
-        let (thrust, M) = ap.control(&s, 9.81);
+        let (thrust, M) = ap.control(&s, 9.81, dt);
         f = thrust;
         // Rigid-body attitude: J Ω̇ = M − Ω × JΩ, Ṙ = R Ω^.
         let W_dot = J.try_inverse().unwrap() * (M - s.Omega.cross(&(J * s.Omega)));

@@ -59,7 +59,15 @@ pub struct Autopilot {
     stream_since: Option<f64>,
     last_setpoint: Option<f64>,
     failsafe_since: Option<f64>,
+    /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
+    integral: Vector3<f64>,
 }
+
+/// Position-hold gains per kilogram: proportional \[1/s²\], derivative \[1/s\], integral
+/// \[1/s³\] (a PID that settles in a few seconds and carries a constant unknown load).
+const HOLD_GAINS: (f64, f64, f64) = (4.0, 3.0, 2.0);
+/// Anti-windup bound on the integral force per kilogram \[m/s²\].
+const HOLD_INTEGRAL_LIMIT: f64 = 10.0;
 
 /// The vehicle state the onboard loops see (model frames).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,7 +105,16 @@ impl Autopilot {
             stream_since: None,
             last_setpoint: None,
             failsafe_since: None,
+            integral: Vector3::zeros(),
         }
+    }
+
+    /// An armed vehicle already flying in position hold at `position` (the emulator's start
+    /// when the fleet begins in the air).
+    pub fn flying(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {
+        let mut a = Self::new(sysid, airframe, position);
+        a.armed = true;
+        a
     }
 
     /// Its system id.
@@ -203,22 +220,26 @@ impl Autopilot {
         }
     }
 
-    /// The onboard loops: (thrust f \[N\], moment M \[N m\]) for `state` under gravity `g`.
-    /// Attitude tracking is Lee's geometric controller (ω_n ≈ 20 rad/s, critically damped for
-    /// the paper's airframe); position hold is a PD on the vehicle's own mass.
-    pub fn control(&self, state: &VehicleState, g: f64) -> (f64, Vector3<f64>) {
+    /// The onboard loops over the next `dt`: (thrust f \[N\], moment M \[N m\]) for `state`
+    /// under gravity `g`. Attitude tracking is Lee's geometric controller (ω_n ≈ 20 rad/s,
+    /// critically damped for the paper's airframe); position hold is a PID on the vehicle's
+    /// own mass whose integral carries unknown loads (the hose).
+    pub fn control(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
         if !self.armed {
             return (0.0, Vector3::zeros());
         }
-        let a = &self.airframe;
+        let a = self.airframe;
         let (R_c, f) = match (self.mode, self.setpoint) {
             (Mode::Offboard, Some((R, thrust))) => (R, thrust * a.max_thrust),
             _ => {
-                // Position hold (or a 0.5 m/s descent when landing): a PD on position.
-                let (kx, kv) = (4.0 * a.mass, 3.0 * a.mass);
+                // Position hold (or a 0.5 m/s descent when landing).
+                let (kp, kd, ki) = HOLD_GAINS;
                 let target_v = if self.mode == Mode::Land { Vector3::new(0.0, 0.0, -0.5) } else { Vector3::zeros() };
                 let e_x = if self.mode == Mode::Land { Vector3::zeros() } else { state.x - self.hold };
-                let F = Vector3::z() * (a.mass * g) - e_x * kx - (state.v - target_v) * kv;
+                self.integral += e_x * dt;
+                let limit = HOLD_INTEGRAL_LIMIT / ki;
+                self.integral = self.integral.map(|c| c.clamp(-limit, limit));
+                let F = (Vector3::z() * g - e_x * kp - (state.v - target_v) * kd - self.integral * ki) * a.mass;
                 let R = attitude_from_thrust(&F, 0.0).unwrap_or_else(Matrix3::identity);
                 (R, F.dot(&(state.R * Vector3::z())).clamp(0.0, a.max_thrust))
             }

@@ -2,5 +2,7 @@
 //! autopilot logic; the UDP endpoints come with the MAVLink issue.
 
 pub mod autopilot;
+pub mod fleet;
 
 pub use autopilot::{Airframe, Autopilot, Mode, VehicleState};
+pub use fleet::Fleet;

@@ -1,0 +1,145 @@
+//! The emulated fleet: the hose-and-team plant with one PX4-like autopilot per quadrotor,
+//! stepped at the plant rate, and the MAVLink traffic each vehicle exchanges. Pure: the UDP
+//! runner feeds it messages and sends what it returns.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::MavMessage;
+use nalgebra::Vector3;
+
+use super::autopilot::{Airframe, Autopilot, VehicleState};
+use crate::link::codec::{attitude_quaternion, highres_imu, local_position};
+use crate::model::{
+    Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
+};
+use crate::sim::Rkmk4;
+
+/// Telemetry rates \[Hz\] (PX4's onboard link defaults).
+pub const ATTITUDE_RATE: f64 = 50.0;
+/// LOCAL_POSITION_NED rate \[Hz\].
+pub const POSITION_RATE: f64 = 50.0;
+/// HIGHRES_IMU rate \[Hz\].
+pub const IMU_RATE: f64 = 50.0;
+/// HEARTBEAT rate \[Hz\].
+pub const HEARTBEAT_RATE: f64 = 1.0;
+
+/// The fleet and its plant.
+pub struct Fleet {
+    p: SystemParams,
+    state: State,
+    t: f64,
+    autopilots: Vec<Autopilot>,
+    integrator: Rkmk4<ChainDynamics>,
+    inputs: Inputs,
+    /// Per vehicle, per stream: next send time.
+    next: Vec<[f64; 4]>,
+}
+
+impl Fleet {
+    /// A fleet flying `p` from `initial`, every vehicle armed and holding its position (the
+    /// emulator starts in the air: ground contact and take-off are not modelled yet); vehicle
+    /// j gets system id `first_sysid + j` and `thrust_factor × m_Q g` at full throttle.
+    pub fn new(p: &SystemParams, initial: State, first_sysid: u8, thrust_factor: f64) -> Self {
+        let x = initial.positions(p);
+        let autopilots = p
+            .quads()
+            .iter()
+            .enumerate()
+            .map(|(j, q)| {
+                let airframe = Airframe { mass: q.mass, J: q.J, max_thrust: thrust_factor * q.mass * p.g() };
+                Autopilot::flying(first_sysid + j as u8, airframe, x[q.index])
+            })
+            .collect();
+        Self {
+            integrator: Rkmk4::new(p, ChainDynamics::new()),
+            inputs: Inputs::zeros(p.n_q()),
+            next: vec![[0.0; 4]; p.n_q()],
+            p: p.clone(),
+            state: initial,
+            t: 0.0,
+            autopilots,
+        }
+    }
+
+    /// Simulated time \[s\].
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    /// The plant's state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// The autopilots.
+    pub fn autopilots(&self) -> &[Autopilot] {
+        &self.autopilots
+    }
+
+    fn vehicle(&self, j: usize) -> VehicleState {
+        let k = self.p.quads()[j].index;
+        let (x, v) = (self.state.positions(&self.p), self.state.velocities(&self.p));
+        VehicleState { x: x[k], v: v[k], R: self.state.R[j], Omega: self.state.Omega[j] }
+    }
+
+    /// A message for vehicle `j` from `from`; returns its replies.
+    pub fn receive(&mut self, j: usize, from: (u8, u8), msg: &MavMessage) -> Vec<MavMessage> {
+        let s = self.vehicle(j);
+        let t = self.t;
+        self.autopilots[j].handle(t, from, msg, &s)
+    }
+
+    /// Steps the plant by `dt` with every autopilot's loops (the hose weighs on the vehicles;
+    /// the autopilots do not know it, as on real vehicles). Returns false if the plant
+    /// became singular (the state is then left as it was).
+    pub fn step(&mut self, dt: f64) -> bool {
+        for j in 0..self.autopilots.len() {
+            let s = self.vehicle(j);
+            self.autopilots[j].tick(self.t, &s);
+            let (f, M) = self.autopilots[j].control(&s, self.p.g(), dt);
+            self.inputs.f[j] = f;
+            self.inputs.M[j] = M;
+        }
+        let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &[], dt) == Solve::Solved;
+        if ok {
+            self.t += dt;
+        }
+        ok
+    }
+
+    /// Telemetry due at the current time, per vehicle (HEARTBEAT, ATTITUDE_QUATERNION,
+    /// LOCAL_POSITION_NED, HIGHRES_IMU at their rates).
+    pub fn telemetry(&mut self) -> Vec<(usize, MavMessage)> {
+        let t = self.t;
+        let mut out = Vec::new();
+        let mut accel = None;
+        for j in 0..self.autopilots.len() {
+            let rates = [HEARTBEAT_RATE, ATTITUDE_RATE, POSITION_RATE, IMU_RATE];
+            for (s, rate) in rates.iter().enumerate() {
+                if t + 1e-9 < self.next[j][s] {
+                    continue;
+                }
+                self.next[j][s] += 1.0 / rate;
+                let v = self.vehicle(j);
+                let msg = match s {
+                    0 => self.autopilots[j].heartbeat(),
+                    1 => attitude_quaternion(t, &v.R, &v.Omega),
+                    2 => local_position(t, &v.x, &v.v),
+                    _ => {
+                        let a: &Vec<Vector3<f64>> = accel.get_or_insert_with(|| self.point_accelerations());
+                        let k = self.p.quads()[j].index;
+                        let f = v.R.transpose() * (a[k] + Vector3::z() * self.p.g());
+                        highres_imu(t, &f, &v.Omega)
+                    }
+                };
+                out.push((j, msg));
+            }
+        }
+        out
+    }
+
+    fn point_accelerations(&self) -> Vec<Vector3<f64>> {
+        let mut u = vec![Vector3::zeros(); self.p.n() + 1];
+        point_forces(&self.p, &self.state, &self.inputs, &[], &mut u);
+        let mut acc = Accelerations::zeros(&self.p);
+        let _ = ChainDynamics::new().accelerations(&self.p, &self.state, &u, &self.inputs.M, &mut acc);
+        point_accelerations(&self.p, &self.state, &acc)
+    }
+}
