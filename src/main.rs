@@ -58,6 +58,21 @@ enum Command {
         #[arg(long, default_value_t = 2.0)]
         horizon: f64,
     },
+    /// Run the scenario's fleet as emulated PX4-like MAVLink vehicles on UDP (no service).
+    Emulate {
+        /// Scenario TOML file (its plant, formation and plant step).
+        #[arg(long, alias = "config")]
+        scenario: PathBuf,
+        /// Stop after this much simulated time [s] (default: until Ctrl-C).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Vehicle j sends its telemetry to 127.0.0.1:(this + j), PX4 SITL style.
+        #[arg(long, default_value_t = skyhose::emulator::udp::DEFAULT_GCS_PORT_BASE)]
+        gcs_port_base: u16,
+        /// System id of vehicle 0 (vehicle j gets this + j).
+        #[arg(long, default_value_t = 1)]
+        sysid_base: u8,
+    },
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
@@ -99,6 +114,9 @@ fn main() -> ExitCode {
         Command::Plan { scenario, times, out } => cli::inspect::plan(&scenario, times.as_deref(), &out),
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
+        Command::Emulate { scenario, duration, gcs_port_base, sysid_base } => {
+            cli::inspect::emulate(&scenario, duration, gcs_port_base, sysid_base)
+        }
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {

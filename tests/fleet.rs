@@ -31,7 +31,13 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
     }
     eprintln!("messages in 10 s per vehicle [heartbeat, attitude, position, imu]: {counts:?}");
     for c in counts {
-        assert!((10..=11).contains(&c[0]) && (499..=501).contains(&c[1]) && (499..=501).contains(&c[2]) && (499..=501).contains(&c[3]), "{c:?}");
+        assert!(
+            (10..=11).contains(&c[0])
+                && (499..=501).contains(&c[1])
+                && (499..=501).contains(&c[2])
+                && (499..=501).contains(&c[3]),
+            "{c:?}"
+        );
     }
     let (x0, x1) = (start.positions(p), fleet.state().positions(p));
     let drift = [0, 10].iter().map(|&k| (x1[k] - x0[k]).norm()).fold(0.0, f64::max);

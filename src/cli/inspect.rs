@@ -138,3 +138,35 @@ pub fn observability(path: &std::path::Path, horizon: f64) -> Result<()> {
     }
     Ok(())
 }
+
+/// `skyhose emulate`: the scenario's fleet as PX4-like MAVLink vehicles on UDP.
+pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u8) -> Result<()> {
+    use skyhose::emulator::{Fleet, udp};
+    let sc = Scenario::load(path)?;
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration {d}: must be finite and > 0");
+        }
+    }
+    let start = match &sc.equilibrium {
+        Some(eq) => eq.state(&sc.system),
+        None => sc.initial.clone(),
+    };
+    let fleet = Fleet::new(&sc.plant, start, sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
+    let n_q = sc.system.n_q();
+    let gcs: Vec<std::net::SocketAddr> =
+        (0..n_q).map(|j| std::net::SocketAddr::from(([127, 0, 0, 1], gcs_port_base + j as u16))).collect();
+    for (j, g) in gcs.iter().enumerate() {
+        println!("vehicle {j}: sysid {}, telemetry to udp {g} (connect with udpin:{g})", sysid_base as usize + j);
+    }
+    let cfg = udp::UdpConfig { gcs, dt: sc.run.dt, duration };
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the runtime")?;
+    let stats = rt.block_on(async {
+        let stop = async {
+            let _ = tokio::signal::ctrl_c().await;
+        };
+        udp::run(fleet, cfg, stop).await
+    })?;
+    println!("emulator stopped: {} frames sent, {} received, {} rejected", stats.sent, stats.received, stats.rejected);
+    Ok(())
+}

@@ -3,6 +3,7 @@
 
 pub mod autopilot;
 pub mod fleet;
+pub mod udp;
 
 pub use autopilot::{Airframe, Autopilot, Mode, VehicleState};
 pub use fleet::Fleet;

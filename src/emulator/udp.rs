@@ -1,0 +1,125 @@
+//! The emulated fleet as MAVLink endpoints on UDP, PX4 SITL style: vehicle j has its own
+//! socket (its own sequence numbers), sends its telemetry to a ground-station port
+//! (default 127.0.0.1:14540 + j) and answers whoever talks to it. The plant runs in real
+//! time at a fixed step; this task only moves bytes and time.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::common::MavMessage;
+use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
+use tokio::net::UdpSocket;
+
+use super::Fleet;
+use crate::link::codec::to_frame;
+
+/// PX4 SITL's first offboard-API port.
+pub const DEFAULT_GCS_PORT_BASE: u16 = 14540;
+/// Largest datagram read.
+const MAX_DATAGRAM: usize = 2048;
+/// How often the loop wakes to catch the plant up with the wall clock.
+const TICK: Duration = Duration::from_millis(2);
+
+/// Emulator settings.
+#[derive(Debug, Clone)]
+pub struct UdpConfig {
+    /// Where each vehicle sends its telemetry.
+    pub gcs: Vec<SocketAddr>,
+    /// Plant step \[s\].
+    pub dt: f64,
+    /// Stop after this much simulated time (None: until shutdown).
+    pub duration: Option<f64>,
+}
+
+/// Counters of what the endpoints saw.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct UdpStats {
+    /// Frames sent.
+    pub sent: usize,
+    /// Frames received and handled.
+    pub received: usize,
+    /// Datagrams that were not valid MAVLink 2 frames.
+    pub rejected: usize,
+}
+
+struct Endpoint {
+    socket: UdpSocket,
+    gcs: SocketAddr,
+    sequence: u8,
+}
+
+impl Endpoint {
+    async fn send(&mut self, sysid: u8, msg: &MavMessage, to: SocketAddr, stats: &mut UdpStats) {
+        let header = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: self.sequence };
+        self.sequence = self.sequence.wrapping_add(1);
+        if self.socket.send_to(&to_frame(header, msg), to).await.is_ok() {
+            stats.sent += 1;
+        }
+    }
+}
+
+/// Binds one socket per vehicle on 127.0.0.1 (ephemeral ports) and returns their addresses.
+pub async fn bind(gcs: &[SocketAddr]) -> std::io::Result<Vec<(UdpSocket, SocketAddr)>> {
+    let mut out = Vec::new();
+    for g in gcs {
+        let s = UdpSocket::bind("127.0.0.1:0").await?;
+        out.push((s, *g));
+    }
+    Ok(out)
+}
+
+/// Runs the fleet until `duration` or `shutdown` resolves.
+pub async fn run(
+    mut fleet: Fleet,
+    cfg: UdpConfig,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> std::io::Result<UdpStats> {
+    let mut endpoints: Vec<Endpoint> =
+        bind(&cfg.gcs).await?.into_iter().map(|(socket, gcs)| Endpoint { socket, gcs, sequence: 0 }).collect();
+    let mut stats = UdpStats::default();
+    let start = tokio::time::Instant::now();
+    let mut tick = tokio::time::interval(TICK);
+    tokio::pin!(shutdown);
+    let mut buf = vec![0u8; MAX_DATAGRAM];
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = tick.tick() => {}
+        }
+        // Incoming: every datagram waiting on every vehicle's socket.
+        for (j, ep) in endpoints.iter_mut().enumerate() {
+            while let Ok((len, from)) = ep.socket.try_recv_from(&mut buf) {
+                let mut reader = MavlinkReader::new(&buf[..len]);
+                let mut any = false;
+                while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+                    any = true;
+                    stats.received += 1;
+                    let replies = fleet.receive(j, (h.system_id as u8, h.component_id), &msg);
+                    for r in replies {
+                        let sysid = fleet.autopilots()[j].sysid();
+                        ep.send(sysid, &r, from, &mut stats).await;
+                    }
+                }
+                if !any {
+                    stats.rejected += 1;
+                }
+            }
+        }
+        // The plant catches up with the wall clock; telemetry goes out as it falls due.
+        let target = start.elapsed().as_secs_f64();
+        while fleet.time() + cfg.dt <= target {
+            if !fleet.step(cfg.dt) {
+                return Ok(stats);
+            }
+            for (j, msg) in fleet.telemetry() {
+                let sysid = fleet.autopilots()[j].sysid();
+                let to = endpoints[j].gcs;
+                endpoints[j].send(sysid, &msg, to, &mut stats).await;
+            }
+        }
+        if cfg.duration.is_some_and(|d| fleet.time() >= d) {
+            break;
+        }
+    }
+    Ok(stats)
+}
