@@ -131,3 +131,41 @@ fn the_attitude_loop_tracks_the_setpoint() {
     assert!(err < 1e-3, "{err}");
     assert!((f - 10.0).abs() < 1e-9, "thrust 0.5 of 20 N");
 }
+
+#[test]
+fn rate_setpoints_and_thrust_body_follow_px4_semantics() {
+    use mavlink::dialects::common::AttitudeTargetTypemask;
+    let mut ap = Autopilot::new(2, airframe(), Vector3::zeros());
+    let gcs = (255, 190);
+    ap.handle(0.0, gcs, &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0), &rest());
+    // Rates + thrust (mask 128 | 32): FRD rates (0.5, 0, 0), thrust from thrust_body = (0, 0, −0.3).
+    let rates = |t: f64, ap: &mut Autopilot, s: &VehicleState| {
+        let mut msg = setpoint(Matrix3::identity(), 0.9);
+        if let MavMessage::SET_ATTITUDE_TARGET(sp) = &mut msg {
+            sp.type_mask = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+                | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET;
+            (sp.body_roll_rate, sp.body_pitch_rate, sp.body_yaw_rate) = (0.5, 0.0, 0.0);
+            sp.thrust_body = [0.0, 0.0, -0.3];
+        }
+        ap.handle(t, gcs, &msg, s);
+    };
+    let mut s = rest();
+    for k in 0..60 {
+        rates(k as f64 * 0.02, &mut ap, &s);
+    }
+    ap.handle(1.2, gcs, &command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 6.0), &s);
+    assert_eq!(ap.mode(), Mode::Offboard);
+    let J = airframe().J;
+    let mut f = 0.0;
+    for k in 0..500 {
+        if k % 20 == 0 {
+            rates(1.2 + k as f64 * 1e-3, &mut ap, &s);
+        }
+        let (thrust, M) = ap.control(&s, 9.81, 1e-3);
+        f = thrust;
+        s.Omega += J.try_inverse().unwrap() * (M - s.Omega.cross(&(J * s.Omega))) * 1e-3;
+        s.R *= so3::exp(&(s.Omega * 1e-3));
+    }
+    assert!((s.Omega - Vector3::new(0.5, 0.0, 0.0)).norm() < 1e-3, "roll rate 0.5 (FRD x = FLU x): {:?}", s.Omega);
+    assert!((f - 6.0).abs() < 1e-5, "thrust_body z = −0.3 of 20 N, not the scalar 0.9: {f}");
+}

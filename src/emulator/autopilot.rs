@@ -55,7 +55,7 @@ pub struct Autopilot {
     armed: bool,
     mode: Mode,
     hold: Vector3<f64>,
-    setpoint: Option<(Matrix3<f64>, f64)>,
+    setpoint: Option<Setpoint>,
     stream_since: Option<f64>,
     last_setpoint: Option<f64>,
     failsafe_since: Option<f64>,
@@ -68,6 +68,18 @@ pub struct Autopilot {
 const HOLD_GAINS: (f64, f64, f64) = (4.0, 3.0, 2.0);
 /// Anti-windup bound on the integral force per kilogram \[m/s²\].
 const HOLD_INTEGRAL_LIMIT: f64 = 10.0;
+
+/// What the ground station last asked for in OFFBOARD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// Attitude (R_ENU←FLU) and normalised thrust (type mask 7, or 0 with rate feed-forward).
+    Attitude(Matrix3<f64>, f64),
+    /// Body rates (FLU) and normalised thrust, attitude ignored (type mask 128).
+    Rates(Vector3<f64>, f64),
+}
+
+/// Per-axis moment limit as a multiple of the mean principal inertia \[1/s²\].
+const MOMENT_LIMIT_PER_INERTIA: f64 = 40.0;
 
 /// The vehicle state the onboard loops see (model frames).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -159,15 +171,36 @@ impl Autopilot {
     }
 
     fn take_setpoint(&mut self, t: f64, sp: &SET_ATTITUDE_TARGET_DATA) {
-        let Some(R) = attitude_from_mavlink(sp.q) else { return };
-        if !sp.thrust.is_finite() {
+        use mavlink::dialects::common::AttitudeTargetTypemask as Mask;
+        // PX4: thrust_body (mask bit 32) replaces the scalar thrust: collective = −z.
+        let thrust = if sp.type_mask.contains(Mask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET) {
+            -sp.thrust_body[2]
+        } else {
+            sp.thrust
+        };
+        if !thrust.is_finite() {
             return;
         }
+        let thrust = f64::from(thrust).clamp(0.0, 1.0);
+        let setpoint = if sp.type_mask.contains(Mask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE) {
+            let w = crate::link::frames::frd_to_flu(&Vector3::new(
+                sp.body_roll_rate.into(),
+                sp.body_pitch_rate.into(),
+                sp.body_yaw_rate.into(),
+            ));
+            if !w.iter().all(|c| c.is_finite()) {
+                return;
+            }
+            Setpoint::Rates(w, thrust)
+        } else {
+            let Some(R) = attitude_from_mavlink(sp.q) else { return };
+            Setpoint::Attitude(R, thrust)
+        };
         if !self.stream_alive(t) {
             self.stream_since = Some(t);
         }
         self.last_setpoint = Some(t);
-        self.setpoint = Some((R, f64::from(sp.thrust).clamp(0.0, 1.0)));
+        self.setpoint = Some(setpoint);
     }
 
     fn command(&mut self, t: f64, c: &COMMAND_LONG_DATA, state: &VehicleState) -> MavResult {
@@ -229,8 +262,17 @@ impl Autopilot {
             return (0.0, Vector3::zeros());
         }
         let a = self.airframe;
+        let j_mean = a.J.trace() / 3.0;
+        let (k_R, k_W) = (400.0 * j_mean, 40.0 * j_mean);
+        let limit = MOMENT_LIMIT_PER_INERTIA * j_mean;
+        let saturate = |M: Vector3<f64>| M.map(|m| m.clamp(-limit, limit));
         let (R_c, f) = match (self.mode, self.setpoint) {
-            (Mode::Offboard, Some((R, thrust))) => (R, thrust * a.max_thrust),
+            (Mode::Offboard, Some(Setpoint::Rates(w, thrust))) => {
+                // Rate loop: M = −k_Ω (Ω − Ω_c) + Ω × JΩ.
+                let M = -(state.Omega - w) * k_W + state.Omega.cross(&(a.J * state.Omega));
+                return ((thrust * a.max_thrust).clamp(0.0, a.max_thrust), saturate(M));
+            }
+            (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => (R, thrust * a.max_thrust),
             _ => {
                 // Position hold (or a 0.5 m/s descent when landing).
                 let (kp, kd, ki) = HOLD_GAINS;
@@ -244,8 +286,7 @@ impl Autopilot {
                 (R, F.dot(&(state.R * Vector3::z())).clamp(0.0, a.max_thrust))
             }
         };
-        let (k_R, k_W) = (16.0 * a.J.trace() / 3.0 * 25.0, 8.0 * a.J.trace() / 3.0 * 5.0);
         let M = attitude_moment(&state.R, &state.Omega, &R_c, &Vector3::zeros(), &Vector3::zeros(), &a.J, k_R, k_W);
-        (f.clamp(0.0, a.max_thrust), M)
+        (f.clamp(0.0, a.max_thrust), saturate(M))
     }
 }

@@ -5,5 +5,5 @@ pub mod autopilot;
 pub mod fleet;
 pub mod udp;
 
-pub use autopilot::{Airframe, Autopilot, Mode, VehicleState};
+pub use autopilot::{Airframe, Autopilot, Mode, Setpoint, VehicleState};
 pub use fleet::Fleet;
