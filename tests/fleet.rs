@@ -3,6 +3,7 @@
 
 mod common;
 
+use mavlink::dialects::common::MavMessage;
 use skyhose::emulator::{Fleet, Mode};
 use skyhose::link::codec::{Telemetry, decode};
 
@@ -12,33 +13,46 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
     let p = &sc.system;
     let start = sc.equilibrium.clone().unwrap().state(p);
     let mut fleet = Fleet::new(p, start.clone(), 1, 2.5);
-    let mut counts = [[0usize; 4]; 2];
+    let mut counts = [[0usize; 7]; 2];
+    let mut last_battery = [100i8; 2];
     for _ in 0..10_000 {
         for (j, msg) in fleet.telemetry() {
-            let k = match decode(&msg).unwrap() {
-                Telemetry::Heartbeat { armed, .. } => {
+            let k = match (&msg, decode(&msg).unwrap()) {
+                (_, Telemetry::Heartbeat { armed, .. }) => {
                     assert!(armed);
                     0
                 }
-                Telemetry::Attitude { .. } => 1,
-                Telemetry::LocalPosition { .. } => 2,
-                Telemetry::Imu { .. } => 3,
-                Telemetry::Other => panic!("unexpected"),
+                (_, Telemetry::Attitude { .. }) => 1,
+                (_, Telemetry::LocalPosition { .. }) => 2,
+                (_, Telemetry::Imu { .. }) => 3,
+                (MavMessage::SYS_STATUS(s), _) => {
+                    assert!(s.voltage_battery > 13_000 && s.voltage_battery < 16_900, "{}", s.voltage_battery);
+                    last_battery[j] = s.battery_remaining;
+                    4
+                }
+                (MavMessage::BATTERY_STATUS(_), _) => 5,
+                (MavMessage::GLOBAL_POSITION_INT(g), _) => {
+                    assert!((g.lat as f64 * 1e-7 - 47.397742).abs() < 1e-4, "near home");
+                    6
+                }
+                (other, _) => panic!("unexpected {other:?}"),
             };
             counts[j][k] += 1;
         }
         assert!(fleet.step(1e-3));
     }
-    eprintln!("messages in 10 s per vehicle [heartbeat, attitude, position, imu]: {counts:?}");
+    eprintln!(
+        "per vehicle in 10 s [heartbeat, attitude, position, imu, sys, battery, global]: {counts:?}; battery {last_battery:?}%"
+    );
     for c in counts {
-        assert!(
-            (10..=11).contains(&c[0])
-                && (499..=501).contains(&c[1])
-                && (499..=501).contains(&c[2])
-                && (499..=501).contains(&c[3]),
-            "{c:?}"
-        );
+        let at = |k: usize, lo: usize, hi: usize| (lo..=hi).contains(&c[k]);
+        assert!(at(0, 10, 11) && at(1, 499, 501) && at(2, 499, 501) && at(3, 499, 501), "{c:?}");
+        assert!(at(4, 10, 11) && at(5, 10, 11) && at(6, 99, 101), "{c:?}");
     }
+    assert!(
+        last_battery.iter().all(|&b| b < 100 && b > 90),
+        "10 s of hover with the hose uses a little: {last_battery:?}"
+    );
     let (x0, x1) = (start.positions(p), fleet.state().positions(p));
     let drift = [0, 10].iter().map(|&k| (x1[k] - x0[k]).norm()).fold(0.0, f64::max);
     eprintln!("position hold with the hose: largest vehicle drift after 10 s {drift:.3} m");

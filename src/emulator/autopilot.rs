@@ -61,7 +61,12 @@ pub struct Autopilot {
     failsafe_since: Option<f64>,
     /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
     integral: Vector3<f64>,
+    /// The pack.
+    pub battery: super::battery::Battery,
 }
+
+/// Default pack capacity \[mAh\].
+pub const DEFAULT_CAPACITY_MAH: f64 = 5000.0;
 
 /// Position-hold gains per kilogram: proportional \[1/s²\], derivative \[1/s\], integral
 /// \[1/s³\] (a PID that settles in a few seconds and carries a constant unknown load).
@@ -118,6 +123,7 @@ impl Autopilot {
             last_setpoint: None,
             failsafe_since: None,
             integral: Vector3::zeros(),
+            battery: super::battery::Battery::full(DEFAULT_CAPACITY_MAH),
         }
     }
 
@@ -133,6 +139,14 @@ impl Autopilot {
     pub fn sysid(&self) -> u8 {
         self.sysid
     }
+    /// The attitude setpoint being tracked, if any (for ATTITUDE_TARGET).
+    pub fn attitude_setpoint(&self) -> Option<(Matrix3<f64>, f64)> {
+        match (self.mode, self.setpoint) {
+            (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => Some((R, thrust)),
+            _ => None,
+        }
+    }
+
     /// Whether armed.
     pub fn armed(&self) -> bool {
         self.armed

@@ -7,6 +7,7 @@ use mavlink::dialects::common::MavMessage;
 use nalgebra::Vector3;
 
 use super::autopilot::{Airframe, Autopilot, VehicleState};
+use super::status::{attitude_target_echo, battery_status, global_position, sys_status};
 use crate::link::codec::{attitude_quaternion, highres_imu, local_position};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
@@ -19,8 +20,15 @@ pub const ATTITUDE_RATE: f64 = 50.0;
 pub const POSITION_RATE: f64 = 50.0;
 /// HIGHRES_IMU rate \[Hz\].
 pub const IMU_RATE: f64 = 50.0;
-/// HEARTBEAT rate \[Hz\].
+/// HEARTBEAT, SYS_STATUS, BATTERY_STATUS rate \[Hz\].
 pub const HEARTBEAT_RATE: f64 = 1.0;
+/// GLOBAL_POSITION_INT rate \[Hz\].
+pub const GLOBAL_POSITION_RATE: f64 = 10.0;
+/// ATTITUDE_TARGET rate \[Hz\] (while tracking an attitude setpoint).
+pub const ATTITUDE_TARGET_RATE: f64 = 50.0;
+/// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
+/// AMSL \[m\].
+pub const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
 
 /// The fleet and its plant.
 pub struct Fleet {
@@ -31,7 +39,7 @@ pub struct Fleet {
     integrator: Rkmk4<ChainDynamics>,
     inputs: Inputs,
     /// Per vehicle, per stream: next send time.
-    next: Vec<[f64; 4]>,
+    next: Vec<[f64; 8]>,
 }
 
 impl Fleet {
@@ -52,7 +60,7 @@ impl Fleet {
         Self {
             integrator: Rkmk4::new(p, ChainDynamics::new()),
             inputs: Inputs::zeros(p.n_q()),
-            next: vec![[0.0; 4]; p.n_q()],
+            next: vec![[0.0; 8]; p.n_q()],
             p: p.clone(),
             state: initial,
             t: 0.0,
@@ -94,6 +102,7 @@ impl Fleet {
             let s = self.vehicle(j);
             self.autopilots[j].tick(self.t, &s);
             let (f, M) = self.autopilots[j].control(&s, self.p.g(), dt);
+            self.autopilots[j].battery.draw(f, dt);
             self.inputs.f[j] = f;
             self.inputs.M[j] = M;
         }
@@ -111,7 +120,16 @@ impl Fleet {
         let mut out = Vec::new();
         let mut accel = None;
         for j in 0..self.autopilots.len() {
-            let rates = [HEARTBEAT_RATE, ATTITUDE_RATE, POSITION_RATE, IMU_RATE];
+            let rates = [
+                HEARTBEAT_RATE,
+                ATTITUDE_RATE,
+                POSITION_RATE,
+                IMU_RATE,
+                HEARTBEAT_RATE,
+                HEARTBEAT_RATE,
+                GLOBAL_POSITION_RATE,
+                ATTITUDE_TARGET_RATE,
+            ];
             for (s, rate) in rates.iter().enumerate() {
                 if t + 1e-9 < self.next[j][s] {
                     continue;
@@ -122,12 +140,19 @@ impl Fleet {
                     0 => self.autopilots[j].heartbeat(),
                     1 => attitude_quaternion(t, &v.R, &v.Omega),
                     2 => local_position(t, &v.x, &v.v),
-                    _ => {
+                    3 => {
                         let a: &Vec<Vector3<f64>> = accel.get_or_insert_with(|| self.point_accelerations());
                         let k = self.p.quads()[j].index;
                         let f = v.R.transpose() * (a[k] + Vector3::z() * self.p.g());
                         highres_imu(t, &f, &v.Omega)
                     }
+                    4 => sys_status(&self.autopilots[j].battery),
+                    5 => battery_status(&self.autopilots[j].battery),
+                    6 => global_position(t, &v.x, &v.v, &v.R),
+                    _ => match self.autopilots[j].attitude_setpoint() {
+                        Some((R, thrust)) => attitude_target_echo(t, &R, thrust),
+                        None => continue,
+                    },
                 };
                 out.push((j, msg));
             }

@@ -2,7 +2,9 @@
 //! autopilot logic; the UDP endpoints come with the MAVLink issue.
 
 pub mod autopilot;
+pub mod battery;
 pub mod fleet;
+pub mod status;
 pub mod udp;
 
 pub use autopilot::{Airframe, Autopilot, Mode, Setpoint, VehicleState};

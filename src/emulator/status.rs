@@ -1,0 +1,72 @@
+//! Vehicle status messages in MAVLink's units (what the emulated vehicles send):
+//! SYS_STATUS, BATTERY_STATUS, GLOBAL_POSITION_INT from the home point, ATTITUDE_TARGET.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::{
+    ATTITUDE_TARGET_DATA, AttitudeTargetTypemask, BATTERY_STATUS_DATA, GLOBAL_POSITION_INT_DATA, MavMessage,
+    SYS_STATUS_DATA,
+};
+use nalgebra::{Matrix3, Vector3};
+
+use super::battery::Battery;
+use super::fleet::HOME;
+use crate::link::frames::{attitude_to_mavlink, enu_to_ned};
+
+/// Mean Earth radius for the local tangent-plane offsets \[m\].
+const EARTH_RADIUS: f64 = 6_371_000.0;
+
+/// SYS_STATUS with the battery fields.
+pub fn sys_status(b: &Battery) -> MavMessage {
+    MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        voltage_battery: (b.voltage() * 1e3) as u16,
+        current_battery: (b.current * 100.0) as i16,
+        battery_remaining: (b.remaining() * 100.0).round() as i8,
+        ..Default::default()
+    })
+}
+
+/// BATTERY_STATUS of a pack (total voltage in the first cell slot, others unknown).
+pub fn battery_status(b: &Battery) -> MavMessage {
+    let mut voltages = [u16::MAX; 10];
+    voltages[0] = (b.voltage() * 1e3) as u16;
+    MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+        current_consumed: b.used_mah as i32,
+        current_battery: (b.current * 100.0) as i16,
+        battery_remaining: (b.remaining() * 100.0).round() as i8,
+        voltages,
+        ..Default::default()
+    })
+}
+
+/// GLOBAL_POSITION_INT of a model-frame (ENU) position relative to [`HOME`].
+pub fn global_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>, R: &Matrix3<f64>) -> MavMessage {
+    let (lat0, lon0, alt0) = HOME;
+    let lat = lat0 + (x.y / EARTH_RADIUS).to_degrees();
+    let lon = lon0 + (x.x / (EARTH_RADIUS * lat0.to_radians().cos())).to_degrees();
+    let v_ned = enu_to_ned(v);
+    // Heading of the body x axis, clockwise from north.
+    let nose = R * Vector3::x();
+    let hdg = (nose.x.atan2(nose.y).to_degrees().rem_euclid(360.0) * 100.0) as u16;
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: (t * 1e3) as u32,
+        lat: (lat * 1e7) as i32,
+        lon: (lon * 1e7) as i32,
+        alt: ((alt0 + x.z) * 1e3) as i32,
+        relative_alt: (x.z * 1e3) as i32,
+        vx: (v_ned.x * 100.0) as i16,
+        vy: (v_ned.y * 100.0) as i16,
+        vz: (v_ned.z * 100.0) as i16,
+        hdg,
+    })
+}
+
+/// ATTITUDE_TARGET echoing the attitude setpoint being tracked.
+pub fn attitude_target_echo(t: f64, R: &Matrix3<f64>, thrust: f64) -> MavMessage {
+    MavMessage::ATTITUDE_TARGET(ATTITUDE_TARGET_DATA {
+        time_boot_ms: (t * 1e3) as u32,
+        q: attitude_to_mavlink(R),
+        thrust: thrust as f32,
+        type_mask: AttitudeTargetTypemask::from_bits_truncate(7),
+        ..Default::default()
+    })
+}
