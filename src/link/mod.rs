@@ -1,6 +1,8 @@
-//! The MAVLink edge: frame conversion and the pure codec (messages ↔ domain types in model
-//! frames). The async tasks come with the MAVLink issue. Domain types never hold MAVLink
-//! types; frames are converted here only.
+//! The MAVLink edge: frame conversion, the pure codec (messages ↔ domain types in model
+//! frames), link health, and command/ACK tracking. The service's async link tasks come with
+//! the MAVLink issue. Domain types never hold MAVLink types; frames are converted here only.
 
 pub mod codec;
+pub mod commands;
 pub mod frames;
+pub mod health;
