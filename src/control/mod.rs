@@ -2,6 +2,7 @@
 //! limits. No clocks and no I/O: time is an argument.
 
 pub mod baseline;
+pub mod cascade;
 mod limits;
 pub mod lqr;
 pub mod riccati;

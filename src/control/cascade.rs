@@ -1,0 +1,164 @@
+//! The cascaded controller for real autopilots: an LQR on the hose model whose inputs are the
+//! quadrotors' thrust vectors F_j = f_j R_j e3 (the vehicles track attitude onboard), mapped
+//! to attitude + thrust setpoints (b3 along F_j, yaw from the flat output, body-rate
+//! feed-forward from flatness).
+//!
+//! The translational error state is δx_T = [δx_0, ξ_i, δv_0, δω_i] (6 + 6n). Its dynamics are
+//! the corresponding rows and columns of the variation linearisation; the thrust-vector input
+//! matrix X = 𝕄⁻¹G_F follows from the attitude form, since δ(f R e3) = [R e3 | −f R ê3] [δf; η]:
+//! X [R e3 | −f R ê3] = [B_δf | A_η], a rank-3 system solved exactly by the right
+//! pseudo-inverse.
+#![allow(non_snake_case)]
+
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
+
+use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant};
+use crate::flatness::{Desired, FlatSample, FlatTrajectory, attitude_from_thrust};
+use crate::linearize::{Layout, error_state, linearize};
+use crate::math::so3::hat;
+use crate::model::{State, SystemParams};
+
+/// A thrust-vector command for each quadrotor, ready for an attitude + thrust setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThrustCommand {
+    /// Desired thrust vector F \[N\] (world frame).
+    pub F: Vector3<f64>,
+    /// Attitude setpoint: b3 along F, yaw from the flat output.
+    pub R: Matrix3<f64>,
+    /// Body-rate feed-forward \[rad/s\] (the flat Ω_d).
+    pub Omega: Vector3<f64>,
+    /// Collective thrust to command: F projected on the vehicle's measured body axis \[N\].
+    pub f: f64,
+}
+
+/// Indices of the translational part of the full error state.
+fn translational(L: &Layout) -> Vec<usize> {
+    (0..L.eta(0)).collect()
+}
+
+/// The translational linear system about a setpoint: (A_T, B_F) with B_F the thrust-vector
+/// input matrix (3 columns per quadrotor).
+pub fn thrust_vector_system(p: &SystemParams, d: &FlatSample) -> (DMatrix<f64>, DMatrix<f64>) {
+    let lin = linearize(p, d);
+    let L = lin.layout;
+    let idx = translational(&L);
+    let nt = idx.len();
+    let A_T = DMatrix::from_fn(nt, nt, |r, c| lin.A[(idx[r], idx[c])]);
+    let mut B_F = DMatrix::zeros(nt, 3 * p.n_q());
+    for (j, q) in d.quads.iter().enumerate() {
+        let e3 = Vector3::z();
+        let mut W = Matrix3x4::zeros();
+        W.set_column(0, &(q.R * e3));
+        W.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-q.R * hat(&e3) * q.f));
+        let mut Y = DMatrix::zeros(nt, 4);
+        for (r, &row) in idx.iter().enumerate() {
+            Y[(r, 0)] = lin.B[(row, L.df(j))];
+            for k in 0..3 {
+                Y[(r, 1 + k)] = lin.A[(row, L.eta(j) + k)];
+            }
+        }
+        // X W = Y with W of rank 3: X = Y Wᵀ (W Wᵀ)⁻¹.
+        let Wd = DMatrix::from_fn(3, 4, |r, c| W[(r, c)]);
+        let WWt = (&Wd * Wd.transpose()).try_inverse().expect("the thrust map has rank 3 when f > 0");
+        let X = Y * Wd.transpose() * WWt;
+        B_F.view_mut((0, 3 * j), (nt, 3)).copy_from(&X);
+    }
+    (A_T, B_F)
+}
+
+/// Time constant of the onboard attitude loop as seen by the thrust vector \[s\]: the
+/// vehicles' thrust direction follows the command with roughly this first-order lag.
+pub const ATTITUDE_LAG: f64 = 0.08;
+
+/// LQR on thrust vectors for a setpoint trajectory. The design model includes the onboard
+/// attitude loop as a first-order lag of the thrust vector (state δF, input δF_cmd): without
+/// it, gains that damp the fast hose modes outrun the vehicles' attitude bandwidth.
+#[derive(Debug, Clone)]
+pub struct ThrustVectorLqr {
+    p: SystemParams,
+    desired: Desired,
+    schedule: GainSchedule,
+    /// The controller's model of each vehicle's actual thrust vector (the lag state).
+    F_model: Vec<Vector3<f64>>,
+    last_t: Option<f64>,
+}
+
+impl ThrustVectorLqr {
+    /// Designs the gains for a constant trajectory (a setpoint) with state weights `q` on
+    /// δx_T (6 + 6n entries), input weight `r` per thrust-vector component, terminal `p_t`
+    /// and horizon \[s\].
+    pub fn new(
+        p: &SystemParams,
+        trajectory: &FlatTrajectory,
+        q: &DVector<f64>,
+        r: f64,
+        p_t: f64,
+        horizon: f64,
+    ) -> Result<Self, RiccatiStatus> {
+        let d = trajectory.sample(p, 0.0).map_err(|_| RiccatiStatus::Singular)?;
+        let (A_T, B_F) = thrust_vector_system(p, &d);
+        let (nt, nf) = (A_T.nrows(), B_F.ncols());
+        // Augmented: [δx_T; δF]' = [[A_T, B_F], [0, −I/τ]] [δx_T; δF] + [0; I/τ] δF_cmd.
+        let n = nt + nf;
+        let mut A = DMatrix::zeros(n, n);
+        A.view_mut((0, 0), (nt, nt)).copy_from(&A_T);
+        A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
+        let mut B = DMatrix::zeros(n, nf);
+        for k in 0..nf {
+            A[(nt + k, nt + k)] = -1.0 / ATTITUDE_LAG;
+            B[(nt + k, k)] = 1.0 / ATTITUDE_LAG;
+        }
+        let mut qa = DVector::zeros(n);
+        qa.rows_mut(0, nt).copy_from(q);
+        let Q = DMatrix::from_diagonal(&qa);
+        let R = DMatrix::identity(nf, nf) * r;
+        let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, 0.1)?;
+        let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, F_model, last_t: None })
+    }
+
+    /// The paper's translational weights (0.5 on δx_0 and ξ_1, 0.75 on the rest).
+    pub fn paper_weights(p: &SystemParams) -> DVector<f64> {
+        let n = 6 + 6 * p.n();
+        DVector::from_fn(n, |k, _| if k < 6 { 0.5 } else { 0.75 })
+    }
+
+    /// The thrust-vector commands at `t` for the (estimated) state `x`; call at the command
+    /// rate (the lag model advances between calls).
+    pub fn commands(&mut self, t: f64, x: &State) -> Option<Vec<ThrustCommand>> {
+        let d = self.desired.at(&self.p, t)?.into_owned();
+        let L = Layout::of(&self.p);
+        let e = error_state(&self.p, x, &d);
+        let idx = translational(&L);
+        let nq = d.quads.len();
+        let mut e_aug = DVector::zeros(idx.len() + 3 * nq);
+        for (r, &k) in idx.iter().enumerate() {
+            e_aug[r] = e[k];
+        }
+        for (j, q) in d.quads.iter().enumerate() {
+            let dF = self.F_model[j] - q.thrust_vector;
+            e_aug.fixed_rows_mut::<3>(idx.len() + 3 * j).copy_from(&dF);
+        }
+        let dF_cmd = self.schedule.gain(t) * e_aug;
+        let dt = self.last_t.map_or(0.0, |s| (t - s).max(0.0));
+        self.last_t = Some(t);
+        Some(
+            d.quads
+                .iter()
+                .enumerate()
+                .map(|(j, q)| {
+                    let F = q.thrust_vector - Vector3::new(dF_cmd[3 * j], dF_cmd[3 * j + 1], dF_cmd[3 * j + 2]);
+                    // The lag model: the vehicle's thrust vector follows the command.
+                    let alpha = (dt / ATTITUDE_LAG).min(1.0);
+                    let lagged = self.F_model[j];
+                    self.F_model[j] = lagged + (F - lagged) * alpha;
+                    let heading = q.R.column(0);
+                    let yaw = heading.y.atan2(heading.x);
+                    let R = attitude_from_thrust(&F, yaw).unwrap_or(q.R);
+                    let f = F.dot(&(x.R[j] * Vector3::z())).max(0.0);
+                    ThrustCommand { F, R, Omega: q.Omega, f }
+                })
+                .collect(),
+        )
+    }
+}

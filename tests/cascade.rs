@@ -1,0 +1,79 @@
+//! The cascaded controller: thrust-vector LQR on the hose, attitude tracked onboard by the
+//! emulated PX4-like autopilots, commands at 50 Hz as attitude + thrust setpoints.
+#![allow(non_snake_case)]
+
+mod common;
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
+use nalgebra::DMatrix;
+use skyhose::control::cascade::{ThrustVectorLqr, thrust_vector_system};
+use skyhose::emulator::{Fleet, Mode};
+use skyhose::link::codec::{AttitudeSetpoint, attitude_target};
+
+const RATE: usize = 20;
+
+#[test]
+fn the_thrust_vector_input_matrix_reproduces_the_attitude_form() {
+    // B_F [R e3 | −f R ê3] must equal [B_δf | A_η] on the translational rows.
+    let sc = common::scenario("setpoint-2quad");
+    let d = sc.trajectory.as_ref().unwrap().sample(&sc.system, 0.0).unwrap();
+    let (A, B) = thrust_vector_system(&sc.system, &d);
+    assert_eq!((A.nrows(), B.ncols()), (66, 6));
+    let lin = skyhose::linearize::linearize(&sc.system, &d);
+    let L = lin.layout;
+    for (j, q) in d.quads.iter().enumerate() {
+        let e3 = nalgebra::Vector3::z();
+        let Bj = B.columns(3 * j, 3).into_owned();
+        let via_f = &Bj * (q.R * e3);
+        let via_eta = &Bj * (-q.R * skyhose::math::so3::hat(&e3) * q.f);
+        for r in 0..66 {
+            assert!((via_f[r] - lin.B[(r, L.df(j))]).abs() < 1e-9);
+            for k in 0..3 {
+                assert!((via_eta[(r, k)] - lin.A[(r, L.eta(j) + k)]).abs() < 1e-9);
+            }
+        }
+    }
+    let _ = DMatrix::<f64>::zeros(1, 1);
+}
+
+#[test]
+fn the_cascade_holds_the_formation_through_onboard_attitude_loops() {
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let traj = sc.trajectory.clone().unwrap();
+    let mut ctrl = ThrustVectorLqr::new(p, &traj, &ThrustVectorLqr::paper_weights(p), 5.0, 0.01, 25.0).unwrap();
+    let mut fleet = Fleet::new(p, sc.initial.clone(), 1, 2.5);
+    let max_thrust: Vec<f64> = p.quads().iter().map(|q| 2.5 * q.mass * p.g()).collect();
+    let gcs = (255, 190);
+    let d = traj.sample(p, 0.0).unwrap();
+    let dt = 1e-3;
+    for k in 0..12_000 {
+        let t = k as f64 * dt;
+        if k % RATE == 0 {
+            let cmds = ctrl.commands(t, fleet.state()).unwrap();
+            for (j, c) in cmds.iter().enumerate() {
+                let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / max_thrust[j] };
+                fleet.receive(j, gcs, &attitude_target(&sp, 1 + j as u8, (t * 1e3) as u32));
+            }
+        }
+        if k == 1100 {
+            for j in 0..2 {
+                let mode = COMMAND_LONG_DATA {
+                    command: MavCmd::MAV_CMD_DO_SET_MODE,
+                    param1: 1.0,
+                    param2: 6.0,
+                    target_system: 1 + j as u8,
+                    ..Default::default()
+                };
+                fleet.receive(j, gcs, &MavMessage::COMMAND_LONG(mode));
+            }
+            assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Offboard));
+        }
+        assert!(fleet.step(dt));
+    }
+    let s = fleet.state();
+    let x0 = (s.x0 - d.x[0]).norm();
+    let psi_q = s.q.iter().zip(&d.q).map(|(q, qd)| 1.0 - qd.dot(q)).fold(0.0, f64::max);
+    eprintln!("cascade at 12 s (offboard from 1.1 s): |x0 - x0d| = {x0:.3e} m, max Psi_q = {psi_q:.3e}");
+    assert!(x0 < 0.02 && psi_q < 1e-3, "{x0} {psi_q}");
+}
