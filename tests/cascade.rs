@@ -5,7 +5,6 @@
 mod common;
 
 use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
-use nalgebra::DMatrix;
 use skyhose::control::cascade::{ThrustVectorLqr, thrust_vector_system};
 use skyhose::emulator::{Fleet, Mode};
 use skyhose::link::codec::{AttitudeSetpoint, attitude_target};
@@ -33,7 +32,6 @@ fn the_thrust_vector_input_matrix_reproduces_the_attitude_form() {
             }
         }
     }
-    let _ = DMatrix::<f64>::zeros(1, 1);
 }
 
 #[test]
