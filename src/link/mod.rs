@@ -5,4 +5,5 @@
 pub mod codec;
 pub mod commands;
 pub mod frames;
+pub mod gcs;
 pub mod health;
