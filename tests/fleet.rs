@@ -59,3 +59,45 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
     assert!(drift < 0.1, "{drift}");
     assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Hold));
 }
+
+#[test]
+fn imperfect_telemetry_is_noisy_lossy_and_late_as_configured() {
+    use skyhose::estimate::telemetry::TelemetryConfig;
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let start = sc.equilibrium.clone().unwrap().state(p);
+    // Noise only: the position error has the configured spread.
+    let mut fleet = Fleet::new(p, start.clone(), 1, 2.5);
+    fleet.set_sensors(TelemetryConfig { seed: 9, latency: 0.0, ..TelemetryConfig::default() });
+    let mut sq = 0.0;
+    let mut count = 0;
+    for _ in 0..4000 {
+        for (j, msg) in fleet.telemetry() {
+            if let Telemetry::LocalPosition { position, .. } = decode(&msg).unwrap() {
+                let truth = fleet.state().positions(p)[p.quads()[j].index];
+                sq += (position - truth).norm_squared();
+                count += 1;
+            }
+        }
+        assert!(fleet.step(1e-3));
+    }
+    let sigma = (sq / (3.0 * count as f64)).sqrt();
+    eprintln!("position noise: {sigma:.4} m over {count} messages (configured 0.01)");
+    assert!((sigma - 0.01).abs() < 0.0015, "{sigma}");
+    // Loss and latency.
+    let mut fleet = Fleet::new(p, start, 1, 2.5);
+    fleet.set_sensors(TelemetryConfig { loss: 0.3, latency: 0.05, seed: 3, ..TelemetryConfig::default() });
+    let (mut attitudes, mut first) = (0, None);
+    for _ in 0..10_000 {
+        for (_, msg) in fleet.telemetry() {
+            if let Telemetry::Attitude { .. } = decode(&msg).unwrap() {
+                attitudes += 1;
+                first.get_or_insert(fleet.time());
+            }
+        }
+        assert!(fleet.step(1e-3));
+    }
+    eprintln!("30% loss: {attitudes} of ~1000 attitude messages; first delivered at {first:?} s");
+    assert!((650..=750).contains(&attitudes), "{attitudes}");
+    assert!(first.unwrap() >= 0.05 - 1e-9);
+}

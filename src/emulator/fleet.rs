@@ -3,12 +3,16 @@
 //! runner feeds it messages and sends what it returns.
 #![allow(non_snake_case)]
 
+use std::collections::VecDeque;
+
 use mavlink::dialects::common::MavMessage;
 use nalgebra::Vector3;
 
 use super::autopilot::{Airframe, Autopilot, VehicleState};
 use super::status::{attitude_target_echo, battery_status, global_position, sys_status};
+use crate::estimate::telemetry::TelemetryConfig;
 use crate::link::codec::{attitude_quaternion, highres_imu, local_position};
+use crate::math::{rng::Rng, so3};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
 };
@@ -40,6 +44,10 @@ pub struct Fleet {
     inputs: Inputs,
     /// Per vehicle, per stream: next send time.
     next: Vec<[f64; 8]>,
+    /// Sensor noise, loss and latency of the telemetry (none by default).
+    sensors: Option<(TelemetryConfig, Rng)>,
+    /// Messages waiting out their latency: (due time, vehicle, message).
+    in_flight: VecDeque<(f64, usize, MavMessage)>,
 }
 
 impl Fleet {
@@ -61,11 +69,21 @@ impl Fleet {
             integrator: Rkmk4::new(p, ChainDynamics::new()),
             inputs: Inputs::zeros(p.n_q()),
             next: vec![[0.0; 8]; p.n_q()],
+            sensors: None,
+            in_flight: VecDeque::new(),
             p: p.clone(),
             state: initial,
             t: 0.0,
             autopilots,
         }
+    }
+
+    /// Makes the telemetry imperfect as `cfg` says: seeded Gaussian noise on positions,
+    /// velocities, attitudes, rates and the accelerometer; each message lost with
+    /// probability `loss`; every message delivered `latency` late.
+    pub fn set_sensors(&mut self, cfg: TelemetryConfig) {
+        let rng = Rng::new(cfg.seed);
+        self.sensors = Some((cfg, rng));
     }
 
     /// Simulated time \[s\].
@@ -136,15 +154,31 @@ impl Fleet {
                 }
                 self.next[j][s] += 1.0 / rate;
                 let v = self.vehicle(j);
+                let noisy = self.sensors.as_mut().map(|(cfg, rng)| {
+                    let n = cfg.noise;
+                    let (dx, dv, dr, dw, df) = (
+                        rng.normal3(n.position),
+                        rng.normal3(n.velocity),
+                        rng.normal3(n.attitude),
+                        rng.normal3(n.body_rates),
+                        rng.normal3(n.specific_force),
+                    );
+                    (dx, dv, dr, dw, df, rng.uniform() < cfg.loss)
+                });
+                let (dx, dv, dr, dw, df, lost) = noisy.unwrap_or_default();
+                if lost {
+                    continue;
+                }
+                let (R, Omega) = (v.R * so3::exp(&dr), v.Omega + dw);
                 let msg = match s {
                     0 => self.autopilots[j].heartbeat(),
-                    1 => attitude_quaternion(t, &v.R, &v.Omega),
-                    2 => local_position(t, &v.x, &v.v),
+                    1 => attitude_quaternion(t, &R, &Omega),
+                    2 => local_position(t, &(v.x + dx), &(v.v + dv)),
                     3 => {
                         let a: &Vec<Vector3<f64>> = accel.get_or_insert_with(|| self.point_accelerations());
                         let k = self.p.quads()[j].index;
                         let f = v.R.transpose() * (a[k] + Vector3::z() * self.p.g());
-                        highres_imu(t, &f, &v.Omega)
+                        highres_imu(t, &(f + df), &Omega)
                     }
                     4 => sys_status(&self.autopilots[j].battery),
                     5 => battery_status(&self.autopilots[j].battery),
@@ -154,8 +188,13 @@ impl Fleet {
                         None => continue,
                     },
                 };
-                out.push((j, msg));
+                let latency = self.sensors.as_ref().map_or(0.0, |(cfg, _)| cfg.latency);
+                self.in_flight.push_back((t + latency, j, msg));
             }
+        }
+        while self.in_flight.front().is_some_and(|(due, _, _)| *due <= t + 1e-9) {
+            let (_, j, msg) = self.in_flight.pop_front().expect("checked");
+            out.push((j, msg));
         }
         out
     }
