@@ -105,6 +105,12 @@ enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_values_t = [2usize, 4, 6, 8, 10, 20, 50, 100, 200])]
         n: Vec<usize>,
     },
+    /// Telemetry-in to setpoint-out latency of the 100 Hz tick: 3 emulated vehicles, n = 10, EKF on.
+    Latency {
+        /// Seconds of flight to measure.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -125,6 +131,7 @@ fn main() -> ExitCode {
             }
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
+            BenchCommand::Latency { seconds } => cli::inspect::bench_latency(seconds),
         },
     };
     match result {

@@ -75,3 +75,17 @@ fn the_cascade_holds_the_formation_through_onboard_attitude_loops() {
     eprintln!("cascade at 12 s (offboard from 1.1 s): |x0 - x0d| = {x0:.3e} m, max Psi_q = {psi_q:.3e}");
     assert!(x0 < 0.02 && psi_q < 1e-3, "{x0} {psi_q}");
 }
+
+#[test]
+fn the_latency_benchmark_loop_flies_on_the_estimate_through_mavlink_frames() {
+    // The loop `skyhose bench latency` times: frames → decode → EKF → cascade → frames, with
+    // three emulated vehicles. Its figures only mean something if it actually holds the hose.
+    let f = skyhose::bench::link::service_latency(20.0).unwrap();
+    eprintln!(
+        "bench loop: {} ticks, {:.1} frames/tick, |x0 - x0d| at 20 s = {:.3e} m",
+        f.ticks, f.frames_per_tick, f.final_x0_error
+    );
+    assert_eq!(f.ticks, 2000);
+    assert!(f.frames_per_tick > 3.0, "{}", f.frames_per_tick);
+    assert!(f.final_x0_error < 0.05, "{}", f.final_x0_error);
+}

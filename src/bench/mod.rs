@@ -4,6 +4,7 @@
 
 pub mod control;
 pub mod flatness;
+pub mod link;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

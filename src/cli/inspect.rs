@@ -76,6 +76,20 @@ pub fn bench_simtime(ns: &[usize]) -> Result<()> {
     Ok(())
 }
 
+/// `skyhose bench latency`.
+pub fn bench_latency(seconds: f64) -> Result<()> {
+    if !(seconds.is_finite() && seconds > 0.2) {
+        anyhow::bail!("--seconds must be a number above 0.2, got {seconds}");
+    }
+    let f = bench::link::service_latency(seconds)?;
+    println!("telemetry in -> setpoint out, one 100 Hz tick: setpoint-3quad (n = 10), EKF + cascaded LQR, one core");
+    println!("  ticks {}, frames per tick {:.1}", f.ticks, f.frames_per_tick);
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    println!("  p50 {:.3} ms   p99 {:.3} ms   max {:.3} ms   (target p99 < 1 ms)", ms(f.p50), ms(f.p99), ms(f.max));
+    println!("  |x0 - x0d| at the end: {:.3e} m", f.final_x0_error);
+    Ok(())
+}
+
 /// `skyhose linearize`.
 pub fn linearize(path: &std::path::Path, t: f64, out: &std::path::Path) -> Result<()> {
     let sc = Scenario::load(path)?;
