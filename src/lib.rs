@@ -38,5 +38,6 @@ pub mod math;
 pub mod model;
 pub mod plot;
 pub mod scenario;
+pub mod service;
 pub mod sim;
 pub mod trace;

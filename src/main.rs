@@ -60,24 +60,40 @@ enum Command {
     },
     /// Run the scenario's fleet as emulated PX4-like MAVLink vehicles on UDP (no service).
     Emulate {
-        /// Scenario TOML file (its plant, formation and plant step).
-        #[arg(long, alias = "config")]
-        scenario: PathBuf,
-        /// Stop after this much simulated time [s] (default: until Ctrl-C).
+        #[command(flatten)]
+        fleet: FleetArgs,
+    },
+    /// Fly the scenario's formation: listen for each vehicle's telemetry on UDP, estimate the
+    /// hose, stream cascaded-LQR attitude + thrust setpoints, switch the vehicles to OFFBOARD.
+    Serve {
+        #[command(flatten)]
+        fleet: FleetArgs,
+        /// Also run the emulated fleet in-process (no hardware or SITL needed).
         #[arg(long)]
-        duration: Option<f64>,
-        /// Vehicle j sends its telemetry to 127.0.0.1:(this + j), PX4 SITL style.
-        #[arg(long, default_value_t = skyhose::emulator::udp::DEFAULT_GCS_PORT_BASE)]
-        gcs_port_base: u16,
-        /// System id of vehicle 0 (vehicle j gets this + j).
-        #[arg(long, default_value_t = 1)]
-        sysid_base: u8,
+        emulate: bool,
     },
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
         which: BenchCommand,
     },
+}
+
+/// The fleet on UDP, as `emulate` and `serve` both address it.
+#[derive(clap::Args)]
+struct FleetArgs {
+    /// Scenario TOML file (system, formation, trajectory and plant step).
+    #[arg(long, alias = "config")]
+    scenario: PathBuf,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Vehicle j's link is 127.0.0.1:(this + j), the ground side, PX4 SITL style.
+    #[arg(long, default_value_t = skyhose::emulator::udp::DEFAULT_GCS_PORT_BASE)]
+    gcs_port_base: u16,
+    /// System id of vehicle 0 (vehicle j is this + j).
+    #[arg(long, default_value_t = 1)]
+    sysid_base: u8,
 }
 
 #[derive(Subcommand)]
@@ -120,8 +136,9 @@ fn main() -> ExitCode {
         Command::Plan { scenario, times, out } => cli::inspect::plan(&scenario, times.as_deref(), &out),
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
-        Command::Emulate { scenario, duration, gcs_port_base, sysid_base } => {
-            cli::inspect::emulate(&scenario, duration, gcs_port_base, sysid_base)
+        Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
+        Command::Serve { fleet: f, emulate } => {
+            cli::serve::run(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base, emulate)
         }
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),

@@ -1,24 +1,20 @@
 //! Telemetry-in to setpoint-out latency of the service's per-tick work (issue 6's benchmark):
 //! three emulated vehicles on setpoint-3quad (n = 10), a 100 Hz control tick that takes the
-//! frames received since the last tick, parses and decodes them, feeds the hose filter, asks
-//! it for the estimate, runs the cascaded LQR and encodes one SET_ATTITUDE_TARGET per vehicle.
+//! frames received since the last tick, parses and decodes them, and runs the service's
+//! [`ControlCore`] (hose filter → cascaded LQR → one SET_ATTITUDE_TARGET per vehicle), then
+//! encodes the setpoints.
 //!
 //! What is timed is that path only; the emulated plant runs between ticks, untimed. The
-//! sockets are not in it (the async edge is not built yet): a UDP send/recv on loopback adds
-//! tens of microseconds per frame.
+//! sockets are not in it (`serve` adds a loopback send/recv per frame).
 
 use std::time::{Duration, Instant};
 
 use mavlink::MavHeader;
-use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
-use nalgebra::Vector3;
 
 use crate::config::Scenario;
-use crate::control::cascade::ThrustVectorLqr;
 use crate::emulator::Fleet;
-use crate::estimate::{EkfConfig, HoseFilter};
-use crate::link::codec::{AttitudeSetpoint, Telemetry, attitude_target, decode, from_frame, measurements, to_frame};
-use crate::model::Inputs;
+use crate::link::codec::{decode, from_frame, to_frame};
+use crate::service::{ControlCore, CoreError};
 
 /// The scenario the benchmark flies (embedded, so the benchmark reads no file).
 const SCENARIO: &str = include_str!("../../configs/scenarios/setpoint-3quad.toml");
@@ -50,29 +46,12 @@ pub enum LatencyError {
     /// The embedded scenario did not load.
     #[error("scenario: {0}")]
     Scenario(String),
-    /// The cascaded LQR could not be designed.
-    #[error("cascade design failed: {0:?}")]
-    Design(crate::control::RiccatiStatus),
+    /// The control core failed.
+    #[error(transparent)]
+    Core(#[from] CoreError),
     /// The trajectory ran out or was singular.
     #[error("no desired state at t = {0} s")]
     Desired(f64),
-}
-
-fn mode_offboard(target: u8) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_SET_MODE,
-        param1: 1.0,
-        param2: 6.0,
-        target_system: target,
-        ..Default::default()
-    })
-}
-
-fn stamp(t: &Telemetry) -> Option<f64> {
-    match t {
-        Telemetry::Attitude { t, .. } | Telemetry::LocalPosition { t, .. } | Telemetry::Imu { t, .. } => Some(*t),
-        _ => None,
-    }
 }
 
 /// Flies `seconds` of setpoint-3quad closed on the estimate and measures every tick.
@@ -80,18 +59,13 @@ pub fn service_latency(seconds: f64) -> Result<LatencyFigures, LatencyError> {
     let sc = Scenario::from_toml(SCENARIO).map_err(|e| LatencyError::Scenario(e.to_string()))?;
     let p = &sc.system;
     let traj = sc.trajectory.clone().ok_or_else(|| LatencyError::Scenario("no trajectory".into()))?;
-    let mut ctrl = ThrustVectorLqr::new(p, &traj, &ThrustVectorLqr::paper_weights(p), 5.0, 0.01, 25.0)
-        .map_err(LatencyError::Design)?;
-    let mut fleet = Fleet::new(p, sc.initial.clone(), 1, 2.5);
-    let nominal = traj.sample(p, 0.0).map_err(|_| LatencyError::Desired(0.0))?;
-    let mut filter = HoseFilter::new(p, EkfConfig::default(), 0.0, nominal.state());
-    let max_thrust: Vec<f64> = p.quads().iter().map(|q| 2.5 * q.mass * p.g()).collect();
+    let mut core = ControlCore::new(&sc)?;
+    let mut fleet = Fleet::new(p, sc.initial.clone(), 1, crate::control::DEFAULT_THRUST_FACTOR);
     let gcs = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
     let steps = (seconds / PLANT_DT).round() as usize;
     let mut inbox: Vec<(usize, Vec<u8>)> = Vec::new();
     let mut ticks = Vec::with_capacity(steps / TICK);
     let mut frames = 0usize;
-    let mut inputs = Inputs::zeros(p.n_q());
     for k in 0..steps {
         let t = k as f64 * PLANT_DT;
         for (j, msg) in fleet.telemetry() {
@@ -104,23 +78,9 @@ pub fn service_latency(seconds: f64) -> Result<LatencyFigures, LatencyError> {
             for (j, bytes) in inbox.drain(..) {
                 let Ok((_, msg)) = from_frame(&bytes) else { continue };
                 let Ok(telemetry) = decode(&msg) else { continue };
-                let Some(ts) = stamp(&telemetry) else { continue };
-                for m in measurements(&telemetry, j, ts) {
-                    let _ = filter.push(m);
-                }
+                core.ingest(j, &telemetry, t);
             }
-            let x = filter.estimate(t).clone();
-            let cmds = ctrl.commands(t, &x).ok_or(LatencyError::Desired(t))?;
-            let mut out = Vec::with_capacity(cmds.len());
-            for (j, c) in cmds.iter().enumerate() {
-                let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / max_thrust[j] };
-                out.push(to_frame(gcs, &attitude_target(&sp, 1 + j as u8, (t * 1e3) as u32)));
-                // The estimator's input model: thrust along the vehicle's axis, moments
-                // unknown (tracked onboard) and taken as zero.
-                inputs.f[j] = c.f;
-                inputs.M[j] = Vector3::zeros();
-            }
-            filter.set_inputs(t, &inputs);
+            let out: Vec<Vec<u8>> = core.tick(t, 1)?.iter().map(|m| to_frame(gcs, m)).collect();
             ticks.push(start.elapsed());
             for (j, bytes) in out.iter().enumerate() {
                 if let Ok((_, msg)) = from_frame(bytes) {
@@ -130,7 +90,7 @@ pub fn service_latency(seconds: f64) -> Result<LatencyFigures, LatencyError> {
         }
         if k == 1100 {
             for j in 0..p.n_q() {
-                fleet.receive(j, (255, 190), &mode_offboard(1 + j as u8));
+                fleet.receive(j, (255, 190), &crate::service::serve::set_mode_offboard(1 + j as u8));
             }
         }
         fleet.step(PLANT_DT);

@@ -179,7 +179,7 @@ pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16
         let stop = async {
             let _ = tokio::signal::ctrl_c().await;
         };
-        udp::run(fleet, cfg, stop).await
+        udp::run(fleet, cfg, stop).await.map(|(stats, _)| stats)
     })?;
     println!("emulator stopped: {} frames sent, {} received, {} rejected", stats.sent, stats.received, stats.rejected);
     Ok(())

@@ -2,4 +2,5 @@
 
 pub mod inspect;
 pub mod progress;
+pub mod serve;
 pub mod sim;

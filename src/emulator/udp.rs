@@ -68,12 +68,13 @@ pub async fn bind(gcs: &[SocketAddr]) -> std::io::Result<Vec<(UdpSocket, SocketA
     Ok(out)
 }
 
-/// Runs the fleet until `duration` or `shutdown` resolves.
+/// Runs the fleet until `duration` or `shutdown` resolves; returns the counts and the fleet
+/// as it ended (its true state, for tests).
 pub async fn run(
     mut fleet: Fleet,
     cfg: UdpConfig,
     shutdown: impl std::future::Future<Output = ()>,
-) -> std::io::Result<UdpStats> {
+) -> std::io::Result<(UdpStats, Fleet)> {
     let mut endpoints: Vec<Endpoint> =
         bind(&cfg.gcs).await?.into_iter().map(|(socket, gcs)| Endpoint { socket, gcs, sequence: 0 }).collect();
     let mut stats = UdpStats::default();
@@ -109,7 +110,7 @@ pub async fn run(
         let target = start.elapsed().as_secs_f64();
         while fleet.time() + cfg.dt <= target {
             if !fleet.step(cfg.dt) {
-                return Ok(stats);
+                return Ok((stats, fleet));
             }
             for (j, msg) in fleet.telemetry() {
                 let sysid = fleet.autopilots()[j].sysid();
@@ -121,5 +122,5 @@ pub async fn run(
             break;
         }
     }
-    Ok(stats)
+    Ok((stats, fleet))
 }

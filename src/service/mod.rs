@@ -1,0 +1,9 @@
+//! The service: the per-tick control core (estimate → cascaded LQR → setpoints) and the
+//! minimal `serve` loop that closes it over UDP. An edge: it owns sockets and the clock; the
+//! core it drives takes time as an argument.
+
+pub mod core;
+pub mod serve;
+
+pub use core::{ControlCore, CoreError};
+pub use serve::{ServeConfig, ServeError, ServeReport, serve};

@@ -1,0 +1,138 @@
+//! `skyhose serve` (minimal, issue 6): one UDP link per vehicle, the control core at 100 Hz,
+//! the offboard handshake (stream setpoints, then DO_SET_MODE OFFBOARD, repeated until the
+//! heartbeat says so). Missions, arming, safety and the API are the service issue's.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
+
+use super::core::{ControlCore, CoreError};
+use crate::config::Scenario;
+use crate::link::codec::Telemetry;
+use crate::link::gcs::GcsLink;
+
+/// PX4's OFFBOARD main mode.
+const PX4_OFFBOARD: u8 = 6;
+/// Control period.
+const TICK: Duration = Duration::from_millis(10);
+/// Setpoints streamed before asking for OFFBOARD (PX4 wants a steady stream first).
+const PREROLL: f64 = 1.2;
+/// Between repeated mode requests.
+const MODE_RETRY: f64 = 0.5;
+
+/// Where the vehicles are.
+#[derive(Debug, Clone)]
+pub struct ServeConfig {
+    /// Local listening address per vehicle (the vehicle sends its telemetry there).
+    pub listen: Vec<SocketAddr>,
+    /// System id of vehicle 0; vehicle j is `first_sysid + j`.
+    pub first_sysid: u8,
+    /// Stop after this many seconds (none: until shutdown).
+    pub duration: Option<f64>,
+}
+
+/// What a serve run did.
+#[derive(Debug, Clone, Default)]
+pub struct ServeReport {
+    /// Control ticks run.
+    pub ticks: usize,
+    /// Telemetry messages fed to the estimator.
+    pub telemetry: usize,
+    /// Setpoints sent.
+    pub setpoints: usize,
+    /// Per vehicle: the ground time at which its heartbeat first reported OFFBOARD.
+    pub offboard_at: Vec<Option<f64>>,
+}
+
+/// Why serve stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// A socket failed.
+    #[error("udp: {0}")]
+    Io(#[from] std::io::Error),
+    /// The control core failed.
+    #[error(transparent)]
+    Core(#[from] CoreError),
+    /// Configuration does not match the scenario.
+    #[error("listen: {got} addresses for {want} vehicles")]
+    Vehicles {
+        /// Addresses given.
+        got: usize,
+        /// Vehicles in the scenario.
+        want: usize,
+    },
+}
+
+/// DO_SET_MODE to PX4 OFFBOARD for `target`.
+pub fn set_mode_offboard(target: u8) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_DO_SET_MODE,
+        param1: 1.0,
+        param2: f32::from(PX4_OFFBOARD),
+        target_system: target,
+        ..Default::default()
+    })
+}
+
+/// Runs the loop until `duration` or `shutdown`.
+pub async fn serve(
+    sc: &Scenario,
+    cfg: ServeConfig,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<ServeReport, ServeError> {
+    let n_q = sc.system.n_q();
+    if cfg.listen.len() != n_q {
+        return Err(ServeError::Vehicles { got: cfg.listen.len(), want: n_q });
+    }
+    let mut core = ControlCore::new(sc)?;
+    let mut links = Vec::with_capacity(n_q);
+    for (j, addr) in cfg.listen.iter().enumerate() {
+        links.push(GcsLink::bind(*addr, cfg.first_sysid.wrapping_add(j as u8)).await?);
+    }
+    let mut report = ServeReport { offboard_at: vec![None; n_q], ..Default::default() };
+    let mut streaming_since: Option<f64> = None;
+    let mut last_mode_request = vec![f64::NEG_INFINITY; n_q];
+    let start = tokio::time::Instant::now();
+    let mut interval = tokio::time::interval(TICK);
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = interval.tick() => {}
+        }
+        let t = start.elapsed().as_secs_f64();
+        if cfg.duration.is_some_and(|d| t >= d) {
+            break;
+        }
+        for (j, link) in links.iter_mut().enumerate() {
+            for (_, tel) in link.poll(t) {
+                if let Telemetry::Heartbeat { main_mode, .. } = tel {
+                    if main_mode == PX4_OFFBOARD && report.offboard_at[j].is_none() {
+                        report.offboard_at[j] = Some(t);
+                    }
+                }
+                core.ingest(j, &tel, t);
+                report.telemetry += 1;
+            }
+        }
+        if !links.iter().all(GcsLink::connected) {
+            continue;
+        }
+        let since = *streaming_since.get_or_insert(t);
+        let setpoints = core.tick(t, cfg.first_sysid)?;
+        report.ticks += 1;
+        for (j, (link, sp)) in links.iter_mut().zip(&setpoints).enumerate() {
+            if link.send(sp).await? {
+                report.setpoints += 1;
+            }
+            let due = t - since >= PREROLL && t - last_mode_request[j] >= MODE_RETRY;
+            if report.offboard_at[j].is_none() && due {
+                last_mode_request[j] = t;
+                link.send(&set_mode_offboard(cfg.first_sysid.wrapping_add(j as u8))).await?;
+            }
+        }
+    }
+    Ok(report)
+}
