@@ -89,3 +89,19 @@ fn the_latency_benchmark_loop_flies_on_the_estimate_through_mavlink_frames() {
     assert!(f.frames_per_tick > 3.0, "{}", f.frames_per_tick);
     assert!(f.final_x0_error < 0.05, "{}", f.final_x0_error);
 }
+
+#[test]
+fn a_nan_estimate_gives_commands_that_are_flagged_non_finite() {
+    // The service withholds non-finite setpoints (ControlCore::tick → CoreError::NonFinite);
+    // this checks the flag it relies on, from a NaN state through the real controller.
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let traj = sc.trajectory.clone().unwrap();
+    let mut ctrl = ThrustVectorLqr::new(p, &traj, &ThrustVectorLqr::paper_weights(p), 5.0, 0.01, 25.0).unwrap();
+    let good = ctrl.commands(0.0, &sc.initial).unwrap();
+    assert!(good.iter().all(|c| c.is_finite()));
+    let mut bad = sc.initial.clone();
+    bad.x0.x = f64::NAN;
+    let cmds = ctrl.commands(0.01, &bad).unwrap();
+    assert!(cmds.iter().any(|c| !c.is_finite()));
+}

@@ -59,6 +59,7 @@ fn serve_holds_the_formation_over_udp_on_its_own_estimate() {
     assert!(report.offboard_at.iter().all(|t| t.is_some_and(|t| t < 3.0)), "{:?}", report.offboard_at);
     // 100 Hz for ~14.9 s on a shared machine: at least 80 % of the ticks.
     assert!(report.ticks as f64 > 0.8 * 100.0 * (SECONDS - 0.2), "{}", report.ticks);
+    assert_eq!(report.withheld, 0);
     assert_eq!(report.setpoints, 3 * report.ticks);
     assert!(x0 < 0.05 && psi_q < 1e-2, "x0 {x0} psi_q {psi_q}");
 }

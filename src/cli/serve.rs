@@ -57,8 +57,8 @@ pub fn run(path: &Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u
         report
     })?;
     println!(
-        "serve stopped: {} ticks, {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
-        report.ticks, report.telemetry, report.setpoints, report.offboard_at
+        "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
+        report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
     Ok(())
 }

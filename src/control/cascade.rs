@@ -31,6 +31,14 @@ pub struct ThrustCommand {
     pub f: f64,
 }
 
+impl ThrustCommand {
+    /// Whether every number in the command is finite (a NaN estimate makes NaN commands,
+    /// which must never reach a vehicle).
+    pub fn is_finite(&self) -> bool {
+        self.F.iter().chain(self.R.iter()).chain(self.Omega.iter()).all(|v| v.is_finite()) && self.f.is_finite()
+    }
+}
+
 /// Indices of the translational part of the full error state.
 fn translational(L: &Layout) -> Vec<usize> {
     (0..L.eta(0)).collect()

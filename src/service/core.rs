@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use crate::config::Scenario;
 use crate::control::DEFAULT_THRUST_FACTOR;
 use crate::control::RiccatiStatus;
-use crate::control::cascade::ThrustVectorLqr;
+use crate::control::cascade::{ThrustCommand, ThrustVectorLqr};
 use crate::estimate::{EkfConfig, HoseFilter};
 use crate::link::codec::{AttitudeSetpoint, Telemetry, attitude_target, measurements};
 use crate::model::Inputs;
@@ -22,6 +22,10 @@ pub enum CoreError {
     /// The desired trajectory cannot be sampled.
     #[error("no desired state at t = {0} s (trajectory singular or ended)")]
     Desired(f64),
+    /// The estimate or the commands are not finite: nothing is sent, so the vehicles'
+    /// offboard-loss failsafe (hold, then land) takes over if it persists.
+    #[error("non-finite command at t = {0} s (estimate diverged); no setpoint sent")]
+    NonFinite(f64),
     /// The cascaded LQR could not be designed.
     #[error("cascade design failed: {0:?}")]
     Design(RiccatiStatus),
@@ -81,6 +85,9 @@ impl ControlCore {
         // the desired state until the filter was confident made it worse: 3.9 m drift.)
         let x = self.filter.estimate(t).clone();
         let cmds = self.ctrl.commands(t, &x).ok_or(CoreError::Desired(t))?;
+        if !cmds.iter().all(ThrustCommand::is_finite) {
+            return Err(CoreError::NonFinite(t));
+        }
         let mut out = Vec::with_capacity(cmds.len());
         for (j, c) in cmds.iter().enumerate() {
             let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / self.max_thrust[j] };

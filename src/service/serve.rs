@@ -41,6 +41,8 @@ pub struct ServeReport {
     pub telemetry: usize,
     /// Setpoints sent.
     pub setpoints: usize,
+    /// Ticks whose commands were not finite and so were not sent.
+    pub withheld: usize,
     /// Per vehicle: the ground time at which its heartbeat first reported OFFBOARD.
     pub offboard_at: Vec<Option<f64>>,
 }
@@ -121,8 +123,16 @@ pub async fn serve(
             continue;
         }
         let since = *streaming_since.get_or_insert(t);
-        let setpoints = core.tick(t, cfg.first_sysid)?;
         report.ticks += 1;
+        let setpoints = match core.tick(t, cfg.first_sysid) {
+            Ok(s) => s,
+            // Withhold the setpoints: the vehicles fall back to their own failsafe.
+            Err(CoreError::NonFinite(_)) => {
+                report.withheld += 1;
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
         for (j, (link, sp)) in links.iter_mut().zip(&setpoints).enumerate() {
             if link.send(sp).await? {
                 report.setpoints += 1;
