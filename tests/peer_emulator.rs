@@ -1,18 +1,11 @@
 //! pymavlink as a ground station against `skyhose emulate`: heartbeat, arming, the offboard
 //! handshake, and ATTITUDE_QUATERNION following SET_ATTITUDE_TARGET.
 
+mod common;
+
 use std::process::{Command, Stdio};
 
-fn python() -> Option<String> {
-    match std::env::var("SKYHOSE_PYTHON") {
-        Ok(p) => Some(p),
-        Err(_) if std::env::var("SKYHOSE_REQUIRE_PEERS").is_ok() => panic!("SKYHOSE_PYTHON is not set"),
-        Err(_) => {
-            eprintln!("skipping: SKYHOSE_PYTHON (a python with pymavlink) is not set; ./scripts/test.sh sets it");
-            None
-        }
-    }
-}
+use common::python;
 
 #[test]
 fn pymavlink_arms_switches_to_offboard_and_steers_an_emulated_vehicle() {

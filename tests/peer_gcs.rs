@@ -3,6 +3,8 @@
 //! quaternion), and we learn its address and health from its heartbeats.
 #![allow(non_snake_case)]
 
+mod common;
+
 use std::process::Command;
 use std::time::Duration;
 
@@ -11,16 +13,7 @@ use nalgebra::Vector3;
 use skyhose::link::codec::{AttitudeSetpoint, Telemetry, attitude_target};
 use skyhose::link::gcs::GcsLink;
 
-fn python() -> Option<String> {
-    match std::env::var("SKYHOSE_PYTHON") {
-        Ok(p) => Some(p),
-        Err(_) if std::env::var("SKYHOSE_REQUIRE_PEERS").is_ok() => panic!("SKYHOSE_PYTHON is not set"),
-        Err(_) => {
-            eprintln!("skipping: SKYHOSE_PYTHON (a python with pymavlink) is not set; ./scripts/test.sh sets it");
-            None
-        }
-    }
-}
+use common::python;
 
 fn gcs_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {

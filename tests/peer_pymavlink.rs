@@ -3,6 +3,8 @@
 //! pymavlink (scripts/test.sh sets SKYHOSE_PYTHON and SKYHOSE_REQUIRE_PEERS).
 #![allow(non_snake_case)]
 
+mod common;
+
 use std::process::Command;
 
 use mavlink::MavHeader;
@@ -11,16 +13,7 @@ use skyhose::link::codec::*;
 
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/golden.py");
 
-fn python() -> Option<String> {
-    match std::env::var("SKYHOSE_PYTHON") {
-        Ok(p) => Some(p),
-        Err(_) if std::env::var("SKYHOSE_REQUIRE_PEERS").is_ok() => panic!("SKYHOSE_PYTHON is not set"),
-        Err(_) => {
-            eprintln!("skipping: SKYHOSE_PYTHON (a python with pymavlink) is not set; ./scripts/test.sh sets it");
-            None
-        }
-    }
-}
+use common::python;
 
 fn run(py: &str, args: &[&str]) -> String {
     let out = Command::new(py).arg(SCRIPT).args(args).output().expect("python runs");

@@ -106,3 +106,16 @@ pub fn scenario(name: &str) -> skyhose::config::Scenario {
 }
 
 pub const SHIPPED: [&str; 3] = ["setpoint-2quad", "setpoint-3quad", "trajectory-2quad"];
+
+/// The python with pymavlink that scripts/test.sh installs (SKYHOSE_PYTHON); None skips a
+/// peer test, unless SKYHOSE_REQUIRE_PEERS is set (as the test script sets it), then panics.
+pub fn python() -> Option<String> {
+    match std::env::var("SKYHOSE_PYTHON") {
+        Ok(p) => Some(p),
+        Err(_) if std::env::var("SKYHOSE_REQUIRE_PEERS").is_ok() => panic!("SKYHOSE_PYTHON is not set"),
+        Err(_) => {
+            eprintln!("skipping: SKYHOSE_PYTHON (a python with pymavlink) is not set; ./scripts/test.sh sets it");
+            None
+        }
+    }
+}
