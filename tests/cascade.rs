@@ -4,10 +4,9 @@
 
 mod common;
 
-use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use skyhose::control::cascade::{ThrustVectorLqr, thrust_vector_system};
 use skyhose::emulator::{Fleet, Mode};
-use skyhose::link::codec::{AttitudeSetpoint, attitude_target};
+use skyhose::link::codec::{AttitudeSetpoint, attitude_target, px4_set_mode_offboard};
 
 const RATE: usize = 20;
 
@@ -56,14 +55,7 @@ fn the_cascade_holds_the_formation_through_onboard_attitude_loops() {
         }
         if k == 1100 {
             for j in 0..2 {
-                let mode = COMMAND_LONG_DATA {
-                    command: MavCmd::MAV_CMD_DO_SET_MODE,
-                    param1: 1.0,
-                    param2: 6.0,
-                    target_system: 1 + j as u8,
-                    ..Default::default()
-                };
-                fleet.receive(j, gcs, &MavMessage::COMMAND_LONG(mode));
+                fleet.receive(j, gcs, &px4_set_mode_offboard(1 + j as u8));
             }
             assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Offboard));
         }

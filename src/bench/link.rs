@@ -90,7 +90,7 @@ pub fn service_latency(seconds: f64) -> Result<LatencyFigures, LatencyError> {
         }
         if k == 1100 {
             for j in 0..p.n_q() {
-                fleet.receive(j, (255, 190), &crate::service::serve::set_mode_offboard(1 + j as u8));
+                fleet.receive(j, (255, 190), &crate::link::codec::px4_set_mode_offboard(1 + j as u8));
             }
         }
         fleet.step(PLANT_DT);

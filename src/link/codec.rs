@@ -3,8 +3,8 @@
 #![allow(non_snake_case)]
 
 use mavlink::dialects::common::{
-    ATTITUDE_QUATERNION_DATA, AttitudeTargetTypemask, HEARTBEAT_DATA, HIGHRES_IMU_DATA, LOCAL_POSITION_NED_DATA,
-    MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
+    ATTITUDE_QUATERNION_DATA, AttitudeTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA, HIGHRES_IMU_DATA,
+    LOCAL_POSITION_NED_DATA, MavCmd, MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
 use nalgebra::{Matrix3, Vector3};
@@ -94,6 +94,27 @@ fn finite(message: &'static str, fields: &[(&'static str, f32)]) -> Result<(), L
 
 fn v3(x: f32, y: f32, z: f32) -> Vector3<f64> {
     Vector3::new(x.into(), y.into(), z.into())
+}
+
+impl Telemetry {
+    /// The vehicle's clock stamp \[s\], for the messages that carry one.
+    pub fn stamp(&self) -> Option<f64> {
+        match self {
+            Self::Attitude { t, .. } | Self::LocalPosition { t, .. } | Self::Imu { t, .. } => Some(*t),
+            Self::Heartbeat { .. } | Self::Other => None,
+        }
+    }
+}
+
+/// DO_SET_MODE (COMMAND_LONG) asking vehicle `target` for PX4's OFFBOARD main mode.
+pub fn px4_set_mode_offboard(target: u8) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_DO_SET_MODE,
+        param1: 1.0,
+        param2: f32::from(PX4_MAIN_MODE_OFFBOARD),
+        target_system: target,
+        ..Default::default()
+    })
 }
 
 /// Decodes a message into model-frame telemetry; non-finite values are errors naming the

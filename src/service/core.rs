@@ -31,14 +31,6 @@ pub enum CoreError {
     Design(RiccatiStatus),
 }
 
-/// The vehicle's clock stamp of a telemetry message, when it has one.
-pub fn stamp(t: &Telemetry) -> Option<f64> {
-    match t {
-        Telemetry::Attitude { t, .. } | Telemetry::LocalPosition { t, .. } | Telemetry::Imu { t, .. } => Some(*t),
-        _ => None,
-    }
-}
-
 /// Estimator + cascaded controller for one fleet.
 pub struct ControlCore {
     filter: HoseFilter,
@@ -69,7 +61,7 @@ impl ControlCore {
     /// Feeds one telemetry message of vehicle `j` that arrived at ground time `arrival`.
     /// Its vehicle stamp is mapped to the ground clock by the smallest offset seen so far.
     pub fn ingest(&mut self, j: usize, telemetry: &Telemetry, arrival: f64) {
-        let Some(ts) = stamp(telemetry) else { return };
+        let Some(ts) = telemetry.stamp() else { return };
         let Some(slot) = self.clock_offset.get_mut(j) else { return };
         let offset = slot.map_or(arrival - ts, |o: f64| o.min(arrival - ts));
         *slot = Some(offset);

@@ -5,15 +5,11 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
-
 use super::core::{ControlCore, CoreError};
 use crate::config::Scenario;
-use crate::link::codec::Telemetry;
+use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, Telemetry, px4_set_mode_offboard};
 use crate::link::gcs::GcsLink;
 
-/// PX4's OFFBOARD main mode.
-const PX4_OFFBOARD: u8 = 6;
 /// Control period.
 const TICK: Duration = Duration::from_millis(10);
 /// Setpoints streamed before asking for OFFBOARD (PX4 wants a steady stream first).
@@ -66,17 +62,6 @@ pub enum ServeError {
     },
 }
 
-/// DO_SET_MODE to PX4 OFFBOARD for `target`.
-pub fn set_mode_offboard(target: u8) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_SET_MODE,
-        param1: 1.0,
-        param2: f32::from(PX4_OFFBOARD),
-        target_system: target,
-        ..Default::default()
-    })
-}
-
 /// Runs the loop until `duration` or `shutdown`.
 pub async fn serve(
     sc: &Scenario,
@@ -111,7 +96,7 @@ pub async fn serve(
         for (j, link) in links.iter_mut().enumerate() {
             for (_, tel) in link.poll(t) {
                 if let Telemetry::Heartbeat { main_mode, .. } = tel {
-                    if main_mode == PX4_OFFBOARD && report.offboard_at[j].is_none() {
+                    if main_mode == PX4_MAIN_MODE_OFFBOARD && report.offboard_at[j].is_none() {
                         report.offboard_at[j] = Some(t);
                     }
                 }
@@ -140,7 +125,7 @@ pub async fn serve(
             let due = t - since >= PREROLL && t - last_mode_request[j] >= MODE_RETRY;
             if report.offboard_at[j].is_none() && due {
                 last_mode_request[j] = t;
-                link.send(&set_mode_offboard(cfg.first_sysid.wrapping_add(j as u8))).await?;
+                link.send(&px4_set_mode_offboard(cfg.first_sysid.wrapping_add(j as u8))).await?;
             }
         }
     }
