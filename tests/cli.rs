@@ -205,3 +205,18 @@ fn linearize_exports_full_and_reduced_systems() {
     assert_eq!(reduced["A"].as_array().unwrap().len(), 38);
     assert_eq!(reduced["state"][3], "zeta1_1");
 }
+
+#[test]
+fn emulate_and_serve_refuse_a_port_base_that_runs_past_65535() {
+    for cmd in ["emulate", "serve"] {
+        let out = skyhose()
+            .args([cmd, "--scenario"])
+            .arg(scenario("setpoint-3quad"))
+            .args(["--gcs-port-base", "65534", "--duration", "1"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{cmd}: {err}");
+        assert!(err.contains("65535") && err.contains("port-base"), "{cmd}: {err}");
+    }
+}

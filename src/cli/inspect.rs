@@ -168,8 +168,13 @@ pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16
     };
     let fleet = Fleet::new(&sc.plant, start, sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
     let n_q = sc.system.n_q();
-    let gcs: Vec<std::net::SocketAddr> =
-        (0..n_q).map(|j| std::net::SocketAddr::from(([127, 0, 0, 1], gcs_port_base + j as u16))).collect();
+    let gcs: Vec<std::net::SocketAddr> = (0..n_q)
+        .map(|j| {
+            let port = u16::try_from(j).ok().and_then(|j| gcs_port_base.checked_add(j));
+            port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p)))
+                .with_context(|| format!("--gcs-port-base {gcs_port_base}: vehicle {j}'s port runs past 65535"))
+        })
+        .collect::<Result<_>>()?;
     for (j, g) in gcs.iter().enumerate() {
         println!("vehicle {j}: sysid {}, telemetry to udp {g} (connect with udpin:{g})", sysid_base as usize + j);
     }
