@@ -129,6 +129,23 @@ fn non_finite_measurements_are_refused_and_change_nothing() {
 }
 
 #[test]
+fn non_finite_commanded_inputs_are_ignored_and_the_previous_ones_stay_in_force() {
+    let r = record(0.5, TelemetryConfig::default(), None);
+    let order: Vec<usize> = (0..r.measurements.len()).collect();
+    let mut clean = feed(&r, &order, |m| m.t, 0.45);
+    let mut f = feed(&r, &order, |m| m.t, 0.45);
+    let mut bad = r.inputs[450].clone();
+    bad.f[0] = f64::NAN;
+    f.set_inputs(0.45, &bad);
+    bad.f[0] = 1.0;
+    bad.M[1].x = f64::INFINITY;
+    f.set_inputs(0.45, &bad);
+    let (a, b) = (clean.estimate(0.5).clone(), f.estimate(0.5).clone());
+    assert!(b.is_finite());
+    assert_eq!(distance(&a, &b), 0.0);
+}
+
+#[test]
 fn dropped_messages_slow_but_do_not_stop_convergence() {
     let mut tel = TelemetryConfig { loss: 0.3, ..TelemetryConfig::default() };
     tel.seed = 4;

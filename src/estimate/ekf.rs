@@ -60,6 +60,11 @@ pub struct EkfConfig {
     pub grace: f64,
     /// Gate multiplier during the grace period.
     pub grace_gate_factor: f64,
+    /// During the grace period the measurement noise is at least this: a filter told its
+    /// sensors are far better than the linearisation error of a large initial error collapses
+    /// its covariance on the first wrong linearisation and never recovers (measured: with
+    /// a tenth of the default noise it ends 40° off).
+    pub grace_noise_floor: SensorNoise,
     /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
     /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
     pub initial_sigma: [f64; 6],
@@ -78,6 +83,7 @@ impl Default for EkfConfig {
             divergence_count: 10,
             grace: 1.0,
             grace_gate_factor: 10.0,
+            grace_noise_floor: SensorNoise::default(),
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }
     }
@@ -130,11 +136,14 @@ pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
     let norm = B.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
     let s = if norm > 0.5 { (norm / 0.5).log2().ceil() as i32 } else { 0 };
     let X = B / 2f64.powi(s);
-    let mut term = DMatrix::<f64>::identity(n, n);
-    let mut E = term.clone();
-    for k in 1..=6 {
-        term = &term * &X / k as f64;
-        E += &term;
+    // Paterson–Stockmeyer: Σ_{k≤6} X^k/k! = I + X + X²/2 + X³/6 + X³ (X/24 + X²/120 + X³/720),
+    // three products instead of six.
+    let X2 = &X * &X;
+    let X3 = &X2 * &X;
+    let tail = &X / 24.0 + &X2 / 120.0 + &X3 / 720.0;
+    let mut E = &X3 * tail + &X + &X2 / 2.0 + &X3 / 6.0;
+    for k in 0..n {
+        E[(k, k)] += 1.0;
     }
     for _ in 0..s {
         E = &E * &E;
@@ -235,6 +244,9 @@ pub fn propagate(
     let Phi = expm(&(&A_r * dt_total));
     let mut P = &Phi * &b.P * Phi.transpose();
     add_process_noise(p, cfg, &mut P, dt_total);
+    if !is_finite(&P) {
+        return false;
+    }
     b.P = P;
     // Mean: the nonlinear model.
     let steps = (dt_total / cfg.step).ceil().max(1.0) as usize;
@@ -247,6 +259,11 @@ pub fn propagate(
     }
     b.t = t;
     true
+}
+
+/// Whether every entry of `M` is finite.
+pub fn is_finite(M: &DMatrix<f64>) -> bool {
+    M.iter().all(|v| v.is_finite())
 }
 
 fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt: f64) {
@@ -383,12 +400,18 @@ pub fn update(
         let Some((ri, Hi, _, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
         (r, H) = (ri, Hi * &T);
     }
-    b.x = retract_from(p, &prior, &(&T * &z));
-    b.x.project_omega();
+    let mut x = retract_from(p, &prior, &(&T * &z));
+    x.project_omega();
     let I_KH = DMatrix::identity(nz, nz) - &K * &H;
     let mut P = &I_KH * &b.P * I_KH.transpose() + &K * Rm * K.transpose();
     let Pt = P.transpose();
     P = (P + Pt) * 0.5;
+    // A non-finite correction (an ill-conditioned innovation covariance passes nalgebra's
+    // Cholesky with NaNs in it) must never reach the belief: the caller resets instead.
+    if !x.is_finite() || !is_finite(&P) {
+        return None;
+    }
+    b.x = x;
     b.P = P;
     refresh_axes(p, b);
     Some(UpdateReport { accepted: accepted.len(), gated, nis, dof })

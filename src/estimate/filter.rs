@@ -60,6 +60,8 @@ pub struct HoseFilter {
     rejected: usize,
     integrator: Rkmk4<ChainDynamics>,
     now: Belief,
+    /// The starting state: the last resort of a reset.
+    origin: State,
 }
 
 impl HoseFilter {
@@ -83,6 +85,7 @@ impl HoseFilter {
             resets: 0,
             since: t0,
             rejected: 0,
+            origin: b.x.clone(),
             now: b,
             cfg,
         }
@@ -94,7 +97,11 @@ impl HoseFilter {
     }
 
     /// Records the inputs commanded from time `t` on.
+    /// Non-finite inputs are ignored (the previous ones stay in force).
     pub fn set_inputs(&mut self, t: f64, inputs: &Inputs) {
+        if !inputs.is_finite() || !t.is_finite() {
+            return;
+        }
         self.inputs.push_back((t, inputs.clone()));
     }
 
@@ -183,8 +190,12 @@ impl HoseFilter {
         );
         let converging = stamp - self.since < self.cfg.grace;
         let gate = if converging { self.cfg.gate * self.cfg.grace_gate_factor } else { self.cfg.gate };
+        let mut cfg = std::borrow::Cow::Borrowed(&self.cfg);
+        if converging {
+            cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
+        }
         let report = if ok {
-            update(&self.p, &self.cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp), gate)
+            update(&self.p, &cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp), gate)
         } else {
             None
         };
@@ -249,13 +260,26 @@ impl HoseFilter {
         let shift = positions.iter().zip(&estimated).map(|(a, b)| a - b).sum::<nalgebra::Vector3<f64>>()
             / positions.len() as f64;
         let misfit = positions.iter().zip(&estimated).map(|(a, b)| (a - b - shift).norm()).fold(0.0, f64::max);
-        let x = if misfit <= REANCHOR_TOLERANCE {
+        let reanchored = (misfit <= REANCHOR_TOLERANCE).then(|| {
             let mut x = self.committed.x.clone();
             x.x0 += shift;
             x
-        } else {
-            quasi_static(&self.p, &positions, &attitudes).unwrap_or_else(|_| self.committed.x.clone())
-        };
+        });
+        // A diverged mean may hold NaNs: where the log has no measurement, the starting
+        // state's positions and attitudes stand in; the starting state is the last resort.
+        let origin_points = self.origin.positions(&self.p);
+        for (j, q) in self.p.quads().iter().enumerate() {
+            if !positions[j].iter().all(|v| v.is_finite()) {
+                positions[j] = origin_points[q.index];
+            }
+            if !attitudes[j].iter().all(|v| v.is_finite()) {
+                attitudes[j] = self.origin.R[j];
+            }
+        }
+        let x = reanchored
+            .filter(State::is_finite)
+            .or_else(|| quasi_static(&self.p, &positions, &attitudes).ok().filter(State::is_finite))
+            .unwrap_or_else(|| self.origin.clone());
         self.committed = Belief {
             A_r: None,
             t,

@@ -87,6 +87,21 @@ impl Default for SensorNoise {
     }
 }
 
+impl SensorNoise {
+    /// Each standard deviation at least the corresponding one of `floor`.
+    pub fn at_least(&self, floor: &SensorNoise) -> SensorNoise {
+        SensorNoise {
+            position: self.position.max(floor.position),
+            velocity: self.velocity.max(floor.velocity),
+            attitude: self.attitude.max(floor.attitude),
+            body_rates: self.body_rates.max(floor.body_rates),
+            specific_force: self.specific_force.max(floor.specific_force),
+            marker: self.marker.max(floor.marker),
+            load_cell: self.load_cell.max(floor.load_cell),
+        }
+    }
+}
+
 /// Why a measurement was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Rejection {
