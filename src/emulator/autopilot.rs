@@ -5,7 +5,7 @@
 #![allow(non_snake_case)]
 
 use mavlink::dialects::common::{
-    COMMAND_ACK_DATA, COMMAND_LONG_DATA, MavCmd, MavMessage, MavResult, SET_ATTITUDE_TARGET_DATA,
+    COMMAND_ACK_DATA, COMMAND_LONG_DATA, MavCmd, MavMessage, MavResult, SET_ATTITUDE_TARGET_DATA, TIMESYNC_DATA,
 };
 use nalgebra::{Matrix3, Vector3};
 
@@ -59,6 +59,8 @@ pub struct Autopilot {
     stream_since: Option<f64>,
     last_setpoint: Option<f64>,
     failsafe_since: Option<f64>,
+    /// The attitude and normalised thrust the loops applied last (reported as ATTITUDE_TARGET).
+    applied: Option<(Matrix3<f64>, f64)>,
     /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
     integral: Vector3<f64>,
     /// The pack.
@@ -123,6 +125,7 @@ impl Autopilot {
             last_setpoint: None,
             failsafe_since: None,
             integral: Vector3::zeros(),
+            applied: None,
             battery: super::battery::Battery::full(DEFAULT_CAPACITY_MAH),
         }
     }
@@ -139,12 +142,11 @@ impl Autopilot {
     pub fn sysid(&self) -> u8 {
         self.sysid
     }
-    /// The attitude setpoint being tracked, if any (for ATTITUDE_TARGET).
+    /// The attitude setpoint and normalised thrust the onboard loops are applying (the
+    /// ground station's in OFFBOARD, the position hold's own otherwise), while armed: what
+    /// PX4 reports in ATTITUDE_TARGET.
     pub fn attitude_setpoint(&self) -> Option<(Matrix3<f64>, f64)> {
-        match (self.mode, self.setpoint) {
-            (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => Some((R, thrust)),
-            _ => None,
-        }
+        if self.armed { self.applied } else { None }
     }
 
     /// Whether armed.
@@ -176,6 +178,15 @@ impl Autopilot {
             MavMessage::SET_ATTITUDE_TARGET(sp) if sp.target_system == self.sysid => {
                 self.take_setpoint(t, sp);
                 vec![]
+            }
+            // TIMESYNC request (tc1 = 0): answer with our clock [ns], mirroring ts1.
+            MavMessage::TIMESYNC(ts) if ts.tc1 == 0 && (ts.target_system == 0 || ts.target_system == self.sysid) => {
+                vec![MavMessage::TIMESYNC(TIMESYNC_DATA {
+                    tc1: (t * 1e9) as i64,
+                    ts1: ts.ts1,
+                    target_system: from.0,
+                    target_component: from.1,
+                })]
             }
             MavMessage::COMMAND_LONG(c) if c.target_system == self.sysid || c.target_system == 0 => {
                 vec![ack(c.command, self.command(t, c, state), from)]
@@ -284,7 +295,9 @@ impl Autopilot {
             (Mode::Offboard, Some(Setpoint::Rates(w, thrust))) => {
                 // Rate loop: M = −k_Ω (Ω − Ω_c) + Ω × JΩ.
                 let M = -(state.Omega - w) * k_W + state.Omega.cross(&(a.J * state.Omega));
-                return ((thrust * a.max_thrust).clamp(0.0, a.max_thrust), saturate(M));
+                let f = (thrust * a.max_thrust).clamp(0.0, a.max_thrust);
+                self.applied = Some((state.R, f / a.max_thrust));
+                return (f, saturate(M));
             }
             (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => (R, thrust * a.max_thrust),
             _ => {
@@ -301,6 +314,8 @@ impl Autopilot {
             }
         };
         let M = attitude_moment(&state.R, &state.Omega, &R_c, &Vector3::zeros(), &Vector3::zeros(), &a.J, k_R, k_W);
-        (f.clamp(0.0, a.max_thrust), saturate(M))
+        let f = f.clamp(0.0, a.max_thrust);
+        self.applied = Some((R_c, f / a.max_thrust));
+        (f, saturate(M))
     }
 }

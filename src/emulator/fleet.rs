@@ -48,6 +48,8 @@ pub struct Fleet {
     sensors: Option<(TelemetryConfig, Rng)>,
     /// Messages waiting out their latency: (due time, vehicle, message).
     in_flight: VecDeque<(f64, usize, MavMessage)>,
+    /// Messages to the vehicles waiting out the same latency: (due, vehicle, sender, message).
+    uplink: VecDeque<(f64, usize, (u8, u8), MavMessage)>,
 }
 
 impl Fleet {
@@ -71,6 +73,7 @@ impl Fleet {
             next: vec![[0.0; 8]; p.n_q()],
             sensors: None,
             in_flight: VecDeque::new(),
+            uplink: VecDeque::new(),
             p: p.clone(),
             state: initial,
             t: 0.0,
@@ -80,7 +83,8 @@ impl Fleet {
 
     /// Makes the telemetry imperfect as `cfg` says: seeded Gaussian noise on positions,
     /// velocities, attitudes, rates and the accelerometer; each message lost with
-    /// probability `loss`; every message delivered `latency` late.
+    /// probability `loss`; every message delivered `latency` late, in both directions (a
+    /// radio link's delay is symmetric, which is what TIMESYNC's offset estimate assumes).
     pub fn set_sensors(&mut self, cfg: TelemetryConfig) {
         let rng = Rng::new(cfg.seed);
         self.sensors = Some((cfg, rng));
@@ -105,17 +109,43 @@ impl Fleet {
         VehicleState { x: x[k], v: v[k], R: self.state.R[j], Omega: self.state.Omega[j] }
     }
 
-    /// A message for vehicle `j` from `from`; returns its replies.
+    fn latency(&self) -> f64 {
+        self.sensors.as_ref().map_or(0.0, |(cfg, _)| cfg.latency)
+    }
+
+    /// A message for vehicle `j` from `from`. Without latency it is handled now and its
+    /// replies returned; with latency it reaches the vehicle that much later and its replies
+    /// come back, as late again, among the [`Self::telemetry`].
     pub fn receive(&mut self, j: usize, from: (u8, u8), msg: &MavMessage) -> Vec<MavMessage> {
+        if j >= self.autopilots.len() {
+            return vec![];
+        }
+        let latency = self.latency();
+        if latency > 0.0 {
+            self.uplink.push_back((self.t + latency, j, from, msg.clone()));
+            return vec![];
+        }
         let s = self.vehicle(j);
-        let t = self.t;
-        self.autopilots[j].handle(t, from, msg, &s)
+        self.autopilots[j].handle(self.t, from, msg, &s)
+    }
+
+    /// Hands the vehicles the messages whose latency has passed; queues their replies.
+    fn deliver_uplink(&mut self) {
+        let latency = self.latency();
+        while self.uplink.front().is_some_and(|(due, ..)| *due <= self.t + 1e-9) {
+            let (_, j, from, msg) = self.uplink.pop_front().expect("checked");
+            let s = self.vehicle(j);
+            for reply in self.autopilots[j].handle(self.t, from, &msg, &s) {
+                self.in_flight.push_back((self.t + latency, j, reply));
+            }
+        }
     }
 
     /// Steps the plant by `dt` with every autopilot's loops (the hose weighs on the vehicles;
     /// the autopilots do not know it, as on real vehicles). Returns false if the plant
     /// became singular (the state is then left as it was).
     pub fn step(&mut self, dt: f64) -> bool {
+        self.deliver_uplink();
         for j in 0..self.autopilots.len() {
             let s = self.vehicle(j);
             self.autopilots[j].tick(self.t, &s);
@@ -188,7 +218,7 @@ impl Fleet {
                         None => continue,
                     },
                 };
-                let latency = self.sensors.as_ref().map_or(0.0, |(cfg, _)| cfg.latency);
+                let latency = self.latency();
                 self.in_flight.push_back((t + latency, j, msg));
             }
         }

@@ -48,7 +48,7 @@ pub fn global_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>, R: &Matrix3<f
     let nose = R * Vector3::x();
     let hdg = (nose.x.atan2(nose.y).to_degrees().rem_euclid(360.0) * 100.0) as u16;
     MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-        time_boot_ms: (t * 1e3) as u32,
+        time_boot_ms: (t * 1e3).round() as u32,
         lat: (lat * 1e7) as i32,
         lon: (lon * 1e7) as i32,
         alt: ((alt0 + x.z) * 1e3) as i32,
@@ -63,7 +63,7 @@ pub fn global_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>, R: &Matrix3<f
 /// ATTITUDE_TARGET echoing the attitude setpoint being tracked.
 pub fn attitude_target_echo(t: f64, R: &Matrix3<f64>, thrust: f64) -> MavMessage {
     MavMessage::ATTITUDE_TARGET(ATTITUDE_TARGET_DATA {
-        time_boot_ms: (t * 1e3) as u32,
+        time_boot_ms: (t * 1e3).round() as u32,
         q: attitude_to_mavlink(R),
         thrust: thrust as f32,
         type_mask: AttitudeTargetTypemask::from_bits_truncate(7),

@@ -148,10 +148,11 @@ pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
     for _ in 0..s {
         E = &E * &E;
     }
-    // exp(M) = D exp(D⁻¹ M D) D⁻¹.
-    for r in 0..n {
-        for c in 0..n {
-            E[(r, c)] *= d[r] / d[c];
+    // exp(M) = D exp(D⁻¹ M D) D⁻¹ (powers of two: exact).
+    for (c, mut col) in E.column_iter_mut().enumerate() {
+        let inv = 1.0 / d[c];
+        for (v, dr) in col.iter_mut().zip(&d) {
+            *v *= dr * inv;
         }
     }
     E
@@ -163,11 +164,21 @@ fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     let n = M.nrows();
     let mut B = M.clone();
     let mut d = vec![1.0; n];
+    // Off-diagonal absolute row and column sums, kept up to date as rows and columns scale.
+    let mut col = vec![0.0; n];
+    let mut row = vec![0.0; n];
+    for (c, column) in B.column_iter().enumerate() {
+        for (r, v) in column.iter().enumerate() {
+            if r != c {
+                col[c] += v.abs();
+                row[r] += v.abs();
+            }
+        }
+    }
     for _ in 0..SWEEPS {
         let mut changed = false;
         for i in 0..n {
-            let c: f64 = (0..n).filter(|&k| k != i).map(|k| B[(k, i)].abs()).sum();
-            let r: f64 = (0..n).filter(|&k| k != i).map(|k| B[(i, k)].abs()).sum();
+            let (c, r) = (col[i], row[i]);
             if c == 0.0 || r == 0.0 {
                 continue;
             }
@@ -186,10 +197,19 @@ fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
             if f != 1.0 && (cc + rr) < 0.95 * (c + r) {
                 changed = true;
                 d[i] *= f;
+                // Row i divides by f, column i multiplies by f.
                 for k in 0..n {
+                    if k == i {
+                        continue;
+                    }
+                    let (a, b) = (B[(i, k)].abs(), B[(k, i)].abs());
                     B[(i, k)] /= f;
                     B[(k, i)] *= f;
+                    col[k] += a / f - a;
+                    row[k] += b * f - b;
                 }
+                col[i] = cc;
+                row[i] = rr;
             }
         }
         if !changed {
@@ -341,25 +361,34 @@ pub fn update(
     inputs: &Inputs,
     gate: f64,
 ) -> Option<UpdateReport> {
-    let mut gated = Vec::new();
-    let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
     let (r_all, H_full, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
     b.A_r = Some(A_r);
     let H_all = H_full * &T;
+    // One product for every innovation covariance: S = H P Hᵀ + R (its diagonal blocks gate
+    // the measurements one by one, its accepted rows and columns make the batch's).
+    let PHt_all = &b.P * H_all.transpose();
+    let mut S_all = &H_all * &PHt_all;
+    for (k, v) in R_all.iter().enumerate() {
+        S_all[(k, k)] += v;
+    }
+    let mut gated = Vec::new();
+    let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
+    let mut rows: Vec<usize> = Vec::with_capacity(r_all.len());
     let mut at = 0;
     for m in batch {
         let d = m.dim();
-        let (r, H) = (r_all.rows(at, d).into_owned(), H_all.rows(at, d).into_owned());
-        at += d;
-        let S = &H * &b.P * H.transpose() + DMatrix::from_diagonal(&R_all.rows(at - d, d).into_owned());
+        let S = S_all.view((at, at), (d, d)).into_owned();
+        let r = r_all.rows(at, d).into_owned();
         let nis = S.cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
         if nis > gate * d as f64 / 3.0 {
             gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
         } else {
             accepted.push(m);
+            rows.extend(at..at + d);
         }
+        at += d;
     }
-    let dof: usize = accepted.iter().map(|m| m.dim()).sum();
+    let dof = rows.len();
     if dof == 0 {
         return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0 });
     }
@@ -367,30 +396,24 @@ pub fn update(
     let prior = b.x.clone();
     // The accepted rows of the first stack; Jacobians stay in the prior's tangent
     // coordinates z (δx = T z about the prior).
-    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nz), DVector::zeros(dof));
-    let (mut from, mut to) = (0, 0);
-    for m in batch {
-        let d = m.dim();
-        if accepted.iter().any(|a| std::ptr::eq(*a, m)) {
-            r.rows_mut(to, d).copy_from(&r_all.rows(from, d));
-            H.rows_mut(to, d).copy_from(&H_all.rows(from, d));
-            Rn.rows_mut(to, d).copy_from(&R_all.rows(from, d));
-            to += d;
-        }
-        from += d;
-    }
+    let mut r = r_all.select_rows(&rows);
+    let mut H = H_all.select_rows(&rows);
+    let Rn = R_all.select_rows(&rows);
     let Rm = DMatrix::from_diagonal(&Rn);
+    let mut PHt = PHt_all.select_columns(&rows);
+    let mut S = S_all.select_rows(&rows).select_columns(&rows);
     let mut z = DVector::zeros(nz);
     let mut nis = f64::NAN;
     let mut K = DMatrix::zeros(nz, dof);
     for iteration in 0..=MAX_ITERATIONS {
-        let PHt = &b.P * H.transpose();
-        let chol = (&H * &PHt + &Rm).cholesky()?;
-        K = chol.solve(&PHt.transpose()).transpose();
+        // K = P Hᵀ S⁻¹ through S⁻¹ from its Cholesky factor: products instead of triangular
+        // solves with many right-hand sides.
+        let S_inv = S.clone().cholesky()?.inverse();
+        K = &PHt * &S_inv;
         // Gauss–Newton: z ← K (r(x_i) + H_i z_i); the first pass is the plain EKF.
         let innovation = &r + &H * &z;
         if iteration == 0 {
-            nis = (r.transpose() * chol.solve(&r))[(0, 0)];
+            nis = (r.transpose() * &S_inv * &r)[(0, 0)];
         }
         z = &K * innovation;
         if iteration == MAX_ITERATIONS || nis / (dof as f64) < ITERATE_ABOVE {
@@ -399,6 +422,8 @@ pub fn update(
         let xi = retract_from(p, &prior, &(&T * &z));
         let Some((ri, Hi, _, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
         (r, H) = (ri, Hi * &T);
+        PHt = &b.P * H.transpose();
+        S = &H * &PHt + &Rm;
     }
     let mut x = retract_from(p, &prior, &(&T * &z));
     x.project_omega();

@@ -96,13 +96,23 @@ impl HoseFilter {
         &self.committed
     }
 
-    /// Records the inputs commanded from time `t` on.
+    /// Records the inputs in force from time `t` on (commanded, or reported by the vehicles
+    /// with their telemetry's latency: an input older than what the filter has processed
+    /// rolls it back, like a late measurement; one older than the buffer is dropped).
     /// Non-finite inputs are ignored (the previous ones stay in force).
     pub fn set_inputs(&mut self, t: f64, inputs: &Inputs) {
         if !inputs.is_finite() || !t.is_finite() {
             return;
         }
-        self.inputs.push_back((t, inputs.clone()));
+        let oldest = self.checkpoints.front().map_or(self.committed.t, |c| c.t);
+        if t < oldest {
+            return;
+        }
+        if t < self.committed.t {
+            self.rollback(t);
+        }
+        let at = self.inputs.partition_point(|(s, _)| *s <= t);
+        self.inputs.insert(at, (t, inputs.clone()));
     }
 
     fn inputs_at(inputs: &VecDeque<(f64, Inputs)>, t: f64) -> Inputs {

@@ -39,6 +39,16 @@ pub enum LinkError {
         /// The quaternion (w, x, y, z).
         q: [f32; 4],
     },
+    /// A field is outside its range.
+    #[error("{message}.{field} = {value}: out of range")]
+    OutOfRange {
+        /// The message.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f32,
+    },
     /// The bytes are not a MAVLink frame of the common dialect (bad CRC, truncated, unknown).
     #[error("undecodable frame: {0}")]
     Frame(String),
@@ -74,6 +84,24 @@ pub enum Telemetry {
         /// Gyro rates \[rad/s\].
         gyro: Vector3<f64>,
     },
+    /// ATTITUDE_TARGET: the attitude and normalised collective thrust the autopilot is
+    /// applying now (in every mode: its own position hold's too), which is what the hose
+    /// filter needs as the vehicle's input.
+    AttitudeTarget {
+        /// Vehicle time \[s\].
+        t: f64,
+        /// Attitude setpoint R_ENU←FLU.
+        R: Matrix3<f64>,
+        /// Normalised thrust in \[0, 1\].
+        thrust: f64,
+    },
+    /// TIMESYNC answer: the vehicle's clock `tc1` and our request's `ts1` mirrored \[ns\].
+    TimeSync {
+        /// Vehicle time \[ns\].
+        tc1: i64,
+        /// Our request's time \[ns\].
+        ts1: i64,
+    },
     /// HEARTBEAT of a vehicle.
     Heartbeat {
         /// PX4 main mode (bits 16–23 of custom_mode).
@@ -100,8 +128,11 @@ impl Telemetry {
     /// The vehicle's clock stamp \[s\], for the messages that carry one.
     pub fn stamp(&self) -> Option<f64> {
         match self {
-            Self::Attitude { t, .. } | Self::LocalPosition { t, .. } | Self::Imu { t, .. } => Some(*t),
-            Self::Heartbeat { .. } | Self::Other => None,
+            Self::Attitude { t, .. }
+            | Self::LocalPosition { t, .. }
+            | Self::Imu { t, .. }
+            | Self::AttitudeTarget { t, .. } => Some(*t),
+            Self::Heartbeat { .. } | Self::TimeSync { .. } | Self::Other => None,
         }
     }
 }
@@ -154,6 +185,17 @@ pub fn decode(msg: &MavMessage) -> Result<Telemetry, LinkError> {
                 gyro: frd_to_flu(&v3(i.xgyro, i.ygyro, i.zgyro)),
             }
         }
+        MavMessage::ATTITUDE_TARGET(a) => {
+            let m = "ATTITUDE_TARGET";
+            finite(m, &[("thrust", a.thrust)])?;
+            if !(0.0..=1.0).contains(&a.thrust) {
+                return Err(LinkError::OutOfRange { message: m, field: "thrust", value: a.thrust });
+            }
+            let q = a.q;
+            let R = attitude_from_mavlink(q).ok_or(LinkError::BadQuaternion { message: m, q })?;
+            Telemetry::AttitudeTarget { t: f64::from(a.time_boot_ms) * 1e-3, R, thrust: a.thrust.into() }
+        }
+        MavMessage::TIMESYNC(ts) if ts.tc1 != 0 => Telemetry::TimeSync { tc1: ts.tc1, ts1: ts.ts1 },
         MavMessage::HEARTBEAT(h) => Telemetry::Heartbeat {
             main_mode: ((h.custom_mode >> PX4_MAIN_MODE_SHIFT) & 0xff) as u8,
             armed: h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
@@ -172,7 +214,10 @@ pub fn measurements(telemetry: &Telemetry, quad: usize, t: f64) -> Vec<Measureme
             vec![m(Observation::Position(*position)), m(Observation::Velocity(*velocity))]
         }
         Telemetry::Imu { specific_force, .. } => vec![m(Observation::SpecificForce(*specific_force))],
-        Telemetry::Heartbeat { .. } | Telemetry::Other => vec![],
+        Telemetry::AttitudeTarget { .. }
+        | Telemetry::TimeSync { .. }
+        | Telemetry::Heartbeat { .. }
+        | Telemetry::Other => vec![],
     }
 }
 
@@ -232,7 +277,7 @@ pub fn attitude_quaternion(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> Ma
     let q = attitude_to_mavlink(R);
     let w = flu_to_frd(Omega);
     MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
-        time_boot_ms: (t * 1e3) as u32,
+        time_boot_ms: (t * 1e3).round() as u32,
         q1: q[0],
         q2: q[1],
         q3: q[2],
@@ -248,7 +293,7 @@ pub fn attitude_quaternion(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> Ma
 pub fn local_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> MavMessage {
     let (p, u) = (super::frames::enu_to_ned(x), super::frames::enu_to_ned(v));
     MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-        time_boot_ms: (t * 1e3) as u32,
+        time_boot_ms: (t * 1e3).round() as u32,
         x: p.x as f32,
         y: p.y as f32,
         z: p.z as f32,
@@ -262,7 +307,7 @@ pub fn local_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> MavMessage 
 pub fn highres_imu(t: f64, specific_force: &Vector3<f64>, gyro: &Vector3<f64>) -> MavMessage {
     let (a, w) = (flu_to_frd(specific_force), flu_to_frd(gyro));
     MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
-        time_usec: (t * 1e6) as u64,
+        time_usec: (t * 1e6).round() as u64,
         xacc: a.x as f32,
         yacc: a.y as f32,
         zacc: a.z as f32,

@@ -7,3 +7,4 @@ pub mod commands;
 pub mod frames;
 pub mod gcs;
 pub mod health;
+pub mod timesync;

@@ -11,6 +11,7 @@ use crate::control::RiccatiStatus;
 use crate::control::cascade::{ThrustCommand, ThrustVectorLqr};
 use crate::estimate::{EkfConfig, HoseFilter};
 use crate::link::codec::{AttitudeSetpoint, Telemetry, attitude_target, measurements};
+use crate::link::timesync::ClockSync;
 use crate::model::Inputs;
 
 /// Why the core could not be built or could not command.
@@ -31,41 +32,98 @@ pub enum CoreError {
     Design(RiccatiStatus),
 }
 
+/// The longest delay the commands are predicted over \[s\].
+pub const MAX_LEAD: f64 = 0.1;
+
+/// White angular acceleration the service's filter assumes on every quadrotor
+/// \[rad/s² /√Hz\]: the onboard attitude loop's moments are unknown on the ground (the
+/// model takes M = 0), so the body rates follow their measurements. Measured in virtual
+/// time on setpoint-2quad with the default sensors: at 0.2 (the in-process default, where
+/// M is known) the filter resets every second and the team diverges; 1: resets every 2 s;
+/// 2 and 5: one reset during the first second, NIS ≈ 1 after.
+pub const BODY_PROCESS_NOISE: f64 = 2.0;
+
+/// Weight on δx_0 and δv_0 in the service's cascade. The paper's 0.5 (with R = 5) leaves
+/// a position loop with a ~2.5 s time constant: from the 1.5 m the vehicles' own hold
+/// drifts before OFFBOARD, 0.24 m remained at 10 s. 25 (50×) brings it to 8 mm.
+pub const POSITION_WEIGHT: f64 = 25.0;
+
+/// The mean-propagation step of the service's filter: h ω_max = [`MEAN_STEP_H_OMEGA`] at the
+/// formation (RK4's local error ~ (h ω)⁵/120 ≈ 3e-6), within 1–5 ms. The in-process default
+/// of 1 ms cost a third of each update tick (`skyhose bench latency`, p99 1.38 → 1.17 ms at
+/// 4 ms on setpoint-3quad, ω_max = 21 rad/s).
+pub const MEAN_STEP_H_OMEGA: f64 = 0.2;
+
+/// The filter the service runs for system `p` about its formation (see
+/// [`BODY_PROCESS_NOISE`] and [`MEAN_STEP_H_OMEGA`]).
+pub fn service_filter(p: &crate::model::SystemParams, formation: &crate::flatness::FlatSample) -> EkfConfig {
+    let mut c = EkfConfig::default();
+    c.process.body = BODY_PROCESS_NOISE;
+    let w = crate::sim::stability::highest_frequency(p, &formation.state(), &formation.inputs());
+    c.step = if w.is_finite() && w > 0.0 { (MEAN_STEP_H_OMEGA / w).clamp(1e-3, 5e-3) } else { 1e-3 };
+    c
+}
+
+/// The cascade's state weights (see [`POSITION_WEIGHT`]); links as the paper's LQR.
+pub fn service_weights(p: &crate::model::SystemParams) -> nalgebra::DVector<f64> {
+    let mut w = ThrustVectorLqr::paper_weights(p);
+    w.rows_mut(0, 6).fill(POSITION_WEIGHT);
+    w
+}
+
 /// Estimator + cascaded controller for one fleet.
 pub struct ControlCore {
     filter: HoseFilter,
     ctrl: ThrustVectorLqr,
     inputs: Inputs,
     max_thrust: Vec<f64>,
-    /// Per vehicle: ground time − vehicle time, the smallest seen (the fastest delivery).
-    clock_offset: Vec<Option<f64>>,
+    /// Per vehicle: its clock mapped to the ground clock (TIMESYNC, else the fastest delivery).
+    clocks: Vec<ClockSync>,
+    /// Per vehicle: ground time of its last ATTITUDE_TARGET (the thrust it applies).
+    reported: Vec<Option<f64>>,
 }
+
+/// A vehicle's reported thrust older than this no longer stands for what it applies; the
+/// commanded thrust does \[s\].
+pub const REPORT_STALE: f64 = 0.2;
 
 impl ControlCore {
     /// Builds the core for a scenario's formation (cascade weights R = 5, as tested).
     pub fn new(sc: &Scenario) -> Result<Self, CoreError> {
         let p = &sc.system;
         let traj = sc.trajectory.clone().ok_or_else(|| CoreError::NoTrajectory(sc.name.clone()))?;
-        let ctrl = ThrustVectorLqr::new(p, &traj, &ThrustVectorLqr::paper_weights(p), 5.0, 0.01, 25.0)
-            .map_err(CoreError::Design)?;
+        let ctrl = ThrustVectorLqr::new(p, &traj, &service_weights(p), 5.0, 0.01, 25.0).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         Ok(Self {
-            filter: HoseFilter::new(p, EkfConfig::default(), 0.0, nominal.state()),
+            filter: HoseFilter::new(p, service_filter(p, &nominal), 0.0, nominal.state()),
             ctrl,
             inputs: Inputs::zeros(p.n_q()),
             max_thrust: p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect(),
-            clock_offset: vec![None; p.n_q()],
+            clocks: vec![ClockSync::default(); p.n_q()],
+            reported: vec![None; p.n_q()],
         })
     }
 
     /// Feeds one telemetry message of vehicle `j` that arrived at ground time `arrival`.
-    /// Its vehicle stamp is mapped to the ground clock by the smallest offset seen so far.
+    /// Its vehicle stamp is mapped to the ground clock by TIMESYNC (or, until the vehicle
+    /// answers, by the smallest arrival − stamp seen).
     pub fn ingest(&mut self, j: usize, telemetry: &Telemetry, arrival: f64) {
+        let Some(clock) = self.clocks.get_mut(j) else { return };
+        if let Telemetry::TimeSync { tc1, ts1 } = telemetry {
+            clock.answer(arrival, *tc1, *ts1);
+            return;
+        }
         let Some(ts) = telemetry.stamp() else { return };
-        let Some(slot) = self.clock_offset.get_mut(j) else { return };
-        let offset = slot.map_or(arrival - ts, |o: f64| o.min(arrival - ts));
-        *slot = Some(offset);
-        for m in measurements(telemetry, j, ts + offset) {
+        clock.heard(ts, arrival);
+        let Some(t) = clock.to_ground(ts) else { return };
+        if let Telemetry::AttitudeTarget { thrust, .. } = telemetry {
+            // What the vehicle applies, whatever its mode (its own hold before OFFBOARD).
+            self.inputs.f[j] = thrust * self.max_thrust[j];
+            self.filter.set_inputs(t, &self.inputs);
+            self.reported[j] = Some(self.reported[j].map_or(t, |r: f64| r.max(t)));
+            return;
+        }
+        for m in measurements(telemetry, j, t) {
             let _ = self.filter.push(m);
         }
     }
@@ -75,22 +133,54 @@ impl ControlCore {
     pub fn tick(&mut self, t: f64, first_sysid: u8) -> Result<Vec<MavMessage>, CoreError> {
         // Feedback on the estimate from the first tick: no trust gate. (A gate that fed
         // the desired state until the filter was confident made it worse: 3.9 m drift.)
-        let x = self.filter.estimate(t).clone();
-        let cmds = self.ctrl.commands(t, &x).ok_or(CoreError::Desired(t))?;
+        // The setpoints reach the vehicles half a round trip from now: command for then.
+        let lead = self.uplink_delay();
+        let x = self.filter.estimate(t + lead).clone();
+        let cmds = self.ctrl.commands(t + lead, &x).ok_or(CoreError::Desired(t + lead))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
             return Err(CoreError::NonFinite(t));
         }
         let mut out = Vec::with_capacity(cmds.len());
+        let mut commanded = false;
         for (j, c) in cmds.iter().enumerate() {
             let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / self.max_thrust[j] };
             out.push(attitude_target(&sp, first_sysid.wrapping_add(j as u8), (t * 1e3) as u32));
-            // The estimator's input model: thrust along the body axis; the moments are
-            // tracked onboard and unknown here, taken as zero.
-            self.inputs.f[j] = c.f;
-            self.inputs.M[j] = Vector3::zeros();
+            // The estimator's input model: thrust along the body axis, as the vehicle reports
+            // applying it, else as commanded; the moments are tracked onboard and unknown
+            // here, taken as zero (the measured attitude and rates carry them).
+            if self.reported[j].is_none_or(|r| t - r > REPORT_STALE) {
+                self.inputs.f[j] = c.f;
+                self.inputs.M[j] = Vector3::zeros();
+                commanded = true;
+            }
         }
-        self.filter.set_inputs(t, &self.inputs);
+        if commanded {
+            self.filter.set_inputs(t, &self.inputs);
+        }
         Ok(out)
+    }
+
+    /// TIMESYNC requests due at ground time `t`: (vehicle, message), vehicle j being
+    /// `first_sysid + j`.
+    pub fn timesync_requests(&mut self, t: f64, first_sysid: u8) -> Vec<(usize, MavMessage)> {
+        let mut out = Vec::new();
+        for (j, c) in self.clocks.iter_mut().enumerate() {
+            if let Some(m) = c.request(t, first_sysid.wrapping_add(j as u8)) {
+                out.push((j, m));
+            }
+        }
+        out
+    }
+
+    /// The one-way delay to the slowest vehicle (half its shortest TIMESYNC round trip,
+    /// at most [`MAX_LEAD`]; 0 before any answer) \[s\].
+    pub fn uplink_delay(&self) -> f64 {
+        self.clocks.iter().filter_map(ClockSync::rtt).fold(0.0, f64::max).min(2.0 * MAX_LEAD) / 2.0
+    }
+
+    /// Vehicle `j`'s clock mapping.
+    pub fn clock(&self, j: usize) -> Option<&ClockSync> {
+        self.clocks.get(j)
     }
 
     /// The current hose-state estimate's filter.

@@ -3,7 +3,10 @@
 //! core it drives takes time as an argument.
 
 pub mod core;
+pub mod handshake;
 pub mod serve;
+pub mod virtual_flight;
 
 pub use core::{ControlCore, CoreError};
 pub use serve::{ServeConfig, ServeError, ServeReport, serve};
+pub use virtual_flight::{VirtualConfig, VirtualFlight, fly_virtual};

@@ -6,16 +6,13 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
+use super::handshake::OffboardHandshake;
 use crate::config::Scenario;
-use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, Telemetry, px4_set_mode_offboard};
+use crate::link::codec::{Telemetry, px4_set_mode_offboard};
 use crate::link::gcs::GcsLink;
 
 /// Control period.
 const TICK: Duration = Duration::from_millis(10);
-/// Setpoints streamed before asking for OFFBOARD (PX4 wants a steady stream first).
-const PREROLL: f64 = 1.2;
-/// Between repeated mode requests.
-const MODE_RETRY: f64 = 0.5;
 
 /// Where the vehicles are.
 #[derive(Debug, Clone)]
@@ -78,8 +75,7 @@ pub async fn serve(
         links.push(GcsLink::bind(*addr, cfg.first_sysid.wrapping_add(j as u8)).await?);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], ..Default::default() };
-    let mut streaming_since: Option<f64> = None;
-    let mut last_mode_request = vec![f64::NEG_INFINITY; n_q];
+    let mut handshake = OffboardHandshake::new(n_q);
     let start = tokio::time::Instant::now();
     let mut interval = tokio::time::interval(TICK);
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -96,8 +92,9 @@ pub async fn serve(
         for (j, link) in links.iter_mut().enumerate() {
             for (_, tel) in link.poll(t) {
                 if let Telemetry::Heartbeat { main_mode, .. } = tel {
-                    if main_mode == PX4_MAIN_MODE_OFFBOARD && report.offboard_at[j].is_none() {
-                        report.offboard_at[j] = Some(t);
+                    handshake.heartbeat(j, main_mode, t);
+                    if report.offboard_at[j].is_none() {
+                        report.offboard_at[j] = handshake.offboard_at()[j];
                     }
                 }
                 core.ingest(j, &tel, t);
@@ -107,7 +104,10 @@ pub async fn serve(
         if !links.iter().all(GcsLink::connected) {
             continue;
         }
-        let since = *streaming_since.get_or_insert(t);
+        for (j, req) in core.timesync_requests(t, cfg.first_sysid) {
+            links[j].send(&req).await?;
+        }
+        handshake.streaming(t);
         report.ticks += 1;
         let setpoints = match core.tick(t, cfg.first_sysid) {
             Ok(s) => s,
@@ -122,9 +122,7 @@ pub async fn serve(
             if link.send(sp).await? {
                 report.setpoints += 1;
             }
-            let due = t - since >= PREROLL && t - last_mode_request[j] >= MODE_RETRY;
-            if report.offboard_at[j].is_none() && due {
-                last_mode_request[j] = t;
+            if handshake.request_due(j, t) {
                 link.send(&px4_set_mode_offboard(cfg.first_sysid.wrapping_add(j as u8))).await?;
             }
         }
