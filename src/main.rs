@@ -130,6 +130,8 @@ enum BenchCommand {
 }
 
 fn main() -> ExitCode {
+    // Events (link loss, failsafes, resets) to stderr; results stay on stdout.
+    tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).init();
     let result = match Cli::parse().command {
         Command::Sim(args) => cli::sim::run(args),
         Command::Equilibrium { scenario } => cli::inspect::equilibrium(&scenario),

@@ -1,28 +1,29 @@
-//! `serve` closes the loop over UDP: the emulated fleet on loopback sockets, the service's
-//! estimator and cascaded LQR on what it hears, setpoints and the offboard handshake back.
-//! Judged on the emulator's true state, which the service never sees.
+//! `serve` closes the loop over UDP: the emulated fleet on loopback sockets (sensor noise and
+//! 20 ms latency each way), the service's estimator and cascaded LQR on what it hears,
+//! setpoints, TIMESYNC and the offboard handshake back. Judged on the emulator's true
+//! state, which the service never sees.
 
 mod common;
 
 use std::net::SocketAddr;
 
 use skyhose::emulator::{Fleet, Mode, udp};
-use skyhose::service::{ServeConfig, serve};
-
-const SECONDS: f64 = 20.0;
+use skyhose::estimate::telemetry::TelemetryConfig;
+use skyhose::service::{ServeConfig, ServeReport, serve};
 
 fn free_port() -> SocketAddr {
     let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     s.local_addr().unwrap()
 }
 
-#[test]
-fn serve_holds_the_formation_over_udp_on_its_own_estimate() {
-    let sc = common::scenario("setpoint-3quad");
+/// Runs serve (at `rate`) against the emulated fleet of `name` for `seconds`.
+fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (ServeReport, udp::UdpStats, Fleet) {
+    let sc = common::scenario(name);
     let listen: Vec<SocketAddr> = (0..sc.system.n_q()).map(|_| free_port()).collect();
-    let fleet = Fleet::new(&sc.plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
-    let emu_cfg = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(SECONDS + 1.0) };
-    let serve_cfg = ServeConfig { listen, first_sysid: 1, duration: Some(SECONDS) };
+    let mut fleet = Fleet::new(&sc.plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
+    fleet.set_sensors(TelemetryConfig::default());
+    let emu_cfg = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut };
+    let serve_cfg = ServeConfig { listen, first_sysid: 1, duration: Some(seconds), rate };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let (report, (stats, fleet)) = rt.block_on(async {
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
@@ -41,8 +42,15 @@ fn serve_holds_the_formation_over_udp_on_its_own_estimate() {
         }));
         (service.await.unwrap().unwrap(), emulator.await.unwrap().unwrap())
     });
-    let p = &sc.system;
-    let d = sc.trajectory.as_ref().unwrap().sample(p, 0.0).unwrap();
+    (report, stats, fleet)
+}
+
+#[test]
+fn serve_holds_setpoint_2quad_over_udp_at_50_hz_with_noisy_late_telemetry() {
+    const SECONDS: f64 = 20.0;
+    let (report, stats, fleet) = fly("setpoint-2quad", SECONDS, 50.0, None);
+    let sc = common::scenario("setpoint-2quad");
+    let d = sc.trajectory.as_ref().unwrap().sample(&sc.system, 0.0).unwrap();
     let s = fleet.state();
     let x0 = (s.x0 - d.x[0]).norm();
     let psi_q = s.q.iter().zip(&d.q).map(|(q, qd)| 1.0 - qd.dot(q)).fold(0.0, f64::max);
@@ -57,9 +65,24 @@ fn serve_holds_the_formation_over_udp_on_its_own_estimate() {
     );
     assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Offboard));
     assert!(report.offboard_at.iter().all(|t| t.is_some_and(|t| t < 3.0)), "{:?}", report.offboard_at);
-    // 100 Hz for ~14.9 s on a shared machine: at least 80 % of the ticks.
-    assert!(report.ticks as f64 > 0.8 * 100.0 * (SECONDS - 0.2), "{}", report.ticks);
+    // 50 Hz for ~19.9 s on a shared machine: at least 80 % of the ticks.
+    assert!(report.ticks as f64 > 0.8 * 50.0 * (SECONDS - 0.2), "{}", report.ticks);
     assert_eq!(report.withheld, 0);
-    assert_eq!(report.setpoints, 3 * report.ticks);
-    assert!(x0 < 0.05 && psi_q < 1e-2, "x0 {x0} psi_q {psi_q}");
+    assert_eq!(report.setpoints, 2 * report.ticks);
+    assert!(report.link_lost.iter().all(Option::is_none), "{:?}", report.link_lost);
+    assert!(x0 <= 0.02 && psi_q <= 1e-3, "x0 {x0} psi_q {psi_q}");
+}
+
+#[test]
+fn a_vehicle_that_stops_sending_is_detected_within_half_a_second() {
+    let (report, stats, fleet) = fly("setpoint-3quad", 6.0, 100.0, Some((1, 4.0)));
+    let cut = stats.cut_at.expect("the cut happened");
+    let lost = report.link_lost[1].expect("detected");
+    let started = report.started.unwrap();
+    let delay = (started + std::time::Duration::from_secs_f64(lost)).saturating_duration_since(cut).as_secs_f64();
+    eprintln!("link cut at emulator t = 4 s; detected {delay:.3} s later; link_lost {:?}", report.link_lost);
+    assert!(delay <= 0.5, "{delay}");
+    assert!(report.link_lost[0].is_none() && report.link_lost[2].is_none());
+    // The cut vehicle no longer hears setpoints: its own failsafe leaves OFFBOARD after 1 s.
+    assert_ne!(fleet.autopilots()[1].mode(), Mode::Offboard);
 }

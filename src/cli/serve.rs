@@ -26,13 +26,18 @@ pub fn run(path: &Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u
     for (j, a) in listen.iter().enumerate() {
         println!("vehicle {j}: expecting sysid {} on udp {a}", sysid_base as usize + j);
     }
-    let cfg = ServeConfig { listen: listen.clone(), first_sysid: sysid_base, duration };
+    let cfg = ServeConfig {
+        listen: listen.clone(),
+        first_sysid: sysid_base,
+        duration,
+        rate: skyhose::service::serve::DEFAULT_RATE,
+    };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let emulator = emulate.then(|| {
             let fleet = Fleet::new(&sc.plant, sc.initial.clone(), sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
-            let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None };
+            let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut: None };
             tokio::spawn(udp::run(fleet, emu, async {
                 let _ = stop_rx.await;
             }))

@@ -29,6 +29,9 @@ pub struct UdpConfig {
     pub dt: f64,
     /// Stop after this much simulated time (None: until shutdown).
     pub duration: Option<f64>,
+    /// Fault: vehicle j's radio dies at simulated time t (it sends and hears nothing after;
+    /// its own offboard-loss failsafe then holds and lands it).
+    pub cut: Option<(usize, f64)>,
 }
 
 /// Counters of what the endpoints saw.
@@ -40,6 +43,8 @@ pub struct UdpStats {
     pub received: usize,
     /// Datagrams that were not valid MAVLink 2 frames.
     pub rejected: usize,
+    /// When the configured link cut happened.
+    pub cut_at: Option<std::time::Instant>,
 }
 
 struct Endpoint {
@@ -87,9 +92,16 @@ pub async fn run(
             _ = &mut shutdown => break,
             _ = tick.tick() => {}
         }
+        let dead = |j: usize, t: f64| cfg.cut.is_some_and(|(k, at)| k == j && t >= at);
+        if stats.cut_at.is_none() && cfg.cut.is_some_and(|(k, _)| dead(k, fleet.time())) {
+            stats.cut_at = Some(std::time::Instant::now());
+        }
         // Incoming: every datagram waiting on every vehicle's socket.
         for (j, ep) in endpoints.iter_mut().enumerate() {
             while let Ok((len, from)) = ep.socket.try_recv_from(&mut buf) {
+                if dead(j, fleet.time()) {
+                    continue;
+                }
                 let mut reader = MavlinkReader::new(&buf[..len]);
                 let mut any = false;
                 while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
@@ -113,6 +125,9 @@ pub async fn run(
                 return Ok((stats, fleet));
             }
             for (j, msg) in fleet.telemetry() {
+                if dead(j, fleet.time()) {
+                    continue;
+                }
                 let sysid = fleet.autopilots()[j].sysid();
                 let to = endpoints[j].gcs;
                 endpoints[j].send(sysid, &msg, to, &mut stats).await;

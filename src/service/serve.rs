@@ -11,8 +11,8 @@ use crate::config::Scenario;
 use crate::link::codec::{Telemetry, px4_set_mode_offboard};
 use crate::link::gcs::GcsLink;
 
-/// Control period.
-const TICK: Duration = Duration::from_millis(10);
+/// The default control rate \[Hz\].
+pub const DEFAULT_RATE: f64 = 100.0;
 
 /// Where the vehicles are.
 #[derive(Debug, Clone)]
@@ -23,6 +23,8 @@ pub struct ServeConfig {
     pub first_sysid: u8,
     /// Stop after this many seconds (none: until shutdown).
     pub duration: Option<f64>,
+    /// Control rate \[Hz\] (setpoints sent per second per vehicle).
+    pub rate: f64,
 }
 
 /// What a serve run did.
@@ -38,6 +40,11 @@ pub struct ServeReport {
     pub withheld: usize,
     /// Per vehicle: the ground time at which its heartbeat first reported OFFBOARD.
     pub offboard_at: Vec<Option<f64>>,
+    /// Per vehicle: the ground time at which its link was first found silent (nothing heard
+    /// for [`crate::link::health::SILENT_AFTER`]) after it had been heard.
+    pub link_lost: Vec<Option<f64>>,
+    /// When ground time 0 was.
+    pub started: Option<std::time::Instant>,
 }
 
 /// Why serve stopped early.
@@ -49,6 +56,9 @@ pub enum ServeError {
     /// The control core failed.
     #[error(transparent)]
     Core(#[from] CoreError),
+    /// The control rate is not usable.
+    #[error("rate = {0}: must be finite, within 1..=1000 Hz")]
+    Rate(f64),
     /// Configuration does not match the scenario.
     #[error("listen: {got} addresses for {want} vehicles")]
     Vehicles {
@@ -69,15 +79,19 @@ pub async fn serve(
     if cfg.listen.len() != n_q {
         return Err(ServeError::Vehicles { got: cfg.listen.len(), want: n_q });
     }
+    if !(cfg.rate.is_finite() && (1.0..=1000.0).contains(&cfg.rate)) {
+        return Err(ServeError::Rate(cfg.rate));
+    }
     let mut core = ControlCore::new(sc)?;
     let mut links = Vec::with_capacity(n_q);
     for (j, addr) in cfg.listen.iter().enumerate() {
         links.push(GcsLink::bind(*addr, cfg.first_sysid.wrapping_add(j as u8)).await?);
     }
-    let mut report = ServeReport { offboard_at: vec![None; n_q], ..Default::default() };
+    let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
     let mut handshake = OffboardHandshake::new(n_q);
     let start = tokio::time::Instant::now();
-    let mut interval = tokio::time::interval(TICK);
+    report.started = Some(start.into_std());
+    let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.rate));
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     tokio::pin!(shutdown);
     loop {
@@ -99,6 +113,12 @@ pub async fn serve(
                 }
                 core.ingest(j, &tel, t);
                 report.telemetry += 1;
+            }
+        }
+        for (j, link) in links.iter().enumerate() {
+            if link.connected() && report.link_lost[j].is_none() && link.health.report(t).silent {
+                report.link_lost[j] = Some(t);
+                tracing::warn!(vehicle = j, t, "link lost: nothing heard for {} s", crate::link::health::SILENT_AFTER);
             }
         }
         if !links.iter().all(GcsLink::connected) {
