@@ -57,9 +57,9 @@ fn the_accelerometer_of_a_level_hovering_vehicle_reads_up_in_flu() {
 
 #[test]
 fn heartbeats_carry_mode_and_armed_state() {
-    let t = decode(&through_wire(&px4_heartbeat(PX4_MAIN_MODE_OFFBOARD, true))).unwrap();
+    let t = decode(&through_wire(&px4_heartbeat(PX4_MAIN_MODE_OFFBOARD, 0, true))).unwrap();
     assert_eq!(t, Telemetry::Heartbeat { main_mode: 6, armed: true });
-    let t = decode(&through_wire(&px4_heartbeat(3, false))).unwrap();
+    let t = decode(&through_wire(&px4_heartbeat(3, 0, false))).unwrap();
     assert_eq!(t, Telemetry::Heartbeat { main_mode: 3, armed: false });
 }
 
@@ -102,7 +102,7 @@ fn non_finite_fields_are_errors_that_name_them() {
 
 #[test]
 fn corrupted_frames_are_refused() {
-    let mut bytes = to_frame(header(1), &px4_heartbeat(3, true));
+    let mut bytes = to_frame(header(1), &px4_heartbeat(3, 0, true));
     let last = bytes.len() - 1;
     bytes[last] ^= 0x55; // break the CRC
     assert!(from_frame(&bytes).is_err());

@@ -24,6 +24,10 @@ pub const HOLD_BEFORE_LAND: f64 = 5.0;
 pub const MAIN_MODE_POSCTL: u8 = 3;
 /// PX4 main mode AUTO (sub mode LAND when landing).
 pub const MAIN_MODE_AUTO: u8 = 4;
+/// PX4 AUTO sub mode LOITER (held like POSCTL here).
+pub const SUB_MODE_AUTO_LOITER: u8 = 3;
+/// PX4 AUTO sub mode LAND.
+pub const SUB_MODE_AUTO_LAND: u8 = 6;
 
 /// Flight modes of the emulated autopilot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -160,12 +164,12 @@ impl Autopilot {
 
     /// The HEARTBEAT it sends.
     pub fn heartbeat(&self) -> MavMessage {
-        let main = match self.mode {
-            Mode::Hold => MAIN_MODE_POSCTL,
-            Mode::Offboard => PX4_MAIN_MODE_OFFBOARD,
-            Mode::Land => MAIN_MODE_AUTO,
+        let (main, sub) = match self.mode {
+            Mode::Hold => (MAIN_MODE_POSCTL, 0),
+            Mode::Offboard => (PX4_MAIN_MODE_OFFBOARD, 0),
+            Mode::Land => (MAIN_MODE_AUTO, SUB_MODE_AUTO_LAND),
         };
-        px4_heartbeat(main, self.armed)
+        px4_heartbeat(main, sub, self.armed)
     }
 
     fn stream_alive(&self, t: f64) -> bool {
@@ -247,9 +251,14 @@ impl Autopilot {
                     }
                     self.mode = Mode::Offboard;
                     self.failsafe_since = None;
-                } else if main == i64::from(MAIN_MODE_POSCTL) {
+                } else if main == i64::from(MAIN_MODE_POSCTL)
+                    || (main == i64::from(MAIN_MODE_AUTO) && c.param3.round() as i64 == i64::from(SUB_MODE_AUTO_LOITER))
+                {
                     self.mode = Mode::Hold;
                     self.hold = state.x;
+                } else if main == i64::from(MAIN_MODE_AUTO) && c.param3.round() as i64 == i64::from(SUB_MODE_AUTO_LAND)
+                {
+                    self.mode = Mode::Land;
                 } else {
                     return MavResult::MAV_RESULT_UNSUPPORTED;
                 }

@@ -4,7 +4,7 @@
 
 use mavlink::dialects::common::{
     ATTITUDE_TARGET_DATA, AttitudeTargetTypemask, BATTERY_STATUS_DATA, GLOBAL_POSITION_INT_DATA, MavMessage,
-    SYS_STATUS_DATA,
+    MavSysStatusSensor, SYS_STATUS_DATA,
 };
 use nalgebra::{Matrix3, Vector3};
 
@@ -17,7 +17,28 @@ const EARTH_RADIUS: f64 = 6_371_000.0;
 
 /// SYS_STATUS with the battery fields.
 pub fn sys_status(b: &Battery) -> MavMessage {
+    // What a healthy PX4 multicopter reports present, enabled and healthy (a ground station
+    // reads a missing health bit as a failure: MAVProxy says "fence breach" without GEOFENCE).
+    use MavSysStatusSensor as S;
+    let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_GEOFENCE
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+        | S::MAV_SYS_STATUS_PREARM_CHECK;
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        onboard_control_sensors_present: sensors,
+        onboard_control_sensors_enabled: sensors,
+        onboard_control_sensors_health: sensors,
         voltage_battery: (b.voltage() * 1e3) as u16,
         current_battery: (b.current * 100.0) as i16,
         battery_remaining: (b.remaining() * 100.0).round() as i8,

@@ -15,6 +15,8 @@ use crate::estimate::{Measurement, Observation};
 
 /// PX4 keeps its main mode in bits 16–23 of HEARTBEAT.custom_mode.
 const PX4_MAIN_MODE_SHIFT: u32 = 16;
+/// PX4 custom_mode: sub mode in bits 24–31.
+const PX4_SUB_MODE_SHIFT: u32 = 24;
 /// PX4's OFFBOARD main mode.
 pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
 
@@ -319,14 +321,14 @@ pub fn highres_imu(t: f64, specific_force: &Vector3<f64>, gyro: &Vector3<f64>) -
 }
 
 /// A HEARTBEAT as PX4 sends it (quadrotor, PX4 autopilot) in `main_mode`, armed or not.
-pub fn px4_heartbeat(main_mode: u8, armed: bool) -> MavMessage {
+pub fn px4_heartbeat(main_mode: u8, sub_mode: u8, armed: bool) -> MavMessage {
     use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
     let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
     if armed {
         base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: u32::from(main_mode) << PX4_MAIN_MODE_SHIFT,
+        custom_mode: (u32::from(main_mode) << PX4_MAIN_MODE_SHIFT) | (u32::from(sub_mode) << PX4_SUB_MODE_SHIFT),
         mavtype: MavType::MAV_TYPE_QUADROTOR,
         autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
         base_mode,
