@@ -9,7 +9,13 @@ use skyhose::link::codec::{AttitudeSetpoint, PX4_MAIN_MODE_OFFBOARD, Telemetry, 
 use skyhose::math::so3;
 
 fn airframe() -> Airframe {
-    Airframe { mass: 0.85, J: Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)), max_thrust: 20.0 }
+    Airframe {
+        mass: 0.85,
+        J: Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)),
+        max_thrust: 20.0,
+        attitude: Default::default(),
+        motor_tau: 0.0,
+    }
 }
 
 fn rest() -> VehicleState {
@@ -66,10 +72,8 @@ fn offboard_needs_a_second_of_setpoints_and_every_command_is_acknowledged() {
         result(&ap.handle(1.3, gcs, &command(MavCmd::MAV_CMD_DO_REPOSITION, 0.0, 0.0), &rest())),
         MavResult::MAV_RESULT_UNSUPPORTED
     );
-    assert_eq!(
-        result(&ap.handle(1.3, gcs, &command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 31.0, 20000.0), &rest())),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
+    // SET_MESSAGE_INTERVAL and REQUEST_MESSAGE are the fleet's (it owns the streams):
+    // tests/fleet.rs.
     // Setpoints for another vehicle are ignored.
     let mut other = setpoint(Matrix3::identity(), 0.9);
     if let MavMessage::SET_ATTITUDE_TARGET(sp) = &mut other {

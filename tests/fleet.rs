@@ -13,7 +13,7 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
     let p = &sc.system;
     let start = sc.equilibrium.clone().unwrap().state(p);
     let mut fleet = Fleet::new(p, start.clone(), 1, 2.5);
-    let mut counts = [[0usize; 8]; 2];
+    let mut counts = [[0usize; 9]; 2];
     let mut last_battery = [100i8; 2];
     for _ in 0..10_000 {
         for (j, msg) in fleet.telemetry() {
@@ -40,6 +40,7 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
                     assert!(thrust > 0.0 && thrust < 1.0, "{thrust}");
                     7
                 }
+                (_, Telemetry::Odometry { .. }) => 8,
                 (other, _) => panic!("unexpected {other:?}"),
             };
             counts[j][k] += 1;
@@ -47,12 +48,13 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
         assert!(fleet.step(1e-3));
     }
     eprintln!(
-        "per vehicle in 10 s [heartbeat, attitude, position, imu, sys, battery, global, attitude target]: {counts:?}; battery {last_battery:?}%"
+        "per vehicle in 10 s [heartbeat, attitude, position, imu, sys, battery, global, attitude target, odometry]: {counts:?}; battery {last_battery:?}%"
     );
     for c in counts {
         let at = |k: usize, lo: usize, hi: usize| (lo..=hi).contains(&c[k]);
         assert!(at(0, 10, 11) && at(1, 499, 501) && at(2, 499, 501) && at(3, 499, 501), "{c:?}");
         assert!(at(4, 10, 11) && at(5, 10, 11) && at(6, 99, 101) && at(7, 499, 501), "{c:?}");
+        assert!(at(8, 299, 301), "{c:?}");
     }
     assert!(
         last_battery.iter().all(|&b| b < 100 && b > 90),
@@ -105,4 +107,46 @@ fn imperfect_telemetry_is_noisy_lossy_and_late_as_configured() {
     eprintln!("30% loss: {attitudes} of ~1000 attitude messages; first delivered at {first:?} s");
     assert!((650..=750).contains(&attitudes), "{attitudes}");
     assert!(first.unwrap() >= 0.05 - 1e-9);
+}
+
+#[test]
+fn message_intervals_and_requests_change_what_a_vehicle_sends_and_are_acknowledged() {
+    use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavResult};
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let mut fleet = Fleet::new(p, sc.equilibrium.clone().unwrap().state(p), 1, 2.5);
+    let command = |command, param1, param2| {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { command, param1, param2, target_system: 1, ..Default::default() })
+    };
+    let ack_of = |replies: Vec<MavMessage>| match replies.as_slice() {
+        [MavMessage::COMMAND_ACK(a)] => a.result,
+        other => panic!("{other:?}"),
+    };
+    let gcs = (255, 190);
+    // ODOMETRY at 100 Hz, ATTITUDE_QUATERNION off, on vehicle 0 only.
+    let r = fleet.receive(0, gcs, &command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 10_000.0));
+    assert_eq!(ack_of(r), MavResult::MAV_RESULT_ACCEPTED);
+    let r = fleet.receive(0, gcs, &command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 31.0, -1.0));
+    assert_eq!(ack_of(r), MavResult::MAV_RESULT_ACCEPTED);
+    let r = fleet.receive(0, gcs, &command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 4242.0, 1e4));
+    assert_eq!(ack_of(r), MavResult::MAV_RESULT_UNSUPPORTED);
+    let r = fleet.receive(0, gcs, &command(MavCmd::MAV_CMD_REQUEST_MESSAGE, 147.0, 0.0));
+    assert_eq!(ack_of(r), MavResult::MAV_RESULT_ACCEPTED);
+    let (mut odometry, mut attitude, mut battery, mut other_attitude) = (0, 0, 0, 0);
+    for k in 0..1000 {
+        for (j, msg) in fleet.telemetry() {
+            match (j, &msg) {
+                (0, MavMessage::ODOMETRY(_)) => odometry += 1,
+                (0, MavMessage::ATTITUDE_QUATERNION(_)) => attitude += 1,
+                (0, MavMessage::BATTERY_STATUS(_)) if k < 5 => battery += 1,
+                (1, MavMessage::ATTITUDE_QUATERNION(_)) => other_attitude += 1,
+                _ => {}
+            }
+        }
+        assert!(fleet.step(1e-3));
+    }
+    eprintln!(
+        "1 s: odometry {odometry}, attitude {attitude}, requested battery {battery}, vehicle 1 attitude {other_attitude}"
+    );
+    assert!((99..=101).contains(&odometry) && attitude == 0 && battery >= 1 && (49..=51).contains(&other_attitude));
 }

@@ -116,3 +116,25 @@ proptest! {
         let _ = from_frame(&bytes);
     }
 }
+
+#[test]
+fn odometry_round_trips_with_body_frame_velocity_and_feeds_no_duplicate_measurement() {
+    let R = so3::exp(&Vector3::new(0.1, 0.3, -2.0));
+    let (x, v, W) = (Vector3::new(4.0, -1.0, 2.5), Vector3::new(1.0, 0.5, -0.2), Vector3::new(0.05, -0.1, 0.4));
+    let msg = odometry(7.25, &x, &v, &R, &W);
+    let MavMessage::ODOMETRY(raw) = &msg else { panic!() };
+    // Velocity in BODY_FRD: the body's forward axis is R e1 (ENU), FRD x = FLU x.
+    let forward = (R * Vector3::x()).dot(&v);
+    assert!((f64::from(raw.vx) - forward).abs() < 1e-6, "{} vs {forward}", raw.vx);
+    let t = decode(&through_wire(&msg)).unwrap();
+    let Telemetry::Odometry { t: ts, position, velocity, R: R2, Omega } = t.clone() else { panic!("{t:?}") };
+    assert!((ts - 7.25).abs() < 1e-9);
+    assert!((position - x).norm() < 1e-5 && (velocity - v).norm() < 1e-5);
+    assert!((R2 - R).norm() < 1e-6 && (Omega - W).norm() < 1e-6);
+    assert!(measurements(&t, 0, 1.0).is_empty(), "LOCAL_POSITION_NED and ATTITUDE_QUATERNION carry it");
+    // Other frames are refused with the reason, not misread.
+    let MavMessage::ODOMETRY(mut raw) = msg else { panic!() };
+    raw.child_frame_id = mavlink::dialects::common::MavFrame::MAV_FRAME_LOCAL_NED;
+    let e = decode(&MavMessage::ODOMETRY(raw)).unwrap_err();
+    assert!(e.to_string().contains("ODOMETRY"), "{e}");
+}

@@ -138,12 +138,12 @@ pub fn estimator_cycle(n: usize) -> Duration {
     let mut integrator = crate::sim::Rkmk4::new(&p, crate::model::ChainDynamics::new());
     // Steady state: the belief carries the linearisation of its previous update.
     let mut warm = b0.clone();
-    propagate(&p, &cfg, &mut warm, 0.02, &|_| inputs.clone(), &mut integrator);
+    propagate(&p, &cfg, &mut warm, 0.02, &|_, _| inputs.clone(), &mut integrator);
     let _ = update(&p, &cfg, &mut warm, &batch, &inputs, cfg.gate);
     let b0 = Belief { t: 0.0, x: s.clone(), ..warm };
     time_per_call(|| {
         let mut b = b0.clone();
-        propagate(&p, &cfg, &mut b, 0.02, &|_| inputs.clone(), &mut integrator);
+        propagate(&p, &cfg, &mut b, 0.02, &|_, _| inputs.clone(), &mut integrator);
         let r = update(&p, &cfg, &mut b, &batch, &inputs, cfg.gate);
         std::hint::black_box(r);
     })

@@ -10,6 +10,7 @@ use mavlink::dialects::common::{
 use nalgebra::{Matrix3, Vector3};
 
 use crate::control::baseline::attitude_moment;
+use crate::estimate::AttitudeServo;
 use crate::flatness::attitude_from_thrust;
 use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
 use crate::link::frames::attitude_from_mavlink;
@@ -49,7 +50,18 @@ pub struct Airframe {
     pub J: Matrix3<f64>,
     /// Thrust at a normalised thrust of 1 \[N\].
     pub max_thrust: f64,
+    /// The attitude loop (Lee's geometric controller at this bandwidth).
+    pub attitude: AttitudeServo,
+    /// First-order time constant of the motors (thrust and moments follow the loops'
+    /// demand with it) \[s\]; 0: instantaneous.
+    pub motor_tau: f64,
 }
+
+/// The emulated motors' time constant \[s\] (multicopter motors and ESCs: 10–30 ms). The
+/// service's loop over MAVLink is sensitive to it (virtual time, setpoint-2quad and
+/// setpoint-3quad, 4 seeds each, worst ‖x₀ − x₀d‖ over 10–12 s): 0–15 ms all hold within
+/// 1.7 cm; 20 ms, one of 8 runs ends 12 cm off; 30 ms, half fail. docs/performance.md.
+pub const DEFAULT_MOTOR_TAU: f64 = 0.015;
 
 /// A PX4-like autopilot.
 #[derive(Debug, Clone)]
@@ -65,6 +77,9 @@ pub struct Autopilot {
     failsafe_since: Option<f64>,
     /// The attitude and normalised thrust the loops applied last (reported as ATTITUDE_TARGET).
     applied: Option<(Matrix3<f64>, f64)>,
+    /// What the motors produce now: thrust \[N\] and moment \[N m\] (lagging the demand);
+    /// None until the first step of a vehicle that starts in the air (already spun up).
+    motors: Option<(f64, Vector3<f64>)>,
     /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
     integral: Vector3<f64>,
     /// The pack.
@@ -105,7 +120,8 @@ pub struct VehicleState {
     pub Omega: Vector3<f64>,
 }
 
-fn ack(command: MavCmd, result: MavResult, to: (u8, u8)) -> MavMessage {
+/// A COMMAND_ACK of `command` with `result`, addressed to `to`.
+pub(crate) fn ack(command: MavCmd, result: MavResult, to: (u8, u8)) -> MavMessage {
     MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
         command,
         result,
@@ -130,6 +146,7 @@ impl Autopilot {
             failsafe_since: None,
             integral: Vector3::zeros(),
             applied: None,
+            motors: Some((0.0, Vector3::zeros())),
             battery: super::battery::Battery::full(DEFAULT_CAPACITY_MAH),
         }
     }
@@ -139,7 +156,13 @@ impl Autopilot {
     pub fn flying(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {
         let mut a = Self::new(sysid, airframe, position);
         a.armed = true;
+        a.motors = None;
         a
+    }
+
+    /// Replaces the attitude loop's tuning (a vehicle tuned otherwise than the ground assumes).
+    pub fn set_attitude_servo(&mut self, servo: AttitudeServo) {
+        self.airframe.attitude = servo;
     }
 
     /// Its system id.
@@ -264,7 +287,6 @@ impl Autopilot {
                 }
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL | MavCmd::MAV_CMD_REQUEST_MESSAGE => MavResult::MAV_RESULT_ACCEPTED,
             MavCmd::MAV_CMD_NAV_LAND => {
                 self.mode = Mode::Land;
                 MavResult::MAV_RESULT_ACCEPTED
@@ -291,13 +313,26 @@ impl Autopilot {
     /// under gravity `g`. Attitude tracking is Lee's geometric controller (ω_n ≈ 20 rad/s,
     /// critically damped for the paper's airframe); position hold is a PID on the vehicle's
     /// own mass whose integral carries unknown loads (the hose).
+    ///
+    /// The motors follow the demand with the first-order lag [`Airframe::motor_tau`].
     pub fn control(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
+        let (f, M) = self.demand(state, g, dt);
+        let tau = self.airframe.motor_tau;
+        let k = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
+        let (mf, mM) = self.motors.get_or_insert((f, M));
+        *mf += (f - *mf) * k;
+        *mM += (M - *mM) * k;
+        (*mf, *mM)
+    }
+
+    /// What the onboard loops ask of the motors.
+    fn demand(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
         if !self.armed {
             return (0.0, Vector3::zeros());
         }
         let a = self.airframe;
         let j_mean = a.J.trace() / 3.0;
-        let (k_R, k_W) = (400.0 * j_mean, 40.0 * j_mean);
+        let (k_R, k_W) = a.attitude.gains(&a.J);
         let limit = MOMENT_LIMIT_PER_INERTIA * j_mean;
         let saturate = |M: Vector3<f64>| M.map(|m| m.clamp(-limit, limit));
         let (R_c, f) = match (self.mode, self.setpoint) {

@@ -5,31 +5,20 @@
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 
-use super::autopilot::{Airframe, Autopilot, VehicleState};
+use super::autopilot::{Airframe, Autopilot, DEFAULT_MOTOR_TAU, VehicleState, ack};
 use super::status::{attitude_target_echo, battery_status, global_position, sys_status};
+use super::streams::{Schedule, Stream};
 use crate::estimate::telemetry::TelemetryConfig;
-use crate::link::codec::{attitude_quaternion, highres_imu, local_position};
+use crate::link::codec::{attitude_quaternion, highres_imu, local_position, odometry};
 use crate::math::{rng::Rng, so3};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
 };
 use crate::sim::Rkmk4;
 
-/// Telemetry rates \[Hz\] (PX4's onboard link defaults).
-pub const ATTITUDE_RATE: f64 = 50.0;
-/// LOCAL_POSITION_NED rate \[Hz\].
-pub const POSITION_RATE: f64 = 50.0;
-/// HIGHRES_IMU rate \[Hz\].
-pub const IMU_RATE: f64 = 50.0;
-/// HEARTBEAT, SYS_STATUS, BATTERY_STATUS rate \[Hz\].
-pub const HEARTBEAT_RATE: f64 = 1.0;
-/// GLOBAL_POSITION_INT rate \[Hz\].
-pub const GLOBAL_POSITION_RATE: f64 = 10.0;
-/// ATTITUDE_TARGET rate \[Hz\] (while tracking an attitude setpoint).
-pub const ATTITUDE_TARGET_RATE: f64 = 50.0;
 /// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
 /// AMSL \[m\].
 pub const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
@@ -42,8 +31,8 @@ pub struct Fleet {
     autopilots: Vec<Autopilot>,
     integrator: Rkmk4<ChainDynamics>,
     inputs: Inputs,
-    /// Per vehicle, per stream: next send time.
-    next: Vec<[f64; 8]>,
+    /// Per vehicle: what it streams and when.
+    schedules: Vec<Schedule>,
     /// Sensor noise, loss and latency of the telemetry (none by default).
     sensors: Option<(TelemetryConfig, Rng)>,
     /// Messages waiting out their latency: (due time, vehicle, message).
@@ -63,14 +52,20 @@ impl Fleet {
             .iter()
             .enumerate()
             .map(|(j, q)| {
-                let airframe = Airframe { mass: q.mass, J: q.J, max_thrust: thrust_factor * q.mass * p.g() };
+                let airframe = Airframe {
+                    mass: q.mass,
+                    J: q.J,
+                    max_thrust: thrust_factor * q.mass * p.g(),
+                    attitude: crate::estimate::AttitudeServo::default(),
+                    motor_tau: DEFAULT_MOTOR_TAU,
+                };
                 Autopilot::flying(first_sysid + j as u8, airframe, x[q.index])
             })
             .collect();
         Self {
             integrator: Rkmk4::new(p, ChainDynamics::new()),
             inputs: Inputs::zeros(p.n_q()),
-            next: vec![[0.0; 8]; p.n_q()],
+            schedules: vec![Schedule::default(); p.n_q()],
             sensors: None,
             in_flight: VecDeque::new(),
             uplink: VecDeque::new(),
@@ -88,6 +83,13 @@ impl Fleet {
     pub fn set_sensors(&mut self, cfg: TelemetryConfig) {
         let rng = Rng::new(cfg.seed);
         self.sensors = Some((cfg, rng));
+    }
+
+    /// Every vehicle's attitude loop tuned as `servo`.
+    pub fn set_attitude_servo(&mut self, servo: crate::estimate::AttitudeServo) {
+        for a in &mut self.autopilots {
+            a.set_attitude_servo(servo);
+        }
     }
 
     /// Simulated time \[s\].
@@ -125,6 +127,27 @@ impl Fleet {
             self.uplink.push_back((self.t + latency, j, from, msg.clone()));
             return vec![];
         }
+        self.handle(j, from, msg)
+    }
+
+    /// Vehicle `j` handles `msg`: stream commands here (the fleet owns the schedules), the
+    /// rest by its autopilot.
+    fn handle(&mut self, j: usize, from: (u8, u8), msg: &MavMessage) -> Vec<MavMessage> {
+        if let MavMessage::COMMAND_LONG(c) = msg {
+            let sysid = self.autopilots[j].sysid();
+            if c.target_system == sysid || c.target_system == 0 {
+                let result = match c.command {
+                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                        Some(self.schedules[j].set_interval(c.param1, c.param2, self.t))
+                    }
+                    MavCmd::MAV_CMD_REQUEST_MESSAGE => Some(self.schedules[j].request(c.param1)),
+                    _ => None,
+                };
+                if let Some(r) = result {
+                    return vec![ack(c.command, r, from)];
+                }
+            }
+        }
         let s = self.vehicle(j);
         self.autopilots[j].handle(self.t, from, msg, &s)
     }
@@ -134,8 +157,7 @@ impl Fleet {
         let latency = self.latency();
         while self.uplink.front().is_some_and(|(due, ..)| *due <= self.t + 1e-9) {
             let (_, j, from, msg) = self.uplink.pop_front().expect("checked");
-            let s = self.vehicle(j);
-            for reply in self.autopilots[j].handle(self.t, from, &msg, &s) {
+            for reply in self.handle(j, from, &msg) {
                 self.in_flight.push_back((self.t + latency, j, reply));
             }
         }
@@ -168,21 +190,7 @@ impl Fleet {
         let mut out = Vec::new();
         let mut accel = None;
         for j in 0..self.autopilots.len() {
-            let rates = [
-                HEARTBEAT_RATE,
-                ATTITUDE_RATE,
-                POSITION_RATE,
-                IMU_RATE,
-                HEARTBEAT_RATE,
-                HEARTBEAT_RATE,
-                GLOBAL_POSITION_RATE,
-                ATTITUDE_TARGET_RATE,
-            ];
-            for (s, rate) in rates.iter().enumerate() {
-                if t + 1e-9 < self.next[j][s] {
-                    continue;
-                }
-                self.next[j][s] += 1.0 / rate;
+            for stream in self.schedules[j].due(t) {
                 let v = self.vehicle(j);
                 let noisy = self.sensors.as_mut().map(|(cfg, rng)| {
                     let n = cfg.noise;
@@ -200,23 +208,24 @@ impl Fleet {
                     continue;
                 }
                 let (R, Omega) = (v.R * so3::exp(&dr), v.Omega + dw);
-                let msg = match s {
-                    0 => self.autopilots[j].heartbeat(),
-                    1 => attitude_quaternion(t, &R, &Omega),
-                    2 => local_position(t, &(v.x + dx), &(v.v + dv)),
-                    3 => {
+                let msg = match stream {
+                    Stream::Heartbeat => self.autopilots[j].heartbeat(),
+                    Stream::Attitude => attitude_quaternion(t, &R, &Omega),
+                    Stream::LocalPosition => local_position(t, &(v.x + dx), &(v.v + dv)),
+                    Stream::Imu => {
                         let a: &Vec<Vector3<f64>> = accel.get_or_insert_with(|| self.point_accelerations());
                         let k = self.p.quads()[j].index;
                         let f = v.R.transpose() * (a[k] + Vector3::z() * self.p.g());
                         highres_imu(t, &(f + df), &Omega)
                     }
-                    4 => sys_status(&self.autopilots[j].battery),
-                    5 => battery_status(&self.autopilots[j].battery),
-                    6 => global_position(t, &v.x, &v.v, &v.R),
-                    _ => match self.autopilots[j].attitude_setpoint() {
+                    Stream::SysStatus => sys_status(&self.autopilots[j].battery),
+                    Stream::Battery => battery_status(&self.autopilots[j].battery),
+                    Stream::GlobalPosition => global_position(t, &v.x, &v.v, &v.R),
+                    Stream::AttitudeTarget => match self.autopilots[j].attitude_setpoint() {
                         Some((R, thrust)) => attitude_target_echo(t, &R, thrust),
                         None => continue,
                     },
+                    Stream::Odometry => odometry(t, &(v.x + dx), &(v.v + dv), &R, &Omega),
                 };
                 let latency = self.latency();
                 self.in_flight.push_back((t + latency, j, msg));

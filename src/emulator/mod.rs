@@ -5,6 +5,7 @@ pub mod autopilot;
 pub mod battery;
 pub mod fleet;
 pub mod status;
+pub mod streams;
 pub mod udp;
 
 pub use autopilot::{Airframe, Autopilot, Mode, Setpoint, VehicleState};

@@ -65,6 +65,9 @@ pub struct EkfConfig {
     /// its covariance on the first wrong linearisation and never recovers (measured: with
     /// a tenth of the default noise it ends 40° off).
     pub grace_noise_floor: SensorNoise,
+    /// The vehicles' onboard attitude loop, when the inputs given are attitude setpoints
+    /// rather than moments (the service's case); None: the moments given are applied.
+    pub servo: Option<super::servo::AttitudeServo>,
     /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
     /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
     pub initial_sigma: [f64; 6],
@@ -84,6 +87,7 @@ impl Default for EkfConfig {
             grace: 1.0,
             grace_gate_factor: 10.0,
             grace_noise_floor: SensorNoise::default(),
+            servo: None,
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }
     }
@@ -237,14 +241,15 @@ mod tests {
     }
 }
 
-/// Propagates `b` to time `t` with inputs `inputs_at(t)` (piecewise constant). Returns
-/// `false` if the model became singular.
+/// Propagates `b` to time `t` with inputs `inputs_at(t, x)` (held over each mean step; the
+/// state argument lets a vehicle's attitude loop close on the mean). Returns `false` if the
+/// model became singular.
 pub fn propagate(
     p: &SystemParams,
     cfg: &EkfConfig,
     b: &mut Belief,
     t: f64,
-    inputs_at: &dyn Fn(f64) -> Inputs,
+    inputs_at: &dyn Fn(f64, &State) -> Inputs,
     integrator: &mut Rkmk4<ChainDynamics>,
 ) -> bool {
     let dt_total = t - b.t;
@@ -255,7 +260,7 @@ pub fn propagate(
     let A_r = match b.A_r.take() {
         Some(a) => a,
         None => {
-            let u0 = inputs_at(b.t);
+            let u0 = inputs_at(b.t, &b.x);
             let Some(op) = operating_point(p, b.t, &b.x, &u0) else { return false };
             let lin = linearize(p, &op);
             reduce(&lin, &op, Some(&b.axes)).A
@@ -272,7 +277,7 @@ pub fn propagate(
     let steps = (dt_total / cfg.step).ceil().max(1.0) as usize;
     let h = dt_total / steps as f64;
     for k in 0..steps {
-        let u = inputs_at(b.t + k as f64 * h);
+        let u = inputs_at(b.t + k as f64 * h, &b.x);
         if integrator.step(p, &mut b.x, &u, &[], h) == Solve::Singular || !b.x.is_finite() {
             return false;
         }

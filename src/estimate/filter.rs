@@ -10,9 +10,12 @@
 
 use std::collections::VecDeque;
 
+use nalgebra::Matrix3;
+
 use super::ekf::{Belief, EkfConfig, UpdateReport, initial_covariance, propagate, update};
 use super::measurement::{Measurement, Observation, Rejection};
 use super::quasi_static::quasi_static;
+use super::servo::AttitudeServo;
 use crate::linearize::reference_axis;
 use crate::model::{ChainDynamics, Inputs, State, SystemParams};
 use crate::sim::Rkmk4;
@@ -24,6 +27,10 @@ const GATED_FRACTION_DENOMINATOR: usize = 10;
 /// A reset keeps the estimated shape, translated, if the measured quadrotors are then all
 /// within this of it \[m\].
 const REANCHOR_TOLERANCE: f64 = 0.05;
+
+/// From a time on: the inputs, and per vehicle the attitude setpoint its onboard loop
+/// tracks (None: the input's moment applies).
+type Command = (f64, Inputs, Vec<Option<Matrix3<f64>>>);
 
 /// Health of the estimate.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,7 +55,9 @@ pub struct HoseFilter {
     checkpoints: VecDeque<Belief>,
     log: VecDeque<Measurement>,
     pending: Vec<Measurement>,
-    inputs: VecDeque<(f64, Inputs)>,
+    /// From each time on: the inputs, and per vehicle the attitude setpoint its onboard loop
+    /// tracks (when given, its moment comes from [`EkfConfig::servo`], not from the inputs).
+    inputs: VecDeque<Command>,
     last_heard: Vec<f64>,
     nis: VecDeque<f64>,
     /// Per recent update: (measurements gated, measurements offered).
@@ -77,7 +86,7 @@ impl HoseFilter {
             checkpoints: VecDeque::from([b.clone()]),
             log: VecDeque::new(),
             pending: Vec::new(),
-            inputs: VecDeque::from([(t0, Inputs::zeros(p.n_q()))]),
+            inputs: VecDeque::from([(t0, Inputs::zeros(p.n_q()), vec![None; p.n_q()])]),
             last_heard: vec![t0; p.n_q()],
             nis: VecDeque::new(),
             gating: VecDeque::new(),
@@ -101,7 +110,15 @@ impl HoseFilter {
     /// rolls it back, like a late measurement; one older than the buffer is dropped).
     /// Non-finite inputs are ignored (the previous ones stay in force).
     pub fn set_inputs(&mut self, t: f64, inputs: &Inputs) {
-        if !inputs.is_finite() || !t.is_finite() {
+        self.set_commands(t, inputs, &vec![None; self.p.n_q()]);
+    }
+
+    /// Records thrusts `inputs.f` and, per vehicle, the attitude setpoint its onboard loop
+    /// tracks from time `t` on (`None`: the moment `inputs.M` applies). Late ones roll the
+    /// filter back as [`Self::set_inputs`] does; non-finite ones are ignored.
+    pub fn set_commands(&mut self, t: f64, inputs: &Inputs, attitude: &[Option<Matrix3<f64>>]) {
+        let finite_setpoints = attitude.iter().flatten().all(|R| R.iter().all(|v| v.is_finite()));
+        if !inputs.is_finite() || !t.is_finite() || !finite_setpoints || attitude.len() != self.p.n_q() {
             return;
         }
         let oldest = self.checkpoints.front().map_or(self.committed.t, |c| c.t);
@@ -111,13 +128,30 @@ impl HoseFilter {
         if t < self.committed.t {
             self.rollback(t);
         }
-        let at = self.inputs.partition_point(|(s, _)| *s <= t);
-        self.inputs.insert(at, (t, inputs.clone()));
+        let at = self.inputs.partition_point(|(s, ..)| *s <= t);
+        self.inputs.insert(at, (t, inputs.clone(), attitude.to_vec()));
     }
 
-    fn inputs_at(inputs: &VecDeque<(f64, Inputs)>, t: f64) -> Inputs {
-        let k = inputs.partition_point(|(s, _)| *s <= t);
-        inputs[k.saturating_sub(1)].1.clone()
+    /// The inputs in force at `t` for state `x`: each vehicle's moment from its attitude
+    /// loop when it tracks a setpoint.
+    fn inputs_at(
+        p: &SystemParams,
+        servo: Option<AttitudeServo>,
+        inputs: &VecDeque<Command>,
+        t: f64,
+        x: &State,
+    ) -> Inputs {
+        let k = inputs.partition_point(|(s, ..)| *s <= t);
+        let (_, u, setpoints) = &inputs[k.saturating_sub(1)];
+        let mut u = u.clone();
+        if let Some(servo) = servo {
+            for (j, sp) in setpoints.iter().enumerate() {
+                if let Some(R_sp) = sp {
+                    u.M[j] = servo.moment(&p.quads()[j].J, &x.R[j], &x.Omega[j], R_sp);
+                }
+            }
+        }
+        u
     }
 
     /// Offers a measurement; it is used at the next [`Self::estimate`] that reaches its time.
@@ -175,7 +209,7 @@ impl HoseFilter {
         let steps = ((t - self.now.t) / self.cfg.step).ceil().max(0.0) as usize;
         for s in 0..steps {
             let h = (t - self.now.t) / (steps - s) as f64;
-            let u = Self::inputs_at(inputs, self.now.t);
+            let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, self.now.t, &self.now.x);
             if self.integrator.step(&self.p, &mut self.now.x, &u, &[], h) != crate::model::Solve::Solved
                 || !self.now.x.is_finite()
             {
@@ -195,7 +229,7 @@ impl HoseFilter {
             &self.cfg,
             &mut self.committed,
             stamp,
-            &|t| Self::inputs_at(inputs, t),
+            &|t, x| Self::inputs_at(&self.p, self.cfg.servo, inputs, t, x),
             &mut self.integrator,
         );
         let converging = stamp - self.since < self.cfg.grace;
@@ -205,7 +239,8 @@ impl HoseFilter {
             cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
         }
         let report = if ok {
-            update(&self.p, &cfg, &mut self.committed, group, &Self::inputs_at(inputs, stamp), gate)
+            let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, stamp, &self.committed.x);
+            update(&self.p, &cfg, &mut self.committed, group, &u, gate)
         } else {
             None
         };

@@ -3,20 +3,20 @@
 #![allow(non_snake_case)]
 
 use mavlink::dialects::common::{
-    ATTITUDE_QUATERNION_DATA, AttitudeTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA, HIGHRES_IMU_DATA,
-    LOCAL_POSITION_NED_DATA, MavCmd, MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
+    AttitudeTargetTypemask, COMMAND_LONG_DATA, MavCmd, MavFrame, MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
 use super::frames::{attitude_from_mavlink, attitude_to_mavlink, flu_to_frd, frd_to_flu, ned_to_enu};
+pub use super::vehicle_messages::{attitude_quaternion, highres_imu, local_position, odometry, px4_heartbeat};
 use crate::estimate::{Measurement, Observation};
 
 /// PX4 keeps its main mode in bits 16–23 of HEARTBEAT.custom_mode.
-const PX4_MAIN_MODE_SHIFT: u32 = 16;
+pub(crate) const PX4_MAIN_MODE_SHIFT: u32 = 16;
 /// PX4 custom_mode: sub mode in bits 24–31.
-const PX4_SUB_MODE_SHIFT: u32 = 24;
+pub(crate) const PX4_SUB_MODE_SHIFT: u32 = 24;
 /// PX4's OFFBOARD main mode.
 pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
 
@@ -50,6 +50,14 @@ pub enum LinkError {
         field: &'static str,
         /// Its value.
         value: f32,
+    },
+    /// A valid message in a form the ground station does not handle.
+    #[error("{message}: {what} not supported")]
+    Unsupported {
+        /// The message.
+        message: &'static str,
+        /// What.
+        what: &'static str,
     },
     /// The bytes are not a MAVLink frame of the common dialect (bad CRC, truncated, unknown).
     #[error("undecodable frame: {0}")]
@@ -97,6 +105,21 @@ pub enum Telemetry {
         /// Normalised thrust in \[0, 1\].
         thrust: f64,
     },
+    /// ODOMETRY (PX4: pose in LOCAL_NED, velocity and rates in BODY_FRD), in model frames:
+    /// the same estimate as LOCAL_POSITION_NED + ATTITUDE_QUATERNION, so the hose filter does
+    /// not take it twice (it feeds no measurement).
+    Odometry {
+        /// Vehicle time \[s\].
+        t: f64,
+        /// Position (ENU) \[m\].
+        position: Vector3<f64>,
+        /// Velocity (ENU) \[m/s\].
+        velocity: Vector3<f64>,
+        /// Attitude R_ENU←FLU.
+        R: Matrix3<f64>,
+        /// Body rates (FLU) \[rad/s\].
+        Omega: Vector3<f64>,
+    },
     /// TIMESYNC answer: the vehicle's clock `tc1` and our request's `ts1` mirrored \[ns\].
     TimeSync {
         /// Vehicle time \[ns\].
@@ -133,7 +156,8 @@ impl Telemetry {
             Self::Attitude { t, .. }
             | Self::LocalPosition { t, .. }
             | Self::Imu { t, .. }
-            | Self::AttitudeTarget { t, .. } => Some(*t),
+            | Self::AttitudeTarget { t, .. }
+            | Self::Odometry { t, .. } => Some(*t),
             Self::Heartbeat { .. } | Self::TimeSync { .. } | Self::Other => None,
         }
     }
@@ -197,6 +221,33 @@ pub fn decode(msg: &MavMessage) -> Result<Telemetry, LinkError> {
             let R = attitude_from_mavlink(q).ok_or(LinkError::BadQuaternion { message: m, q })?;
             Telemetry::AttitudeTarget { t: f64::from(a.time_boot_ms) * 1e-3, R, thrust: a.thrust.into() }
         }
+        MavMessage::ODOMETRY(o) => {
+            let m = "ODOMETRY";
+            let fields = [
+                ("x", o.x),
+                ("y", o.y),
+                ("z", o.z),
+                ("vx", o.vx),
+                ("vy", o.vy),
+                ("vz", o.vz),
+                ("rollspeed", o.rollspeed),
+                ("pitchspeed", o.pitchspeed),
+                ("yawspeed", o.yawspeed),
+            ];
+            finite(m, &fields)?;
+            if o.frame_id != MavFrame::MAV_FRAME_LOCAL_NED || o.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD {
+                return Err(LinkError::Unsupported { message: m, what: "frames other than LOCAL_NED / BODY_FRD" });
+            }
+            let q = o.q;
+            let R = attitude_from_mavlink(q).ok_or(LinkError::BadQuaternion { message: m, q })?;
+            Telemetry::Odometry {
+                t: o.time_usec as f64 * 1e-6,
+                position: ned_to_enu(&v3(o.x, o.y, o.z)),
+                velocity: R * frd_to_flu(&v3(o.vx, o.vy, o.vz)),
+                R,
+                Omega: frd_to_flu(&v3(o.rollspeed, o.pitchspeed, o.yawspeed)),
+            }
+        }
         MavMessage::TIMESYNC(ts) if ts.tc1 != 0 => Telemetry::TimeSync { tc1: ts.tc1, ts1: ts.ts1 },
         MavMessage::HEARTBEAT(h) => Telemetry::Heartbeat {
             main_mode: ((h.custom_mode >> PX4_MAIN_MODE_SHIFT) & 0xff) as u8,
@@ -217,6 +268,7 @@ pub fn measurements(telemetry: &Telemetry, quad: usize, t: f64) -> Vec<Measureme
         }
         Telemetry::Imu { specific_force, .. } => vec![m(Observation::SpecificForce(*specific_force))],
         Telemetry::AttitudeTarget { .. }
+        | Telemetry::Odometry { .. }
         | Telemetry::TimeSync { .. }
         | Telemetry::Heartbeat { .. }
         | Telemetry::Other => vec![],
@@ -272,67 +324,4 @@ pub fn to_frame(header: MavHeader, msg: &MavMessage) -> Vec<u8> {
 pub fn from_frame(bytes: &[u8]) -> Result<(MavHeader, MavMessage), LinkError> {
     let mut reader = mavlink::MavlinkReader::new(bytes);
     reader.read_message(MavlinkVersion::V2).map_err(|e| LinkError::Frame(format!("{e:?}")))
-}
-
-/// Messages a vehicle sends, for tests and the emulator: attitude and rates (model frames).
-pub fn attitude_quaternion(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> MavMessage {
-    let q = attitude_to_mavlink(R);
-    let w = flu_to_frd(Omega);
-    MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
-        time_boot_ms: (t * 1e3).round() as u32,
-        q1: q[0],
-        q2: q[1],
-        q3: q[2],
-        q4: q[3],
-        rollspeed: w.x as f32,
-        pitchspeed: w.y as f32,
-        yawspeed: w.z as f32,
-        repr_offset_q: [0.0; 4],
-    })
-}
-
-/// LOCAL_POSITION_NED of a model-frame position and velocity.
-pub fn local_position(t: f64, x: &Vector3<f64>, v: &Vector3<f64>) -> MavMessage {
-    let (p, u) = (super::frames::enu_to_ned(x), super::frames::enu_to_ned(v));
-    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-        time_boot_ms: (t * 1e3).round() as u32,
-        x: p.x as f32,
-        y: p.y as f32,
-        z: p.z as f32,
-        vx: u.x as f32,
-        vy: u.y as f32,
-        vz: u.z as f32,
-    })
-}
-
-/// HIGHRES_IMU of a model-frame specific force and gyro rate.
-pub fn highres_imu(t: f64, specific_force: &Vector3<f64>, gyro: &Vector3<f64>) -> MavMessage {
-    let (a, w) = (flu_to_frd(specific_force), flu_to_frd(gyro));
-    MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
-        time_usec: (t * 1e6).round() as u64,
-        xacc: a.x as f32,
-        yacc: a.y as f32,
-        zacc: a.z as f32,
-        xgyro: w.x as f32,
-        ygyro: w.y as f32,
-        zgyro: w.z as f32,
-        ..Default::default()
-    })
-}
-
-/// A HEARTBEAT as PX4 sends it (quadrotor, PX4 autopilot) in `main_mode`, armed or not.
-pub fn px4_heartbeat(main_mode: u8, sub_mode: u8, armed: bool) -> MavMessage {
-    use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
-    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if armed {
-        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: (u32::from(main_mode) << PX4_MAIN_MODE_SHIFT) | (u32::from(sub_mode) << PX4_SUB_MODE_SHIFT),
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode,
-        system_status: if armed { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
-        mavlink_version: 3,
-    })
 }

@@ -8,3 +8,4 @@ pub mod frames;
 pub mod gcs;
 pub mod health;
 pub mod timesync;
+pub mod vehicle_messages;

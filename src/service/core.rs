@@ -3,7 +3,7 @@
 //! vehicle out. `skyhose bench latency` times it; `serve` drives it over UDP.
 
 use mavlink::dialects::common::MavMessage;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::config::Scenario;
 use crate::control::DEFAULT_THRUST_FACTOR;
@@ -48,6 +48,9 @@ pub const BODY_PROCESS_NOISE: f64 = 2.0;
 /// drifts before OFFBOARD, 0.24 m remained at 10 s. 25 (50×) brings it to 8 mm.
 pub const POSITION_WEIGHT: f64 = 25.0;
 
+/// The cascade's weight on each thrust-vector component (as tested in tests/cascade.rs).
+pub const CASCADE_R: f64 = 5.0;
+
 /// The mean-propagation step of the service's filter: h ω_max = [`MEAN_STEP_H_OMEGA`] at the
 /// formation (RK4's local error ~ (h ω)⁵/120 ≈ 3e-6), within 1–5 ms. The in-process default
 /// of 1 ms cost a third of each update tick (`skyhose bench latency`, p99 1.38 → 1.17 ms at
@@ -59,6 +62,7 @@ pub const MEAN_STEP_H_OMEGA: f64 = 0.2;
 pub fn service_filter(p: &crate::model::SystemParams, formation: &crate::flatness::FlatSample) -> EkfConfig {
     let mut c = EkfConfig::default();
     c.process.body = BODY_PROCESS_NOISE;
+    c.servo = Some(crate::estimate::AttitudeServo::default());
     let w = crate::sim::stability::highest_frequency(p, &formation.state(), &formation.inputs());
     c.step = if w.is_finite() && w > 0.0 { (MEAN_STEP_H_OMEGA / w).clamp(1e-3, 5e-3) } else { 1e-3 };
     c
@@ -81,6 +85,8 @@ pub struct ControlCore {
     clocks: Vec<ClockSync>,
     /// Per vehicle: ground time of its last ATTITUDE_TARGET (the thrust it applies).
     reported: Vec<Option<f64>>,
+    /// Per vehicle: the attitude setpoint its onboard loop tracks (reported, else commanded).
+    setpoints: Vec<Option<Matrix3<f64>>>,
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -88,11 +94,12 @@ pub struct ControlCore {
 pub const REPORT_STALE: f64 = 0.2;
 
 impl ControlCore {
-    /// Builds the core for a scenario's formation (cascade weights R = 5, as tested).
+    /// Builds the core for a scenario's formation.
     pub fn new(sc: &Scenario) -> Result<Self, CoreError> {
         let p = &sc.system;
         let traj = sc.trajectory.clone().ok_or_else(|| CoreError::NoTrajectory(sc.name.clone()))?;
-        let ctrl = ThrustVectorLqr::new(p, &traj, &service_weights(p), 5.0, 0.01, 25.0).map_err(CoreError::Design)?;
+        let ctrl =
+            ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         Ok(Self {
             filter: HoseFilter::new(p, service_filter(p, &nominal), 0.0, nominal.state()),
@@ -101,6 +108,7 @@ impl ControlCore {
             max_thrust: p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect(),
             clocks: vec![ClockSync::default(); p.n_q()],
             reported: vec![None; p.n_q()],
+            setpoints: vec![None; p.n_q()],
         })
     }
 
@@ -116,10 +124,12 @@ impl ControlCore {
         let Some(ts) = telemetry.stamp() else { return };
         clock.heard(ts, arrival);
         let Some(t) = clock.to_ground(ts) else { return };
-        if let Telemetry::AttitudeTarget { thrust, .. } = telemetry {
-            // What the vehicle applies, whatever its mode (its own hold before OFFBOARD).
+        if let Telemetry::AttitudeTarget { thrust, R, .. } = telemetry {
+            // What the vehicle applies, whatever its mode (its own hold before OFFBOARD):
+            // the thrust, and the attitude its onboard loop tracks (the moments follow).
             self.inputs.f[j] = thrust * self.max_thrust[j];
-            self.filter.set_inputs(t, &self.inputs);
+            self.setpoints[j] = Some(*R);
+            self.filter.set_commands(t, &self.inputs, &self.setpoints);
             self.reported[j] = Some(self.reported[j].map_or(t, |r: f64| r.max(t)));
             return;
         }
@@ -151,11 +161,12 @@ impl ControlCore {
             if self.reported[j].is_none_or(|r| t - r > REPORT_STALE) {
                 self.inputs.f[j] = c.f;
                 self.inputs.M[j] = Vector3::zeros();
+                self.setpoints[j] = Some(c.R);
                 commanded = true;
             }
         }
         if commanded {
-            self.filter.set_inputs(t, &self.inputs);
+            self.filter.set_commands(t, &self.inputs, &self.setpoints);
         }
         Ok(out)
     }

@@ -12,6 +12,7 @@ use super::core::{ControlCore, CoreError};
 use super::handshake::OffboardHandshake;
 use crate::config::Scenario;
 use crate::emulator::Fleet;
+use crate::estimate::AttitudeServo;
 use crate::estimate::telemetry::TelemetryConfig;
 use crate::link::codec::{Telemetry, decode, from_frame, px4_set_mode_offboard, to_frame};
 use crate::link::gcs::{GCS_COMPID, GCS_SYSID};
@@ -29,11 +30,13 @@ pub struct VirtualConfig {
     pub first_sysid: u8,
     /// Sensor noise, latency and loss of the emulated telemetry (none: perfect and instant).
     pub sensors: Option<TelemetryConfig>,
+    /// The vehicles' attitude loop, when tuned otherwise than the service assumes.
+    pub vehicle_attitude: Option<AttitudeServo>,
 }
 
 impl Default for VirtualConfig {
     fn default() -> Self {
-        Self { seconds: 10.0, plant_dt: 1e-3, tick_every: 10, first_sysid: 1, sensors: None }
+        Self { seconds: 10.0, plant_dt: 1e-3, tick_every: 10, first_sysid: 1, sensors: None, vehicle_attitude: None }
     }
 }
 
@@ -68,6 +71,9 @@ pub fn fly_virtual(
     let mut fleet = Fleet::new(p, sc.initial.clone(), cfg.first_sysid, crate::control::DEFAULT_THRUST_FACTOR);
     if let Some(s) = &cfg.sensors {
         fleet.set_sensors(s.clone());
+    }
+    if let Some(servo) = cfg.vehicle_attitude {
+        fleet.set_attitude_servo(servo);
     }
     let gcs = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: 0 };
     let mut handshake = OffboardHandshake::new(n_q);
