@@ -71,6 +71,12 @@ enum Command {
         /// Also run the emulated fleet in-process (no hardware or SITL needed).
         #[arg(long)]
         emulate: bool,
+        /// The vehicles' autopilot: px4, or ardupilot (needs GUID_OPTIONS = 8 on the vehicles).
+        #[arg(long, default_value = "px4")]
+        profile: skyhose::link::profile::Profile,
+        /// Control rate [Hz].
+        #[arg(long, default_value_t = skyhose::service::serve::DEFAULT_RATE)]
+        rate: f64,
     },
     /// Print benchmark figures.
     Bench {
@@ -131,7 +137,12 @@ enum BenchCommand {
 
 fn main() -> ExitCode {
     // Events (link loss, failsafes, resets) to stderr; results stay on stdout.
-    tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).init();
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     let result = match Cli::parse().command {
         Command::Sim(args) => cli::sim::run(args),
         Command::Equilibrium { scenario } => cli::inspect::equilibrium(&scenario),
@@ -139,8 +150,8 @@ fn main() -> ExitCode {
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
-        Command::Serve { fleet: f, emulate } => {
-            cli::serve::run(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base, emulate)
+        Command::Serve { fleet: f, emulate, profile, rate } => {
+            cli::serve::run(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base, emulate, profile, rate)
         }
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),

@@ -66,7 +66,7 @@ fn offboard_needs_a_second_of_setpoints_and_every_command_is_acknowledged() {
     assert_eq!(ap.mode(), Mode::Offboard);
     assert_eq!(
         decode(&ap.heartbeat()).unwrap(),
-        Telemetry::Heartbeat { main_mode: PX4_MAIN_MODE_OFFBOARD, armed: true }
+        Telemetry::Heartbeat { custom_mode: u32::from(PX4_MAIN_MODE_OFFBOARD) << 16, armed: true }
     );
     assert_eq!(
         result(&ap.handle(1.3, gcs, &command(MavCmd::MAV_CMD_DO_REPOSITION, 0.0, 0.0), &rest())),

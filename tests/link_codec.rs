@@ -58,9 +58,9 @@ fn the_accelerometer_of_a_level_hovering_vehicle_reads_up_in_flu() {
 #[test]
 fn heartbeats_carry_mode_and_armed_state() {
     let t = decode(&through_wire(&px4_heartbeat(PX4_MAIN_MODE_OFFBOARD, 0, true))).unwrap();
-    assert_eq!(t, Telemetry::Heartbeat { main_mode: 6, armed: true });
+    assert_eq!(t, Telemetry::Heartbeat { custom_mode: 6 << 16, armed: true });
     let t = decode(&through_wire(&px4_heartbeat(3, 0, false))).unwrap();
-    assert_eq!(t, Telemetry::Heartbeat { main_mode: 3, armed: false });
+    assert_eq!(t, Telemetry::Heartbeat { custom_mode: 3 << 16, armed: false });
 }
 
 #[test]

@@ -51,7 +51,7 @@ fn frames_from_pymavlink_decode_into_model_frames() {
     let Telemetry::Imu { specific_force, gyro, .. } = &decoded[2] else { panic!() };
     assert!((specific_force - Vector3::new(0.0, 0.0, 9.81)).norm() < 1e-5);
     assert!((gyro - Vector3::new(0.01, -0.02, -0.03)).norm() < 1e-6);
-    assert_eq!(decoded[3], Telemetry::Heartbeat { main_mode: PX4_MAIN_MODE_OFFBOARD, armed: true });
+    assert_eq!(decoded[3], Telemetry::Heartbeat { custom_mode: u32::from(PX4_MAIN_MODE_OFFBOARD) << 16, armed: true });
 }
 
 #[test]

@@ -6,10 +6,22 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use skyhose::config::Scenario;
 use skyhose::emulator::{Fleet, udp};
+use skyhose::link::profile::Profile;
 use skyhose::service::{ServeConfig, serve};
 
 /// Runs `serve` until `duration` or Ctrl-C.
-pub fn run(path: &Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u8, emulate: bool) -> Result<()> {
+pub fn run(
+    path: &Path,
+    duration: Option<f64>,
+    gcs_port_base: u16,
+    sysid_base: u8,
+    emulate: bool,
+    profile: Profile,
+    rate: f64,
+) -> Result<()> {
+    if emulate && profile != Profile::Px4 {
+        bail!("--profile {profile:?} with --emulate: the emulated vehicles are PX4-like");
+    }
     let sc = Scenario::load(path)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -26,12 +38,7 @@ pub fn run(path: &Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u
     for (j, a) in listen.iter().enumerate() {
         println!("vehicle {j}: expecting sysid {} on udp {a}", sysid_base as usize + j);
     }
-    let cfg = ServeConfig {
-        listen: listen.clone(),
-        first_sysid: sysid_base,
-        duration,
-        rate: skyhose::service::serve::DEFAULT_RATE,
-    };
+    let cfg = ServeConfig { listen: listen.clone(), first_sysid: sysid_base, duration, rate, profile };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -65,5 +72,12 @@ pub fn run(path: &Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
         report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
+    for (j, (mode, armed)) in report.modes.iter().enumerate() {
+        let acked = report.commands[j].len();
+        println!(
+            "vehicle {j}: mode {mode:?}, armed {armed:?}, {acked} commands ended; link lost at {:?}",
+            report.link_lost[j]
+        );
+    }
     Ok(())
 }

@@ -2,9 +2,7 @@
 //! raw frames ↔ messages. No sockets here; the async tasks only move the bytes.
 #![allow(non_snake_case)]
 
-use mavlink::dialects::common::{
-    AttitudeTargetTypemask, COMMAND_LONG_DATA, MavCmd, MavFrame, MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA,
-};
+use mavlink::dialects::common::{AttitudeTargetTypemask, MavFrame, MavMessage, MavModeFlag, SET_ATTITUDE_TARGET_DATA};
 use mavlink::{MavHeader, MavlinkVersion};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
@@ -129,8 +127,8 @@ pub enum Telemetry {
     },
     /// HEARTBEAT of a vehicle.
     Heartbeat {
-        /// PX4 main mode (bits 16–23 of custom_mode).
-        main_mode: u8,
+        /// The autopilot's custom mode (read through [`super::profile::Profile`]).
+        custom_mode: u32,
         /// Armed flag.
         armed: bool,
     },
@@ -165,13 +163,7 @@ impl Telemetry {
 
 /// DO_SET_MODE (COMMAND_LONG) asking vehicle `target` for PX4's OFFBOARD main mode.
 pub fn px4_set_mode_offboard(target: u8) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_SET_MODE,
-        param1: 1.0,
-        param2: f32::from(PX4_MAIN_MODE_OFFBOARD),
-        target_system: target,
-        ..Default::default()
-    })
+    MavMessage::COMMAND_LONG(super::profile::Profile::Px4.offboard_request(target))
 }
 
 /// Decodes a message into model-frame telemetry; non-finite values are errors naming the
@@ -250,7 +242,7 @@ pub fn decode(msg: &MavMessage) -> Result<Telemetry, LinkError> {
         }
         MavMessage::TIMESYNC(ts) if ts.tc1 != 0 => Telemetry::TimeSync { tc1: ts.tc1, ts1: ts.ts1 },
         MavMessage::HEARTBEAT(h) => Telemetry::Heartbeat {
-            main_mode: ((h.custom_mode >> PX4_MAIN_MODE_SHIFT) & 0xff) as u8,
+            custom_mode: h.custom_mode,
             armed: h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
         },
         _ => Telemetry::Other,

@@ -71,6 +71,11 @@ impl CommandTracker {
         (resend, failed)
     }
 
+    /// Whether `command` to `target` awaits its ACK.
+    pub fn pending(&self, target: u8, command: MavCmd) -> bool {
+        self.pending.iter().any(|p| p.data.target_system == target && p.data.command == command)
+    }
+
     /// Commands in flight.
     pub fn in_flight(&self) -> usize {
         self.pending.len()

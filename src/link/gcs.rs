@@ -19,6 +19,19 @@ pub const GCS_COMPID: u8 = 190;
 /// Largest datagram read.
 const MAX_DATAGRAM: usize = 2048;
 
+/// The HEARTBEAT a ground station sends (MAV_TYPE_GCS, no autopilot), at 1 Hz.
+pub fn gcs_heartbeat() -> MavMessage {
+    use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavState, MavType};
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
 /// One vehicle link.
 pub struct GcsLink {
     socket: UdpSocket,

@@ -7,5 +7,6 @@ pub mod commands;
 pub mod frames;
 pub mod gcs;
 pub mod health;
+pub mod profile;
 pub mod timesync;
 pub mod vehicle_messages;

@@ -3,8 +3,8 @@
 //! core it drives takes time as an argument.
 
 pub mod core;
-pub mod handshake;
 pub mod serve;
+pub mod session;
 pub mod virtual_flight;
 
 pub use core::{ControlCore, CoreError};

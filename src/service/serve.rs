@@ -1,15 +1,17 @@
-//! `skyhose serve` (minimal, issue 6): one UDP link per vehicle, the control core at 100 Hz,
-//! the offboard handshake (stream setpoints, then DO_SET_MODE OFFBOARD, repeated until the
-//! heartbeat says so). Missions, arming, safety and the API are the service issue's.
+//! `skyhose serve` (minimal, issue 6): one UDP link per vehicle, the control core at the
+//! configured rate, and per vehicle a [`Session`] (GCS heartbeat, TIMESYNC, the offboard
+//! handshake through acknowledged commands, link-loss detection). Missions, safety and the
+//! API are the service issue's.
 
 use std::net::SocketAddr;
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
-use super::handshake::OffboardHandshake;
+use super::session::Session;
 use crate::config::Scenario;
-use crate::link::codec::{Telemetry, px4_set_mode_offboard};
+use crate::link::commands::CommandOutcome;
 use crate::link::gcs::GcsLink;
+use crate::link::profile::Profile;
 
 /// The default control rate \[Hz\].
 pub const DEFAULT_RATE: f64 = 100.0;
@@ -25,6 +27,8 @@ pub struct ServeConfig {
     pub duration: Option<f64>,
     /// Control rate \[Hz\] (setpoints sent per second per vehicle).
     pub rate: f64,
+    /// The vehicles' autopilot.
+    pub profile: Profile,
 }
 
 /// What a serve run did.
@@ -45,6 +49,10 @@ pub struct ServeReport {
     pub link_lost: Vec<Option<f64>>,
     /// When ground time 0 was.
     pub started: Option<std::time::Instant>,
+    /// Per vehicle: every tracked command that ended (time, command, outcome).
+    pub commands: Vec<Vec<(f64, mavlink::dialects::common::MavCmd, CommandOutcome)>>,
+    /// Per vehicle at the end: mode name and armed state, per its heartbeats.
+    pub modes: Vec<(Option<String>, Option<bool>)>,
 }
 
 /// Why serve stopped early.
@@ -88,7 +96,11 @@ pub async fn serve(
         links.push(GcsLink::bind(*addr, cfg.first_sysid.wrapping_add(j as u8)).await?);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
-    let mut handshake = OffboardHandshake::new(n_q);
+    let mut sessions: Vec<Session> =
+        (0..n_q).map(|j| Session::new(cfg.profile, cfg.first_sysid.wrapping_add(j as u8), true)).collect();
+    if let Some(note) = cfg.profile.requirement() {
+        tracing::warn!("{note}");
+    }
     let start = tokio::time::Instant::now();
     report.started = Some(start.into_std());
     let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.rate));
@@ -104,13 +116,9 @@ pub async fn serve(
             break;
         }
         for (j, link) in links.iter_mut().enumerate() {
-            for (_, tel) in link.poll(t) {
-                if let Telemetry::Heartbeat { main_mode, .. } = tel {
-                    handshake.heartbeat(j, main_mode, t);
-                    if report.offboard_at[j].is_none() {
-                        report.offboard_at[j] = handshake.offboard_at()[j];
-                    }
-                }
+            for (msg, tel) in link.poll(t) {
+                sessions[j].heard(t, &msg, &tel);
+                report.offboard_at[j] = report.offboard_at[j].or(sessions[j].offboard_at());
                 core.ingest(j, &tel, t);
                 report.telemetry += 1;
             }
@@ -127,25 +135,32 @@ pub async fn serve(
         for (j, req) in core.timesync_requests(t, cfg.first_sysid) {
             links[j].send(&req).await?;
         }
-        handshake.streaming(t);
         report.ticks += 1;
         let setpoints = match core.tick(t, cfg.first_sysid) {
-            Ok(s) => s,
+            Ok(s) => Some(s),
             // Withhold the setpoints: the vehicles fall back to their own failsafe.
             Err(CoreError::NonFinite(_)) => {
                 report.withheld += 1;
-                continue;
+                None
             }
             Err(e) => return Err(e.into()),
         };
-        for (j, (link, sp)) in links.iter_mut().zip(&setpoints).enumerate() {
-            if link.send(sp).await? {
-                report.setpoints += 1;
+        for (j, link) in links.iter_mut().enumerate() {
+            match setpoints.as_ref().map(|s| &s[j]) {
+                Some(sp) => {
+                    if link.send(sp).await? {
+                        report.setpoints += 1;
+                    }
+                    sessions[j].streaming(t);
+                }
+                None => sessions[j].stopped_streaming(),
             }
-            if handshake.request_due(j, t) {
-                link.send(&px4_set_mode_offboard(cfg.first_sysid.wrapping_add(j as u8))).await?;
+            for msg in sessions[j].outgoing(t) {
+                link.send(&msg).await?;
             }
         }
     }
+    report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
+    report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();
     Ok(report)
 }

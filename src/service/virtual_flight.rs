@@ -9,13 +9,14 @@ use std::time::{Duration, Instant};
 use mavlink::MavHeader;
 
 use super::core::{ControlCore, CoreError};
-use super::handshake::OffboardHandshake;
+use super::session::Session;
 use crate::config::Scenario;
 use crate::emulator::Fleet;
 use crate::estimate::AttitudeServo;
 use crate::estimate::telemetry::TelemetryConfig;
-use crate::link::codec::{Telemetry, decode, from_frame, px4_set_mode_offboard, to_frame};
+use crate::link::codec::{decode, from_frame, to_frame};
 use crate::link::gcs::{GCS_COMPID, GCS_SYSID};
+use crate::link::profile::Profile;
 
 /// How to fly.
 #[derive(Debug, Clone)]
@@ -76,7 +77,8 @@ pub fn fly_virtual(
         fleet.set_attitude_servo(servo);
     }
     let gcs = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: 0 };
-    let mut handshake = OffboardHandshake::new(n_q);
+    let mut sessions: Vec<Session> =
+        (0..n_q).map(|j| Session::new(Profile::Px4, cfg.first_sysid.wrapping_add(j as u8), true)).collect();
     let mut first_offboard = vec![None; n_q];
     let steps = (cfg.seconds / cfg.plant_dt).round() as usize;
     let mut inbox: Vec<(usize, Vec<u8>)> = Vec::new();
@@ -97,10 +99,8 @@ pub fn fly_virtual(
         for (j, bytes) in inbox.drain(..) {
             let Ok((_, msg)) = from_frame(&bytes) else { continue };
             let Ok(telemetry) = decode(&msg) else { continue };
-            if let Telemetry::Heartbeat { main_mode, .. } = telemetry {
-                handshake.heartbeat(j, main_mode, t);
-                first_offboard[j] = first_offboard[j].or(handshake.offboard_at()[j]);
-            }
+            sessions[j].heard(t, &msg, &telemetry);
+            first_offboard[j] = first_offboard[j].or(sessions[j].offboard_at());
             core.ingest(j, &telemetry, t);
         }
         let setpoints = match core.tick(t, cfg.first_sysid) {
@@ -114,20 +114,34 @@ pub fn fly_virtual(
                 fleet.receive(j, (GCS_SYSID, GCS_COMPID), &msg);
             }
         }
-        match setpoints {
-            Some(frames) => {
-                handshake.streaming(t);
-                for (j, bytes) in frames.iter().enumerate() {
-                    if let Ok((_, msg)) = from_frame(bytes) {
+        for (j, session) in sessions.iter_mut().enumerate() {
+            match &setpoints {
+                Some(frames) => {
+                    if let Ok((_, msg)) = from_frame(&frames[j]) {
                         fleet.receive(j, (GCS_SYSID, GCS_COMPID), &msg);
                     }
-                    if handshake.request_due(j, t) {
-                        let sysid = cfg.first_sysid.wrapping_add(j as u8);
-                        fleet.receive(j, (GCS_SYSID, GCS_COMPID), &px4_set_mode_offboard(sysid));
-                    }
+                    session.streaming(t);
+                }
+                None => session.stopped_streaming(),
+            }
+            for msg in session.outgoing(t) {
+                for reply in fleet.receive(j, (GCS_SYSID, GCS_COMPID), &msg) {
+                    inbox.push((
+                        j,
+                        to_frame(
+                            MavHeader {
+                                system_id: u32::from(cfg.first_sysid) + j as u32,
+                                component_id: 1,
+                                sequence: 0,
+                            },
+                            &reply,
+                        ),
+                    ));
                 }
             }
-            None => withheld += 1,
+        }
+        if setpoints.is_none() {
+            withheld += 1;
         }
         observe(t, &fleet, &core);
         fleet.step(cfg.plant_dt);

@@ -1,0 +1,132 @@
+//! What differs between autopilots on the same messages: how to ask for the mode that takes
+//! attitude + thrust setpoints, and how to read the mode back from HEARTBEAT.custom_mode.
+//!
+//! - PX4: OFFBOARD (main mode 6 in bits 16–23), thrust normalised 0..1.
+//! - ArduPilot Copter: GUIDED_NOGPS (custom mode 20). SET_ATTITUDE_TARGET's thrust is a
+//!   climb-rate demand unless parameter GUID_OPTIONS has bit 3 (value 8) set, which makes it
+//!   normalised thrust as skyhose sends it: set GUID_OPTIONS = 8 on every ArduPilot vehicle.
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
+
+use super::codec::{PX4_MAIN_MODE_OFFBOARD, PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
+
+/// ArduPilot Copter's GUIDED_NOGPS mode number.
+pub const ARDUPILOT_GUIDED_NOGPS: u32 = 20;
+
+/// A vehicle's autopilot family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// PX4 (the emulated vehicles are PX4-like).
+    #[default]
+    Px4,
+    /// ArduPilot Copter (GUID_OPTIONS = 8).
+    ArduPilot,
+}
+
+impl std::str::FromStr for Profile {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "px4" => Ok(Profile::Px4),
+            "ardupilot" => Ok(Profile::ArduPilot),
+            _ => Err(format!("profile {s:?}: expected \"px4\" or \"ardupilot\"")),
+        }
+    }
+}
+
+/// PX4's main mode in a HEARTBEAT custom_mode.
+pub fn px4_main_mode(custom_mode: u32) -> u8 {
+    ((custom_mode >> PX4_MAIN_MODE_SHIFT) & 0xff) as u8
+}
+
+/// PX4's sub mode in a HEARTBEAT custom_mode.
+pub fn px4_sub_mode(custom_mode: u32) -> u8 {
+    ((custom_mode >> PX4_SUB_MODE_SHIFT) & 0xff) as u8
+}
+
+impl Profile {
+    /// DO_SET_MODE asking vehicle `target` for the setpoint-taking mode.
+    pub fn offboard_request(self, target: u8) -> COMMAND_LONG_DATA {
+        let mode = match self {
+            Profile::Px4 => f32::from(PX4_MAIN_MODE_OFFBOARD),
+            Profile::ArduPilot => ARDUPILOT_GUIDED_NOGPS as f32,
+        };
+        COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            param1: 1.0, // MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            param2: mode,
+            target_system: target,
+            target_component: 1,
+            ..Default::default()
+        }
+    }
+
+    /// Whether `custom_mode` is the setpoint-taking mode.
+    pub fn is_offboard(self, custom_mode: u32) -> bool {
+        match self {
+            Profile::Px4 => px4_main_mode(custom_mode) == PX4_MAIN_MODE_OFFBOARD,
+            Profile::ArduPilot => custom_mode == ARDUPILOT_GUIDED_NOGPS,
+        }
+    }
+
+    /// A ground station's name for `custom_mode` (QGroundControl's for PX4, MAVProxy's for
+    /// ArduPilot Copter).
+    pub fn mode_name(self, custom_mode: u32) -> String {
+        match self {
+            Profile::Px4 => match (px4_main_mode(custom_mode), px4_sub_mode(custom_mode)) {
+                (1, _) => "MANUAL".into(),
+                (2, _) => "ALTCTL".into(),
+                (3, _) => "POSCTL".into(),
+                (4, 3) => "AUTO.LOITER".into(),
+                (4, 6) => "AUTO.LAND".into(),
+                (4, s) => format!("AUTO.{s}"),
+                (5, _) => "ACRO".into(),
+                (6, _) => "OFFBOARD".into(),
+                (7, _) => "STABILIZED".into(),
+                (m, _) => format!("PX4 mode {m}"),
+            },
+            Profile::ArduPilot => match custom_mode {
+                0 => "STABILIZE".into(),
+                2 => "ALT_HOLD".into(),
+                4 => "GUIDED".into(),
+                5 => "LOITER".into(),
+                6 => "RTL".into(),
+                9 => "LAND".into(),
+                20 => "GUIDED_NOGPS".into(),
+                m => format!("ArduCopter mode {m}"),
+            },
+        }
+    }
+
+    /// Whether commanding this vehicle needs a vehicle-side parameter the ground cannot check
+    /// through the messages it uses (said at start-up).
+    pub fn requirement(self) -> Option<&'static str> {
+        match self {
+            Profile::Px4 => None,
+            Profile::ArduPilot => Some("ArduPilot: set GUID_OPTIONS = 8 so that SET_ATTITUDE_TARGET thrust is thrust"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mode_requests_and_names_per_autopilot() {
+        let px4 = Profile::Px4.offboard_request(3);
+        assert_eq!(
+            (px4.command, px4.param1, px4.param2, px4.target_system),
+            (MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 6.0, 3)
+        );
+        let ap = Profile::ArduPilot.offboard_request(2);
+        assert_eq!((ap.param2, ap.target_system), (20.0, 2));
+        assert!(Profile::Px4.is_offboard(6 << 16) && !Profile::Px4.is_offboard(3 << 16));
+        assert!(Profile::ArduPilot.is_offboard(20) && !Profile::ArduPilot.is_offboard(4));
+        assert_eq!(Profile::Px4.mode_name((4 << 16) | (6 << 24)), "AUTO.LAND");
+        assert_eq!(Profile::ArduPilot.mode_name(20), "GUIDED_NOGPS");
+        assert_eq!("ArduPilot".parse::<Profile>(), Ok(Profile::ArduPilot));
+        assert!("inav".parse::<Profile>().unwrap_err().contains("inav"));
+    }
+}

@@ -1,0 +1,213 @@
+//! One vehicle's link session, as a ground station runs it: a GCS HEARTBEAT at 1 Hz; the
+//! offboard handshake through tracked commands (stream setpoints; after the pre-roll ask for
+//! the setpoint-taking mode, again until the vehicle's heartbeat shows it; then arm if the
+//! vehicle is disarmed), each with ACK tracking, timeouts and retries; and the vehicle's mode
+//! and armed state as its heartbeats report them. Pure: time is an argument.
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
+
+use crate::link::codec::Telemetry;
+use crate::link::commands::{CommandOutcome, CommandTracker};
+use crate::link::gcs::gcs_heartbeat;
+use crate::link::profile::Profile;
+
+/// Setpoints streamed before asking for the mode (PX4 wants ~1 s of steady stream) \[s\].
+pub const PREROLL: f64 = 1.2;
+/// Between repeated mode or arm requests while the heartbeat does not show them \[s\].
+pub const MODE_RETRY: f64 = 0.5;
+/// GCS heartbeat period \[s\].
+pub const HEARTBEAT_PERIOD: f64 = 1.0;
+
+/// One vehicle's session.
+#[derive(Debug, Clone)]
+pub struct Session {
+    profile: Profile,
+    sysid: u8,
+    arm: bool,
+    tracker: CommandTracker,
+    last_heartbeat_sent: Option<f64>,
+    /// (custom_mode, armed) from its last heartbeat.
+    reported: Option<(u32, bool)>,
+    streaming_since: Option<f64>,
+    last_mode_request: Option<f64>,
+    last_arm_request: Option<f64>,
+    offboard_at: Option<f64>,
+    outcomes: Vec<(f64, MavCmd, CommandOutcome)>,
+}
+
+impl Session {
+    /// A session with vehicle `sysid` of autopilot `profile`; `arm`: whether the handshake
+    /// arms a disarmed vehicle once it is in the setpoint-taking mode.
+    pub fn new(profile: Profile, sysid: u8, arm: bool) -> Self {
+        Self {
+            profile,
+            sysid,
+            arm,
+            tracker: CommandTracker::default(),
+            last_heartbeat_sent: None,
+            reported: None,
+            streaming_since: None,
+            last_mode_request: None,
+            last_arm_request: None,
+            offboard_at: None,
+            outcomes: Vec::new(),
+        }
+    }
+
+    /// A message from the vehicle (and its decoding) heard at `t`.
+    pub fn heard(&mut self, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
+        if let Telemetry::Heartbeat { custom_mode, armed } = telemetry {
+            self.reported = Some((*custom_mode, *armed));
+            if self.profile.is_offboard(*custom_mode) {
+                self.offboard_at.get_or_insert(t);
+            } else {
+                // It left the mode (its failsafe, or a pilot): ask again while streaming.
+                self.offboard_at = None;
+            }
+        }
+        if let MavMessage::COMMAND_ACK(ack) = msg {
+            if let Some((command, outcome)) = self.tracker.on_ack(t, self.sysid, ack) {
+                self.outcomes.push((t, command, outcome));
+            }
+        }
+    }
+
+    /// Setpoints are streamed from `t` on (the first call starts the pre-roll).
+    pub fn streaming(&mut self, t: f64) {
+        self.streaming_since.get_or_insert(t);
+    }
+
+    /// No setpoints are streamed any more (the pre-roll starts over).
+    pub fn stopped_streaming(&mut self) {
+        self.streaming_since = None;
+    }
+
+    /// What to send the vehicle at `t`: the GCS heartbeat when due, retransmissions of
+    /// unacknowledged commands, and the handshake's next request.
+    pub fn outgoing(&mut self, t: f64) -> Vec<MavMessage> {
+        let mut out = Vec::new();
+        if self.last_heartbeat_sent.is_none_or(|s| t - s >= HEARTBEAT_PERIOD) {
+            self.last_heartbeat_sent = Some(t);
+            out.push(gcs_heartbeat());
+        }
+        let (resend, failed) = self.tracker.poll(t);
+        out.extend(resend);
+        for (_, command, outcome) in failed {
+            tracing::warn!(sysid = self.sysid, ?command, "no COMMAND_ACK after retries");
+            self.outcomes.push((t, command, outcome));
+        }
+        let Some(since) = self.streaming_since else { return out };
+        if t - since < PREROLL {
+            return out;
+        }
+        // A new request only once the last one ended (its retransmissions are the tracker's).
+        let idle = |command| !self.tracker.pending(self.sysid, command);
+        let due = |last: Option<f64>| last.is_none_or(|l| t - l >= MODE_RETRY);
+        if self.offboard_at.is_none() {
+            if due(self.last_mode_request) && idle(MavCmd::MAV_CMD_DO_SET_MODE) {
+                self.last_mode_request = Some(t);
+                out.push(self.tracker.send(t, self.profile.offboard_request(self.sysid)));
+            }
+        } else if self.arm
+            && self.reported.is_some_and(|(_, armed)| !armed)
+            && due(self.last_arm_request)
+            && idle(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM)
+        {
+            self.last_arm_request = Some(t);
+            let arm = COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                param1: 1.0,
+                target_system: self.sysid,
+                target_component: 1,
+                ..Default::default()
+            };
+            out.push(self.tracker.send(t, arm));
+        }
+        out
+    }
+
+    /// Since when its heartbeat has shown the setpoint-taking mode.
+    pub fn offboard_at(&self) -> Option<f64> {
+        self.offboard_at
+    }
+
+    /// Armed, per its last heartbeat (None before one).
+    pub fn armed(&self) -> Option<bool> {
+        self.reported.map(|(_, a)| a)
+    }
+
+    /// Its mode's name, per its last heartbeat.
+    pub fn mode_name(&self) -> Option<String> {
+        self.reported.map(|(m, _)| self.profile.mode_name(m))
+    }
+
+    /// Every command that ended: (time, command, outcome).
+    pub fn outcomes(&self) -> &[(f64, MavCmd, CommandOutcome)] {
+        &self.outcomes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{COMMAND_ACK_DATA, MavResult};
+
+    fn commands(out: &[MavMessage]) -> Vec<(MavCmd, f32, u8)> {
+        out.iter()
+            .filter_map(|m| match m {
+                MavMessage::COMMAND_LONG(c) => Some((c.command, c.param2, c.confirmation)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn heartbeat(custom_mode: u32, armed: bool) -> (MavMessage, Telemetry) {
+        (MavMessage::HEARTBEAT(Default::default()), Telemetry::Heartbeat { custom_mode, armed })
+    }
+
+    #[test]
+    fn heartbeat_preroll_mode_then_arm_with_retries_and_outcomes() {
+        let mut s = Session::new(Profile::ArduPilot, 2, true);
+        let out = s.outgoing(0.0);
+        assert!(
+            matches!(out.as_slice(), [MavMessage::HEARTBEAT(h)] if h.mavtype == mavlink::dialects::common::MavType::MAV_TYPE_GCS)
+        );
+        assert!(s.outgoing(0.5).is_empty(), "heartbeat at 1 Hz, nothing streamed yet");
+        let (m, t) = heartbeat(0, false);
+        s.heard(0.6, &m, &t);
+        s.streaming(1.0);
+        assert!(commands(&s.outgoing(2.1)).is_empty(), "pre-roll");
+        let out = s.outgoing(2.2);
+        assert_eq!(commands(&out), vec![(MavCmd::MAV_CMD_DO_SET_MODE, 20.0, 0)], "GUIDED_NOGPS");
+        // No ACK: retransmitted with the confirmation counter, and re-asked every retry.
+        assert_eq!(commands(&s.outgoing(2.7)), vec![(MavCmd::MAV_CMD_DO_SET_MODE, 20.0, 1)]);
+        let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            result: MavResult::MAV_RESULT_ACCEPTED,
+            ..Default::default()
+        });
+        s.heard(2.8, &ack, &Telemetry::Other);
+        assert_eq!(s.outcomes().len(), 1);
+        let (m, t) = heartbeat(20, false);
+        s.heard(3.0, &m, &t);
+        assert_eq!((s.offboard_at(), s.mode_name().as_deref()), (Some(3.0), Some("GUIDED_NOGPS")));
+        let out = s.outgoing(3.1);
+        assert_eq!(commands(&out), vec![(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0)], "then arm");
+        let (m, t) = heartbeat(20, true);
+        s.heard(3.5, &m, &t);
+        assert!(commands(&s.outgoing(3.7)).is_empty() || s.armed() == Some(true));
+        // The arm command, never acknowledged, ends timed out after its attempts.
+        for k in 0..6 {
+            s.outgoing(3.7 + 0.5 * k as f64);
+        }
+        assert!(
+            s.outcomes()
+                .iter()
+                .any(|(_, c, o)| *c == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && *o == CommandOutcome::TimedOut)
+        );
+        // Leaving the mode re-starts the requests.
+        let (m, t) = heartbeat(5, true);
+        s.heard(7.0, &m, &t);
+        assert_eq!(commands(&s.outgoing(7.1)), vec![(MavCmd::MAV_CMD_DO_SET_MODE, 20.0, 0)]);
+    }
+}
