@@ -8,23 +8,11 @@ mod common;
 use std::process::Command;
 use std::time::Duration;
 
-use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
 use nalgebra::Vector3;
 use skyhose::link::codec::{AttitudeSetpoint, Telemetry, attitude_target};
-use skyhose::link::gcs::GcsLink;
+use skyhose::link::gcs::{GcsLink, gcs_heartbeat};
 
 use common::python;
-
-fn gcs_heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
-}
 
 #[tokio::test]
 async fn a_pymavlink_vehicle_hears_our_heartbeat_and_setpoints() {
