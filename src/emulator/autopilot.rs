@@ -31,15 +31,33 @@ pub const SUB_MODE_AUTO_LOITER: u8 = 3;
 pub const SUB_MODE_AUTO_LAND: u8 = 6;
 
 /// Flight modes of the emulated autopilot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Mode {
     /// Position hold at `hold` (PX4 POSCTL without sticks).
     Hold,
     /// Tracking the ground station's attitude + thrust setpoints.
     Offboard,
-    /// Descending at a fixed rate to the ground, then disarming.
+    /// Descending at a fixed rate to the ground (holding its horizontal position), then
+    /// disarming once it stops descending (PX4's land detector).
     Land,
+    /// Climbing vertically at [`TAKEOFF_SPEED`] to the altitude `z` (model frame), then
+    /// holding there.
+    Takeoff {
+        /// Target height \[m\].
+        z: f64,
+    },
 }
+
+/// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED).
+pub const TAKEOFF_SPEED: f64 = 1.0;
+/// Descent rate when landing \[m/s\] (PX4 MPC_LAND_SPEED).
+pub const LAND_SPEED: f64 = 0.5;
+/// Landed once not descending for this long while landing \[s\].
+pub const LANDED_AFTER: f64 = 1.0;
+/// Take-off height above the current position when none is given (PX4 MIS_TAKEOFF_ALT) \[m\].
+pub const DEFAULT_TAKEOFF_HEIGHT: f64 = 2.5;
+/// PX4 AUTO sub mode TAKEOFF.
+pub const SUB_MODE_AUTO_TAKEOFF: u8 = 2;
 
 /// The vehicle's physical parameters the onboard loops need.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,6 +98,11 @@ pub struct Autopilot {
     /// What the motors produce now: thrust \[N\] and moment \[N m\] (lagging the demand);
     /// None until the first step of a vehicle that starts in the air (already spun up).
     motors: Option<(f64, Vector3<f64>)>,
+    /// Since when a landing vehicle has not been descending.
+    still_since: Option<f64>,
+    /// A vertical ramp of the hold target: (start time, start height, rate \[m/s\]); the
+    /// position hold's integral then carries the load (the hose) along the way.
+    ramp: Option<(f64, f64, f64)>,
     /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
     integral: Vector3<f64>,
     /// The pack.
@@ -145,6 +168,8 @@ impl Autopilot {
             last_setpoint: None,
             failsafe_since: None,
             integral: Vector3::zeros(),
+            still_since: None,
+            ramp: None,
             applied: None,
             motors: Some((0.0, Vector3::zeros())),
             battery: super::battery::Battery::full(DEFAULT_CAPACITY_MAH),
@@ -163,6 +188,13 @@ impl Autopilot {
     /// Replaces the attitude loop's tuning (a vehicle tuned otherwise than the ground assumes).
     pub fn set_attitude_servo(&mut self, servo: AttitudeServo) {
         self.airframe.attitude = servo;
+    }
+
+    /// Disarmed, motors stopped (a vehicle standing on the ground).
+    pub fn disarm(&mut self) {
+        self.armed = false;
+        self.mode = Mode::Hold;
+        self.motors = Some((0.0, Vector3::zeros()));
     }
 
     /// Its system id.
@@ -191,6 +223,7 @@ impl Autopilot {
             Mode::Hold => (MAIN_MODE_POSCTL, 0),
             Mode::Offboard => (PX4_MAIN_MODE_OFFBOARD, 0),
             Mode::Land => (MAIN_MODE_AUTO, SUB_MODE_AUTO_LAND),
+            Mode::Takeoff { .. } => (MAIN_MODE_AUTO, SUB_MODE_AUTO_TAKEOFF),
         };
         px4_heartbeat(main, sub, self.armed)
     }
@@ -281,30 +314,79 @@ impl Autopilot {
                     self.hold = state.x;
                 } else if main == i64::from(MAIN_MODE_AUTO) && c.param3.round() as i64 == i64::from(SUB_MODE_AUTO_LAND)
                 {
-                    self.mode = Mode::Land;
+                    self.land(t, state);
                 } else {
                     return MavResult::MAV_RESULT_UNSUPPORTED;
                 }
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_NAV_LAND => {
-                self.mode = Mode::Land;
+                self.land(t, state);
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_NAV_TAKEOFF => {
+                // param7: altitude AMSL (PX4); NaN: the default height above here.
+                let z = if c.param7.is_nan() {
+                    state.x.z + DEFAULT_TAKEOFF_HEIGHT
+                } else {
+                    f64::from(c.param7) - super::fleet::HOME.2
+                };
+                if !self.armed || !z.is_finite() || z <= state.x.z {
+                    return MavResult::MAV_RESULT_DENIED;
+                }
+                self.hold = state.x;
+                self.mode = Mode::Takeoff { z };
+                self.ramp = Some((t, state.x.z, TAKEOFF_SPEED));
                 MavResult::MAV_RESULT_ACCEPTED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         }
     }
 
-    /// Advances the mode logic to `t`: the offboard-loss failsafe holds, then lands.
+    fn land(&mut self, t: f64, state: &VehicleState) {
+        self.mode = Mode::Land;
+        self.hold = state.x;
+        self.still_since = None;
+        self.ramp = Some((t, state.x.z, -LAND_SPEED));
+    }
+
+    /// Advances the mode logic to `t`: the offboard-loss failsafe holds, then lands; a
+    /// take-off ends holding at its height; a landing ends disarmed once it stopped descending.
     pub fn tick(&mut self, t: f64, state: &VehicleState) {
+        if let Some((t0, z0, rate)) = self.ramp {
+            self.hold.z = z0 + rate * (t - t0);
+        }
+        if let Mode::Takeoff { z } = self.mode {
+            self.hold.z = self.hold.z.min(z);
+            if state.x.z >= z - 0.05 {
+                self.mode = Mode::Hold;
+                self.hold.z = z;
+                self.ramp = None;
+            }
+        }
+        if !matches!(self.mode, Mode::Takeoff { .. } | Mode::Land) {
+            self.ramp = None;
+        }
+        if self.mode == Mode::Land && self.armed {
+            if state.v.z > -0.1 * LAND_SPEED {
+                let since = *self.still_since.get_or_insert(t);
+                if t - since >= LANDED_AFTER {
+                    self.armed = false;
+                    self.mode = Mode::Hold;
+                    self.failsafe_since = None;
+                }
+            } else {
+                self.still_since = None;
+            }
+        }
         if self.mode == Mode::Offboard && !self.stream_alive(t) {
             self.mode = Mode::Hold;
             self.hold = state.x;
             self.failsafe_since = Some(t);
         }
         if let Some(since) = self.failsafe_since {
-            if self.mode == Mode::Hold && t - since >= HOLD_BEFORE_LAND {
-                self.mode = Mode::Land;
+            if self.mode == Mode::Hold && self.armed && t - since >= HOLD_BEFORE_LAND {
+                self.land(t, state);
             }
         }
     }
@@ -345,10 +427,16 @@ impl Autopilot {
             }
             (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => (R, thrust * a.max_thrust),
             _ => {
-                // Position hold (or a 0.5 m/s descent when landing).
+                // Position hold, of a target that climbs at TAKEOFF_SPEED in a take-off and
+                // descends at LAND_SPEED over its spot in a landing.
                 let (kp, kd, ki) = HOLD_GAINS;
-                let target_v = if self.mode == Mode::Land { Vector3::new(0.0, 0.0, -0.5) } else { Vector3::zeros() };
-                let e_x = if self.mode == Mode::Land { Vector3::zeros() } else { state.x - self.hold };
+                let climbing = match self.mode {
+                    Mode::Takeoff { z } if self.hold.z < z => TAKEOFF_SPEED,
+                    Mode::Land => -LAND_SPEED,
+                    _ => 0.0,
+                };
+                let target_v = Vector3::new(0.0, 0.0, climbing);
+                let e_x = state.x - self.hold;
                 self.integral += e_x * dt;
                 let limit = HOLD_INTEGRAL_LIMIT / ki;
                 self.integral = self.integral.map(|c| c.clamp(-limit, limit));

@@ -17,7 +17,7 @@ use crate::math::{rng::Rng, so3};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
 };
-use crate::sim::Rkmk4;
+use crate::sim::{Ground, Rkmk4, lying_on_ground};
 
 /// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
 /// AMSL \[m\].
@@ -39,6 +39,10 @@ pub struct Fleet {
     in_flight: VecDeque<(f64, usize, MavMessage)>,
     /// Messages to the vehicles waiting out the same latency: (due, vehicle, sender, message).
     uplink: VecDeque<(f64, usize, (u8, u8), MavMessage)>,
+    /// The ground, if there is one under the team.
+    ground: Option<Ground>,
+    /// Contact forces of the ground on the points (scratch).
+    contact: Vec<Vector3<f64>>,
 }
 
 impl Fleet {
@@ -69,11 +73,35 @@ impl Fleet {
             sensors: None,
             in_flight: VecDeque::new(),
             uplink: VecDeque::new(),
+            ground: None,
+            contact: Vec::new(),
             p: p.clone(),
             state: initial,
             t: 0.0,
             autopilots,
         }
+    }
+
+    /// A fleet on the ground at height `ground`: the hose lying flat under the vehicles of
+    /// `hanging` (its spans' hanging shapes laid down), every vehicle disarmed and level.
+    pub fn on_ground(p: &SystemParams, hanging: &State, ground: f64, first_sysid: u8, thrust_factor: f64) -> Self {
+        let start = lying_on_ground(p, hanging, ground);
+        let mut fleet = Self::new(p, start, first_sysid, thrust_factor);
+        for a in &mut fleet.autopilots {
+            a.disarm();
+        }
+        fleet.ground = Some(Ground::at(ground));
+        fleet
+    }
+
+    /// Puts `ground` under the team (contact and friction on every point).
+    pub fn set_ground(&mut self, ground: Ground) {
+        self.ground = Some(ground);
+    }
+
+    /// The ground, if any.
+    pub fn ground(&self) -> Option<&Ground> {
+        self.ground.as_ref()
     }
 
     /// Makes the telemetry imperfect as `cfg` says: seeded Gaussian noise on positions,
@@ -176,7 +204,11 @@ impl Fleet {
             self.inputs.f[j] = f;
             self.inputs.M[j] = M;
         }
-        let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &[], dt) == Solve::Solved;
+        match &self.ground {
+            Some(g) => g.forces(&self.p, &self.state, &mut self.contact),
+            None => self.contact.clear(),
+        }
+        let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &self.contact, dt) == Solve::Solved;
         if ok {
             self.t += dt;
         }

@@ -78,6 +78,7 @@ impl Profile {
                 (1, _) => "MANUAL".into(),
                 (2, _) => "ALTCTL".into(),
                 (3, _) => "POSCTL".into(),
+                (4, 2) => "AUTO.TAKEOFF".into(),
                 (4, 3) => "AUTO.LOITER".into(),
                 (4, 6) => "AUTO.LAND".into(),
                 (4, s) => format!("AUTO.{s}"),

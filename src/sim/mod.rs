@@ -3,11 +3,13 @@
 //! Depends on `model` and `flatness`; must not touch I/O, clocks or threads (time is an
 //! argument; observers receive samples and decide what to do with them).
 
+pub mod ground;
 pub mod initial;
 pub mod integrator;
 pub mod run;
 pub mod stability;
 
+pub use ground::{Ground, lying_on_ground};
 pub use initial::perturb_cable;
 pub use integrator::{InputLaw, ORDER, Rkmk4};
 pub use run::{Accuracy, RunOutcome, RunSettings, Sample, Sampling, run, run_open_loop, run_sampled};
