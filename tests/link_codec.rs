@@ -138,3 +138,25 @@ fn odometry_round_trips_with_body_frame_velocity_and_feeds_no_duplicate_measurem
     let e = decode(&MavMessage::ODOMETRY(raw)).unwrap_err();
     assert!(e.to_string().contains("ODOMETRY"), "{e}");
 }
+
+#[test]
+fn attitude_target_reports_and_timesync_answers_decode_and_feed_no_measurement() {
+    let R = so3::exp(&Vector3::new(0.05, -0.02, 0.7));
+    let report = skyhose::emulator::status::attitude_target_echo(2.5, &R, 0.42);
+    let t = decode(&through_wire(&report)).unwrap();
+    let Telemetry::AttitudeTarget { t: ts, R: R2, thrust } = t.clone() else { panic!("{t:?}") };
+    assert!((ts - 2.5).abs() < 1e-9 && (R2 - R).norm() < 1e-6 && (thrust - 0.42).abs() < 1e-6);
+    assert!(measurements(&t, 0, 2.5).is_empty(), "an input, not a measurement");
+    let MavMessage::ATTITUDE_TARGET(mut raw) = report else { panic!() };
+    raw.thrust = 1.5;
+    assert!(decode(&MavMessage::ATTITUDE_TARGET(raw)).unwrap_err().to_string().contains("thrust"));
+    let answer = MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA {
+        tc1: 5_000_000_000,
+        ts1: 1_000_000_001,
+        target_system: 255,
+        target_component: 190,
+    });
+    assert_eq!(decode(&through_wire(&answer)).unwrap(), Telemetry::TimeSync { tc1: 5_000_000_000, ts1: 1_000_000_001 });
+    let request = MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA { tc1: 0, ts1: 7, ..Default::default() });
+    assert_eq!(decode(&request).unwrap(), Telemetry::Other, "a request is not an answer");
+}

@@ -65,6 +65,12 @@ pub struct EkfConfig {
     /// its covariance on the first wrong linearisation and never recovers (measured: with
     /// a tenth of the default noise it ends 40° off).
     pub grace_noise_floor: SensorNoise,
+    /// Measurements whose stamps lie within this of the first of them are fused as one
+    /// instant (at the latest stamp) \[s\]: the same sample reaches the filter as
+    /// ATTITUDE_QUATERNION's milliseconds and HIGHRES_IMU's microseconds, which convert to
+    /// times a rounding apart (separately they cost an update each: 700 updates for 500
+    /// sampling instants in 10 s of setpoint-3quad, p99 tick 1.4 ms instead of 0.6).
+    pub coalesce: f64,
     /// The vehicles' onboard attitude loop, when the inputs given are attitude setpoints
     /// rather than moments (the service's case); None: the moments given are applied.
     pub servo: Option<super::servo::AttitudeServo>,
@@ -87,6 +93,7 @@ impl Default for EkfConfig {
             grace: 1.0,
             grace_gate_factor: 10.0,
             grace_noise_floor: SensorNoise::default(),
+            coalesce: 1e-6,
             servo: None,
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
         }

@@ -195,9 +195,18 @@ impl HoseFilter {
         let batch: Vec<Measurement> = self.pending.drain(..ready).collect();
         let mut k = 0;
         while k < batch.len() {
-            let stamp = batch[k].t;
-            let end = k + batch[k..].iter().take_while(|m| m.t == stamp).count();
-            self.process_group(&batch[k..end]);
+            let first = batch[k].t;
+            let end = k + batch[k..].iter().take_while(|m| m.t <= first + self.cfg.coalesce).count();
+            if end - k > 1 && batch[end - 1].t > first {
+                // Stamps this close are one instant (a millisecond stamp and a microsecond
+                // stamp of the same sample differ by a rounding): one update at the latest.
+                let stamp = batch[end - 1].t;
+                let group: Vec<Measurement> =
+                    batch[k..end].iter().map(|m| Measurement { t: stamp, ..m.clone() }).collect();
+                self.process_group(&group);
+            } else {
+                self.process_group(&batch[k..end]);
+            }
             k = end;
         }
         self.prune(t);
