@@ -74,6 +74,10 @@ enum Command {
         /// The vehicles' autopilot: px4, or ardupilot (needs GUID_OPTIONS = 8 on the vehicles).
         #[arg(long, default_value = "px4")]
         profile: skyhose::link::profile::Profile,
+        /// A vehicles file (`[[vehicle]] listen = "HOST:PORT", sysid = N`, and `profile`)
+        /// instead of the PX4 SITL ports; see configs/px4-fleet.example.toml.
+        #[arg(long)]
+        vehicles: Option<PathBuf>,
         /// Control rate [Hz].
         #[arg(long, default_value_t = skyhose::service::serve::DEFAULT_RATE)]
         rate: f64,
@@ -150,8 +154,10 @@ fn main() -> ExitCode {
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
-        Command::Serve { fleet: f, emulate, profile, rate } => {
-            cli::serve::run(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base, emulate, profile, rate)
+        Command::Serve { fleet: f, emulate, profile, rate, vehicles } => {
+            let fleet =
+                cli::serve::Fleet { gcs_port_base: f.gcs_port_base, sysid_base: f.sysid_base, vehicles, profile };
+            cli::serve::run(&f.scenario, f.duration, fleet, emulate, rate)
         }
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),

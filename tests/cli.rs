@@ -220,3 +220,45 @@ fn emulate_and_serve_refuse_a_port_base_that_runs_past_65535() {
         assert!(err.contains("65535") && err.contains("port-base"), "{cmd}: {err}");
     }
 }
+
+/// `skyhose serve --scenario NAME --vehicles FILE ARGS…`: (success, stdout, stderr).
+fn serve_with(name: &str, vehicles: &std::path::Path, args: &[&str]) -> (bool, String, String) {
+    let out = skyhose()
+        .args(["serve", "--scenario"])
+        .arg(scenario(name))
+        .arg("--vehicles")
+        .arg(vehicles)
+        .args(args)
+        .output()
+        .unwrap();
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (out.status.success(), text(&out.stdout), text(&out.stderr))
+}
+
+#[test]
+fn serve_takes_a_vehicles_file_and_names_the_bad_field_of_one() {
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/px4-fleet.example.toml");
+    let text = std::fs::read_to_string(example).unwrap();
+    let dir = std::env::temp_dir().join(format!("skyhose-vehicles-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The example on free loopback ports, flown against the emulated fleet for 3 s.
+    let base = 38000 + (std::process::id() % 1000) as u16 * 2;
+    let good = dir.join("good.toml");
+    let local = text
+        .replace("0.0.0.0:14540", &format!("127.0.0.1:{base}"))
+        .replace("0.0.0.0:14541", &format!("127.0.0.1:{}", base + 1));
+    std::fs::write(&good, local).unwrap();
+    let (ok, said, err) = serve_with("setpoint-2quad", &good, &["--emulate", "--duration", "3"]);
+    assert!(ok, "{said}{err}");
+    let expected = format!("sysid 2 on udp 127.0.0.1:{}", base + 1);
+    assert!(said.contains(&expected) && said.contains("mode Some(\"OFFBOARD\")"), "{said}");
+    // A duplicated sysid is refused, naming the field and the value.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, text.replace("sysid = 2", "sysid = 1")).unwrap();
+    let (ok, _, err) = serve_with("setpoint-2quad", &bad, &["--duration", "1"]);
+    assert!(!ok && err.contains("vehicle[1].sysid = 1"), "{err}");
+    // Two vehicles listed for a three-quadrotor scenario.
+    let (ok, _, err) = serve_with("setpoint-3quad", &good, &["--duration", "1"]);
+    assert!(!ok && err.contains("2 vehicles listed"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

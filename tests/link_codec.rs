@@ -157,6 +157,7 @@ fn attitude_target_reports_and_timesync_answers_decode_and_feed_no_measurement()
         target_component: 190,
     });
     assert_eq!(decode(&through_wire(&answer)).unwrap(), Telemetry::TimeSync { tc1: 5_000_000_000, ts1: 1_000_000_001 });
-    let request = MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA { tc1: 0, ts1: 7, ..Default::default() });
+    let request =
+        MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA { tc1: 0, ts1: 7, ..Default::default() });
     assert_eq!(decode(&request).unwrap(), Telemetry::Other, "a request is not an answer");
 }

@@ -9,7 +9,7 @@ use std::net::SocketAddr;
 
 use skyhose::emulator::{Fleet, Mode, udp};
 use skyhose::estimate::telemetry::TelemetryConfig;
-use skyhose::service::{ServeConfig, ServeReport, serve};
+use skyhose::service::{ServeConfig, ServeReport, VehicleEndpoint, serve};
 
 fn free_port() -> SocketAddr {
     let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -23,7 +23,8 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
     let mut fleet = Fleet::new(&sc.plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
     fleet.set_sensors(TelemetryConfig::default());
     let emu_cfg = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut };
-    let serve_cfg = ServeConfig { listen, first_sysid: 1, duration: Some(seconds), rate, profile: Default::default() };
+    let vehicles = listen.iter().enumerate().map(|(j, &a)| VehicleEndpoint { listen: a, sysid: 1 + j as u8 }).collect();
+    let serve_cfg = ServeConfig { vehicles, duration: Some(seconds), rate, profile: Default::default() };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let (report, (stats, fleet)) = rt.block_on(async {
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();

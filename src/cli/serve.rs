@@ -1,27 +1,29 @@
 //! `skyhose serve`: the minimal service loop over UDP, optionally with the emulated fleet.
 
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use skyhose::config::Scenario;
-use skyhose::emulator::{Fleet, udp};
+use skyhose::config::vehicles::{VehicleEndpoint, VehiclesFile};
+use skyhose::emulator::{Fleet as EmulatedFleet, udp};
 use skyhose::link::profile::Profile;
 use skyhose::service::{ServeConfig, serve};
 
+/// Where the vehicles are: PX4 SITL style ports and sysids, or a vehicles file.
+pub struct Fleet {
+    /// Vehicle j on 127.0.0.1:(this + j).
+    pub gcs_port_base: u16,
+    /// Vehicle j has sysid (this + j).
+    pub sysid_base: u8,
+    /// A vehicles file, instead of the two above.
+    pub vehicles: Option<PathBuf>,
+    /// Their autopilot (a vehicles file's own profile wins).
+    pub profile: Profile,
+}
+
 /// Runs `serve` until `duration` or Ctrl-C.
-pub fn run(
-    path: &Path,
-    duration: Option<f64>,
-    gcs_port_base: u16,
-    sysid_base: u8,
-    emulate: bool,
-    profile: Profile,
-    rate: f64,
-) -> Result<()> {
-    if emulate && profile != Profile::Px4 {
-        bail!("--profile {profile:?} with --emulate: the emulated vehicles are PX4-like");
-    }
+pub fn run(path: &Path, duration: Option<f64>, fleet: Fleet, emulate: bool, rate: f64) -> Result<()> {
     let sc = Scenario::load(path)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -29,21 +31,42 @@ pub fn run(
         }
     }
     let n_q = sc.system.n_q();
-    let listen: Vec<SocketAddr> = (0..n_q)
-        .map(|j| {
-            let port = gcs_port_base.checked_add(j as u16).context("--gcs-port-base: ports run past 65535")?;
-            Ok(SocketAddr::from(([127, 0, 0, 1], port)))
-        })
-        .collect::<Result<_>>()?;
-    for (j, a) in listen.iter().enumerate() {
-        println!("vehicle {j}: expecting sysid {} on udp {a}", sysid_base as usize + j);
+    let (vehicles, profile) = match &fleet.vehicles {
+        Some(file) => {
+            let f = VehiclesFile::load(file).with_context(|| format!("--vehicles {}", file.display()))?;
+            (f.vehicle, f.profile)
+        }
+        None => {
+            let v = VehicleEndpoint::sitl(n_q, fleet.gcs_port_base, fleet.sysid_base).with_context(|| {
+                format!(
+                    "--gcs-port-base {} / --sysid-base {} for {n_q} vehicles: ports run past 65535 or ids past 255",
+                    fleet.gcs_port_base, fleet.sysid_base
+                )
+            })?;
+            (v, fleet.profile)
+        }
+    };
+    if vehicles.len() != n_q {
+        bail!("{} vehicles listed for the scenario's {n_q} quadrotors", vehicles.len());
     }
-    let cfg = ServeConfig { listen: listen.clone(), first_sysid: sysid_base, duration, rate, profile };
+    if emulate && profile != Profile::Px4 {
+        bail!("--profile {profile:?} with --emulate: the emulated vehicles are PX4-like");
+    }
+    let first_sysid = vehicles[0].sysid;
+    if emulate && vehicles.iter().enumerate().any(|(j, v)| usize::from(v.sysid) != usize::from(first_sysid) + j) {
+        bail!("--emulate needs consecutive system ids (the emulated vehicle j is sysid {first_sysid} + j)");
+    }
+    for (j, v) in vehicles.iter().enumerate() {
+        println!("vehicle {j}: expecting sysid {} on udp {}", v.sysid, v.listen);
+    }
+    let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
+    let cfg = ServeConfig { vehicles, duration, rate, profile };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let emulator = emulate.then(|| {
-            let fleet = Fleet::new(&sc.plant, sc.initial.clone(), sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
+            let fleet =
+                EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, skyhose::control::DEFAULT_THRUST_FACTOR);
             let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut: None };
             tokio::spawn(udp::run(fleet, emu, async {
                 let _ = stop_rx.await;

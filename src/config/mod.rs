@@ -7,6 +7,7 @@
 mod control;
 pub mod schema;
 mod trajectory;
+pub mod vehicles;
 
 pub use control::ControlSettings;
 

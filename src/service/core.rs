@@ -138,9 +138,9 @@ impl ControlCore {
         }
     }
 
-    /// The setpoints at ground time `t` (one SET_ATTITUDE_TARGET per vehicle, sysid
-    /// `first_sysid + j`).
-    pub fn tick(&mut self, t: f64, first_sysid: u8) -> Result<Vec<MavMessage>, CoreError> {
+    /// The setpoints at ground time `t` (one SET_ATTITUDE_TARGET per vehicle, vehicle j
+    /// addressed as `sysids[j]`).
+    pub fn tick(&mut self, t: f64, sysids: &[u8]) -> Result<Vec<MavMessage>, CoreError> {
         // Feedback on the estimate from the first tick: no trust gate. (A gate that fed
         // the desired state until the filter was confident made it worse: 3.9 m drift.)
         // The setpoints reach the vehicles half a round trip from now: command for then.
@@ -154,7 +154,7 @@ impl ControlCore {
         let mut commanded = false;
         for (j, c) in cmds.iter().enumerate() {
             let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / self.max_thrust[j] };
-            out.push(attitude_target(&sp, first_sysid.wrapping_add(j as u8), (t * 1e3) as u32));
+            out.push(attitude_target(&sp, sysids.get(j).copied().unwrap_or(0), (t * 1e3) as u32));
             // The estimator's input model: thrust along the body axis, as the vehicle reports
             // applying it, else as commanded; the moments are tracked onboard and unknown
             // here, taken as zero (the measured attitude and rates carry them).
@@ -171,12 +171,12 @@ impl ControlCore {
         Ok(out)
     }
 
-    /// TIMESYNC requests due at ground time `t`: (vehicle, message), vehicle j being
-    /// `first_sysid + j`.
-    pub fn timesync_requests(&mut self, t: f64, first_sysid: u8) -> Vec<(usize, MavMessage)> {
+    /// TIMESYNC requests due at ground time `t`: (vehicle, message), vehicle j addressed as
+    /// `sysids[j]`.
+    pub fn timesync_requests(&mut self, t: f64, sysids: &[u8]) -> Vec<(usize, MavMessage)> {
         let mut out = Vec::new();
         for (j, c) in self.clocks.iter_mut().enumerate() {
-            if let Some(m) = c.request(t, first_sysid.wrapping_add(j as u8)) {
+            if let Some(m) = c.request(t, sysids.get(j).copied().unwrap_or(0)) {
                 out.push((j, m));
             }
         }

@@ -8,5 +8,5 @@ pub mod session;
 pub mod virtual_flight;
 
 pub use core::{ControlCore, CoreError};
-pub use serve::{ServeConfig, ServeError, ServeReport, serve};
+pub use serve::{ServeConfig, ServeError, ServeReport, VehicleEndpoint, serve};
 pub use virtual_flight::{VirtualConfig, VirtualFlight, fly_virtual};

@@ -3,12 +3,12 @@
 //! handshake through acknowledged commands, link-loss detection). Missions, safety and the
 //! API are the service issue's.
 
-use std::net::SocketAddr;
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
 use super::session::Session;
 use crate::config::Scenario;
+pub use crate::config::vehicles::VehicleEndpoint;
 use crate::link::commands::CommandOutcome;
 use crate::link::gcs::GcsLink;
 use crate::link::profile::Profile;
@@ -19,10 +19,8 @@ pub const DEFAULT_RATE: f64 = 100.0;
 /// Where the vehicles are.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
-    /// Local listening address per vehicle (the vehicle sends its telemetry there).
-    pub listen: Vec<SocketAddr>,
-    /// System id of vehicle 0; vehicle j is `first_sysid + j`.
-    pub first_sysid: u8,
+    /// Per vehicle (in the scenario's order of quadrotors): where to listen and its sysid.
+    pub vehicles: Vec<VehicleEndpoint>,
     /// Stop after this many seconds (none: until shutdown).
     pub duration: Option<f64>,
     /// Control rate \[Hz\] (setpoints sent per second per vehicle).
@@ -68,7 +66,7 @@ pub enum ServeError {
     #[error("rate = {0}: must be finite, within 1..=1000 Hz")]
     Rate(f64),
     /// Configuration does not match the scenario.
-    #[error("listen: {got} addresses for {want} vehicles")]
+    #[error("vehicles: {got} listed for the scenario's {want} quadrotors")]
     Vehicles {
         /// Addresses given.
         got: usize,
@@ -84,20 +82,20 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<ServeReport, ServeError> {
     let n_q = sc.system.n_q();
-    if cfg.listen.len() != n_q {
-        return Err(ServeError::Vehicles { got: cfg.listen.len(), want: n_q });
+    if cfg.vehicles.len() != n_q {
+        return Err(ServeError::Vehicles { got: cfg.vehicles.len(), want: n_q });
     }
+    let sysids: Vec<u8> = cfg.vehicles.iter().map(|v| v.sysid).collect();
     if !(cfg.rate.is_finite() && (1.0..=1000.0).contains(&cfg.rate)) {
         return Err(ServeError::Rate(cfg.rate));
     }
     let mut core = ControlCore::new(sc)?;
     let mut links = Vec::with_capacity(n_q);
-    for (j, addr) in cfg.listen.iter().enumerate() {
-        links.push(GcsLink::bind(*addr, cfg.first_sysid.wrapping_add(j as u8)).await?);
+    for v in &cfg.vehicles {
+        links.push(GcsLink::bind(v.listen, v.sysid).await?);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
-    let mut sessions: Vec<Session> =
-        (0..n_q).map(|j| Session::new(cfg.profile, cfg.first_sysid.wrapping_add(j as u8), true)).collect();
+    let mut sessions: Vec<Session> = sysids.iter().map(|&s| Session::new(cfg.profile, s, true)).collect();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
     }
@@ -132,11 +130,11 @@ pub async fn serve(
         if !links.iter().all(GcsLink::connected) {
             continue;
         }
-        for (j, req) in core.timesync_requests(t, cfg.first_sysid) {
+        for (j, req) in core.timesync_requests(t, &sysids) {
             links[j].send(&req).await?;
         }
         report.ticks += 1;
-        let setpoints = match core.tick(t, cfg.first_sysid) {
+        let setpoints = match core.tick(t, &sysids) {
             Ok(s) => Some(s),
             // Withhold the setpoints: the vehicles fall back to their own failsafe.
             Err(CoreError::NonFinite(_)) => {

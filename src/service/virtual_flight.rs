@@ -82,6 +82,7 @@ pub fn fly_virtual(
     let mut first_offboard = vec![None; n_q];
     let steps = (cfg.seconds / cfg.plant_dt).round() as usize;
     let mut inbox: Vec<(usize, Vec<u8>)> = Vec::new();
+    let sysids: Vec<u8> = (0..n_q).map(|j| cfg.first_sysid.wrapping_add(j as u8)).collect();
     let mut tick_costs = Vec::with_capacity(steps / cfg.tick_every.max(1));
     let (mut frames_handled, mut withheld) = (0, 0);
     for k in 0..steps {
@@ -103,13 +104,13 @@ pub fn fly_virtual(
             first_offboard[j] = first_offboard[j].or(sessions[j].offboard_at());
             core.ingest(j, &telemetry, t);
         }
-        let setpoints = match core.tick(t, cfg.first_sysid) {
+        let setpoints = match core.tick(t, &sysids) {
             Ok(s) => Some(s.iter().map(|m| to_frame(gcs, m)).collect::<Vec<_>>()),
             Err(CoreError::NonFinite(_)) => None,
             Err(e) => return Err(e),
         };
         tick_costs.push(start.elapsed());
-        for (j, req) in core.timesync_requests(t, cfg.first_sysid) {
+        for (j, req) in core.timesync_requests(t, &sysids) {
             if let Ok((_, msg)) = from_frame(&to_frame(gcs, &req)) {
                 fleet.receive(j, (GCS_SYSID, GCS_COMPID), &msg);
             }
