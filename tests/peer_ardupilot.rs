@@ -45,7 +45,9 @@ fn serve_puts_ardupilot_vehicles_in_guided_nogps_and_streams_setpoints() {
         assert!(v["setpoints"].as_u64().unwrap() > 100 && v["unit_q"].as_bool().unwrap(), "{v}");
         assert_eq!(v["masks"], serde_json::json!([7]), "attitude + thrust, rates ignored");
         let range: Vec<f64> = v["thrust_range"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
-        assert!(range[0] > 0.0 && range[1] < 1.0, "normalised thrust {range:?}");
+        // Normalised thrust (the fake vehicles hold still whatever is commanded, so the
+        // service's estimate drifts and its commands may reach the limits, never beyond).
+        assert!(range[0] >= 0.0 && range[1] <= 1.0 && range[1] > 0.0, "normalised thrust {range:?}");
     }
     assert!(stdout.contains("GUIDED_NOGPS"), "serve reports the mode it read back: {stdout}");
 }

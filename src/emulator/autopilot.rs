@@ -9,7 +9,6 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
-use crate::control::baseline::attitude_moment;
 use crate::estimate::AttitudeServo;
 use crate::flatness::attitude_from_thrust;
 use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
@@ -414,7 +413,7 @@ impl Autopilot {
         }
         let a = self.airframe;
         let j_mean = a.J.trace() / 3.0;
-        let (k_R, k_W) = a.attitude.gains(&a.J);
+        let (_, k_W) = a.attitude.gains(&a.J);
         let limit = MOMENT_LIMIT_PER_INERTIA * j_mean;
         let saturate = |M: Vector3<f64>| M.map(|m| m.clamp(-limit, limit));
         let (R_c, f) = match (self.mode, self.setpoint) {
@@ -445,7 +444,7 @@ impl Autopilot {
                 (R, F.dot(&(state.R * Vector3::z())).clamp(0.0, a.max_thrust))
             }
         };
-        let M = attitude_moment(&state.R, &state.Omega, &R_c, &Vector3::zeros(), &Vector3::zeros(), &a.J, k_R, k_W);
+        let M = a.attitude.moment(&a.J, &state.R, &state.Omega, &R_c);
         let f = f.clamp(0.0, a.max_thrust);
         self.applied = Some((R_c, f / a.max_thrust));
         (f, saturate(M))

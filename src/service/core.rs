@@ -43,9 +43,12 @@ pub const MAX_LEAD: f64 = 0.1;
 /// 2 and 5: one reset during the first second, NIS ≈ 1 after.
 pub const BODY_PROCESS_NOISE: f64 = 2.0;
 
-/// Weight on δx_0 and δv_0 in the service's cascade. The paper's 0.5 (with R = 5) leaves
-/// a position loop with a ~2.5 s time constant: from the 1.5 m the vehicles' own hold
-/// drifts before OFFBOARD, 0.24 m remained at 10 s. 25 (50×) brings it to 8 mm.
+/// Weight on the first six error coordinates, δx_0 and ξ_1, in the service's cascade (the
+/// paper's weights put 0.5 there, 0.75 elsewhere; the error state is ordered [δx_0, ξ, δv_0,
+/// δω]). The paper's 0.5 (with R = 5) leaves a position loop with a ~2.5 s time constant:
+/// from the 1.5 m the vehicles' own hold drifts before OFFBOARD, 0.24 m remained at 10 s; 25
+/// brings it to 8 mm. (Weighting δx_0 and δv_0 instead, or δx_0 alone, measured no better:
+/// 1 and 2 of 16 seeded flights outside 2 cm.)
 pub const POSITION_WEIGHT: f64 = 25.0;
 
 /// The cascade's weight on each thrust-vector component (as tested in tests/cascade.rs).
