@@ -25,6 +25,7 @@
 //! The core (`math` .. `scenario`) performs no I/O and reads no clock: time is an argument.
 
 /// Benchmarks (an edge: reads the clock).
+pub mod api;
 pub mod bench;
 pub mod config;
 pub mod control;

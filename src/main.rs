@@ -78,6 +78,9 @@ enum Command {
         /// instead of the PX4 SITL ports; see configs/px4-fleet.example.toml.
         #[arg(long)]
         vehicles: Option<PathBuf>,
+        /// Serve the REST API here (e.g. 127.0.0.1:8080; port 0 picks a free one).
+        #[arg(long)]
+        api: Option<std::net::SocketAddr>,
         /// Control rate [Hz].
         #[arg(long, default_value_t = skyhose::service::serve::DEFAULT_RATE)]
         rate: f64,
@@ -154,10 +157,10 @@ fn main() -> ExitCode {
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
-        Command::Serve { fleet: f, emulate, profile, rate, vehicles } => {
+        Command::Serve { fleet: f, emulate, profile, rate, vehicles, api } => {
             let fleet =
                 cli::serve::Fleet { gcs_port_base: f.gcs_port_base, sysid_base: f.sysid_base, vehicles, profile };
-            cli::serve::run(&f.scenario, f.duration, fleet, emulate, rate)
+            cli::serve::run(&f.scenario, f.duration, fleet, emulate, rate, api)
         }
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),

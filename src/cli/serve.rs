@@ -23,7 +23,14 @@ pub struct Fleet {
 }
 
 /// Runs `serve` until `duration` or Ctrl-C.
-pub fn run(path: &Path, duration: Option<f64>, fleet: Fleet, emulate: bool, rate: f64) -> Result<()> {
+pub fn run(
+    path: &Path,
+    duration: Option<f64>,
+    fleet: Fleet,
+    emulate: bool,
+    rate: f64,
+    api: Option<SocketAddr>,
+) -> Result<()> {
     let sc = Scenario::load(path)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -60,10 +67,24 @@ pub fn run(path: &Path, duration: Option<f64>, fleet: Fleet, emulate: bool, rate
         println!("vehicle {j}: expecting sysid {} on udp {}", v.sysid, v.listen);
     }
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
-    let cfg = ServeConfig { vehicles, duration, rate, profile };
+    let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::service::status::Status::default());
+    let status = api.map(|_| std::sync::Arc::new(status_tx));
+    let cfg = ServeConfig { vehicles, duration, rate, profile, status };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let (api_stop_tx, api_stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let api_task = match api {
+            Some(addr) => {
+                let (listener, bound) =
+                    skyhose::api::bind(addr).await.with_context(|| format!("--api {addr}: cannot listen"))?;
+                println!("API on http://{bound}/api/v1/status");
+                Some(tokio::spawn(skyhose::api::run(listener, status_rx, async {
+                    let _ = api_stop_rx.await;
+                })))
+            }
+            None => None,
+        };
         let emulator = emulate.then(|| {
             let fleet =
                 EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, skyhose::control::DEFAULT_THRUST_FACTOR);
@@ -77,6 +98,10 @@ pub fn run(path: &Path, duration: Option<f64>, fleet: Fleet, emulate: bool, rate
         };
         let report = serve(&sc, cfg, ctrl_c).await;
         let _ = stop_tx.send(());
+        let _ = api_stop_tx.send(());
+        if let Some(t) = api_task {
+            let _ = t.await;
+        }
         if let Some(handle) = emulator {
             if let Ok(Ok((stats, fleet))) = handle.await {
                 let d = sc.trajectory.as_ref().and_then(|t| t.sample(&sc.system, fleet.time()).ok());
@@ -89,7 +114,7 @@ pub fn run(path: &Path, duration: Option<f64>, fleet: Fleet, emulate: bool, rate
                 }
             }
         }
-        report
+        anyhow::Ok(report?)
     })?;
     println!(
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",

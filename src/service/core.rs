@@ -80,6 +80,8 @@ pub fn service_weights(p: &crate::model::SystemParams) -> nalgebra::DVector<f64>
 
 /// Estimator + cascaded controller for one fleet.
 pub struct ControlCore {
+    p: crate::model::SystemParams,
+    trajectory: crate::flatness::FlatTrajectory,
     filter: HoseFilter,
     ctrl: ThrustVectorLqr,
     inputs: Inputs,
@@ -105,6 +107,8 @@ impl ControlCore {
             ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         Ok(Self {
+            p: p.clone(),
+            trajectory: traj.clone(),
             filter: HoseFilter::new(p, service_filter(p, &nominal), 0.0, nominal.state()),
             ctrl,
             inputs: Inputs::zeros(p.n_q()),
@@ -195,6 +199,16 @@ impl ControlCore {
     /// Vehicle `j`'s clock mapping.
     pub fn clock(&self, j: usize) -> Option<&ClockSync> {
         self.clocks.get(j)
+    }
+
+    /// The system flown.
+    pub fn system(&self) -> &crate::model::SystemParams {
+        &self.p
+    }
+
+    /// The desired x_0 at ground time `t`.
+    pub fn desired_x0(&self, t: f64) -> Option<Vector3<f64>> {
+        self.trajectory.sample(&self.p, t).ok().map(|d| d.x[0])
     }
 
     /// The current hose-state estimate's filter.

@@ -5,6 +5,7 @@
 pub mod core;
 pub mod serve;
 pub mod session;
+pub mod status;
 pub mod virtual_flight;
 
 pub use core::{ControlCore, CoreError};

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
 use super::session::Session;
+use super::status::Status;
 use crate::config::Scenario;
 pub use crate::config::vehicles::VehicleEndpoint;
 use crate::link::commands::CommandOutcome;
@@ -27,6 +28,8 @@ pub struct ServeConfig {
     pub rate: f64,
     /// The vehicles' autopilot.
     pub profile: Profile,
+    /// Where to publish the status at every tick (the API reads it), if anywhere.
+    pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<Status>>>,
 }
 
 /// What a serve run did.
@@ -143,6 +146,10 @@ pub async fn serve(
             }
             Err(e) => return Err(e.into()),
         };
+        if let Some(tx) = &cfg.status {
+            let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
+            tx.send_replace(Status::of(t, report.ticks, report.withheld, &core, &sessions, &health));
+        }
         for (j, link) in links.iter_mut().enumerate() {
             match setpoints.as_ref().map(|s| &s[j]) {
                 Some(sp) => {
