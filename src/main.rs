@@ -65,26 +65,7 @@ enum Command {
     },
     /// Fly the scenario's formation: listen for each vehicle's telemetry on UDP, estimate the
     /// hose, stream cascaded-LQR attitude + thrust setpoints, switch the vehicles to OFFBOARD.
-    Serve {
-        #[command(flatten)]
-        fleet: FleetArgs,
-        /// Also run the emulated fleet in-process (no hardware or SITL needed).
-        #[arg(long)]
-        emulate: bool,
-        /// The vehicles' autopilot: px4, or ardupilot (needs GUID_OPTIONS = 8 on the vehicles).
-        #[arg(long, default_value = "px4")]
-        profile: skyhose::link::profile::Profile,
-        /// A vehicles file (`[[vehicle]] listen = "HOST:PORT", sysid = N`, and `profile`)
-        /// instead of the PX4 SITL ports; see configs/px4-fleet.example.toml.
-        #[arg(long)]
-        vehicles: Option<PathBuf>,
-        /// Serve the REST API here (e.g. 127.0.0.1:8080; port 0 picks a free one).
-        #[arg(long)]
-        api: Option<std::net::SocketAddr>,
-        /// Control rate [Hz].
-        #[arg(long, default_value_t = skyhose::service::serve::DEFAULT_RATE)]
-        rate: f64,
-    },
+    Serve(cli::serve::ServeArgs),
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
@@ -157,11 +138,7 @@ fn main() -> ExitCode {
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
-        Command::Serve { fleet: f, emulate, profile, rate, vehicles, api } => {
-            let fleet =
-                cli::serve::Fleet { gcs_port_base: f.gcs_port_base, sysid_base: f.sysid_base, vehicles, profile };
-            cli::serve::run(&f.scenario, f.duration, fleet, emulate, rate, api)
-        }
+        Command::Serve(args) => cli::serve::run(args),
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {

@@ -1,5 +1,6 @@
-//! The REST API over a running `skyhose serve --emulate`: the status document follows the
-//! live fleet (vehicles, modes, the hose estimate); unknown paths are JSON errors.
+//! The REST API over a running `skyhose serve --config configs/default.toml` (the emulated
+//! fleet): the status document follows the live fleet (vehicles, modes, the hose estimate);
+//! unknown paths are JSON errors.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -20,10 +21,11 @@ fn get(addr: &str, path: &str) -> (u16, String) {
 
 #[test]
 fn the_status_document_follows_the_emulated_fleet() {
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenarios/setpoint-2quad.toml");
+    // The shipped default (what `skyhose serve` runs without arguments), on free ports.
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml");
     let base = 40000 + (std::process::id() % 1000) as u16 * 2;
     let mut child = Command::new(env!("CARGO_BIN_EXE_skyhose"))
-        .args(["serve", "--scenario", scenario, "--emulate", "--duration", "6", "--api", "127.0.0.1:0"])
+        .args(["serve", "--config", config, "--duration", "6", "--api", "127.0.0.1:0"])
         .args(["--gcs-port-base", &base.to_string()])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

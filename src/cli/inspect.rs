@@ -166,7 +166,9 @@ pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16
         Some(eq) => eq.state(&sc.system),
         None => sc.initial.clone(),
     };
-    let fleet = Fleet::new(&sc.plant, start, sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
+    let mut fleet = Fleet::new(&sc.plant, start, sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
+    // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
+    fleet.set_sensors(sc.telemetry.clone());
     let n_q = sc.system.n_q();
     let gcs: Vec<std::net::SocketAddr> = (0..n_q)
         .map(|j| {

@@ -5,32 +5,83 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use skyhose::config::Scenario;
+use skyhose::config::service::{DEFAULT_PATH, ServiceConfig};
 use skyhose::config::vehicles::{VehicleEndpoint, VehiclesFile};
 use skyhose::emulator::{Fleet as EmulatedFleet, udp};
 use skyhose::link::profile::Profile;
 use skyhose::service::{ServeConfig, serve};
 
-/// Where the vehicles are: PX4 SITL style ports and sysids, or a vehicles file.
-pub struct Fleet {
-    /// Vehicle j on 127.0.0.1:(this + j).
-    pub gcs_port_base: u16,
-    /// Vehicle j has sysid (this + j).
-    pub sysid_base: u8,
-    /// A vehicles file, instead of the two above.
-    pub vehicles: Option<PathBuf>,
-    /// Their autopilot (a vehicles file's own profile wins).
-    pub profile: Profile,
+/// `skyhose serve`: with no arguments, what configs/default.toml says (the emulated fleet of
+/// the paper's setpoint system and the API on 127.0.0.1:8080); with `--config FILE`, that
+/// file; with only flags (`--scenario` …), those. Flags override the file.
+#[derive(clap::Args, Debug)]
+pub struct ServeArgs {
+    /// The service's configuration file (default: configs/default.toml when no --scenario).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Scenario TOML file (system, formation, trajectory and plant step).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Vehicle j's link is 127.0.0.1:(this + j), the ground side, PX4 SITL style [default: 14540].
+    #[arg(long)]
+    gcs_port_base: Option<u16>,
+    /// System id of vehicle 0 (vehicle j is this + j) [default: 1].
+    #[arg(long)]
+    sysid_base: Option<u8>,
+    /// Also run the emulated fleet in-process (no hardware or SITL needed).
+    #[arg(long)]
+    emulate: bool,
+    /// The vehicles' autopilot: px4, or ardupilot (needs GUID_OPTIONS = 8 on the vehicles).
+    #[arg(long)]
+    profile: Option<Profile>,
+    /// A vehicles file (`[[vehicle]] listen = "HOST:PORT", sysid = N`, and `profile`)
+    /// instead of the PX4 SITL ports; see configs/px4-fleet.example.toml.
+    #[arg(long)]
+    vehicles: Option<PathBuf>,
+    /// Serve the REST API here (e.g. 127.0.0.1:8080; port 0 picks a free one).
+    #[arg(long)]
+    api: Option<SocketAddr>,
+    /// Control rate [Hz] [default: 100].
+    #[arg(long)]
+    rate: Option<f64>,
 }
 
-/// Runs `serve` until `duration` or Ctrl-C.
-pub fn run(
-    path: &Path,
-    duration: Option<f64>,
-    fleet: Fleet,
-    emulate: bool,
-    rate: f64,
-    api: Option<SocketAddr>,
-) -> Result<()> {
+impl ServeArgs {
+    /// The configuration these arguments select.
+    pub fn resolve(self) -> Result<ServiceConfig> {
+        let from_file = |path: &Path| ServiceConfig::load(path).with_context(|| format!("--config {}", path.display()));
+        let mut c = match (&self.config, &self.scenario) {
+            (Some(file), _) => from_file(file)?,
+            (None, Some(s)) => ServiceConfig::for_scenario(s.clone()),
+            (None, None) => from_file(Path::new(DEFAULT_PATH)).context(
+                "no --scenario, and configs/default.toml is not here: run from the repository, or pass --config",
+            )?,
+        };
+        if let Some(s) = self.scenario {
+            c.scenario = s;
+        }
+        c.duration = self.duration.or(c.duration);
+        c.gcs_port_base = self.gcs_port_base.unwrap_or(c.gcs_port_base);
+        c.sysid_base = self.sysid_base.unwrap_or(c.sysid_base);
+        c.emulate |= self.emulate;
+        c.profile = self.profile.unwrap_or(c.profile);
+        if self.vehicles.is_some() {
+            c.vehicles = self.vehicles;
+        }
+        c.api = self.api.or(c.api);
+        c.rate = self.rate.unwrap_or(c.rate);
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// Runs `serve` until its duration or Ctrl-C.
+pub fn run(args: ServeArgs) -> Result<()> {
+    let c = args.resolve()?;
+    let (path, duration, emulate, rate, api) = (&c.scenario, c.duration, c.emulate, c.rate, c.api);
     let sc = Scenario::load(path)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -38,19 +89,19 @@ pub fn run(
         }
     }
     let n_q = sc.system.n_q();
-    let (vehicles, profile) = match &fleet.vehicles {
+    let (vehicles, profile) = match &c.vehicles {
         Some(file) => {
             let f = VehiclesFile::load(file).with_context(|| format!("--vehicles {}", file.display()))?;
             (f.vehicle, f.profile)
         }
         None => {
-            let v = VehicleEndpoint::sitl(n_q, fleet.gcs_port_base, fleet.sysid_base).with_context(|| {
+            let v = VehicleEndpoint::sitl(n_q, c.gcs_port_base, c.sysid_base).with_context(|| {
                 format!(
                     "--gcs-port-base {} / --sysid-base {} for {n_q} vehicles: ports run past 65535 or ids past 255",
-                    fleet.gcs_port_base, fleet.sysid_base
+                    c.gcs_port_base, c.sysid_base
                 )
             })?;
-            (v, fleet.profile)
+            (v, c.profile)
         }
     };
     if vehicles.len() != n_q {
@@ -86,8 +137,10 @@ pub fn run(
             None => None,
         };
         let emulator = emulate.then(|| {
-            let fleet =
+            let mut fleet =
                 EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, skyhose::control::DEFAULT_THRUST_FACTOR);
+            // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
+            fleet.set_sensors(sc.telemetry.clone());
             let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut: None };
             tokio::spawn(udp::run(fleet, emu, async {
                 let _ = stop_rx.await;

@@ -6,6 +6,7 @@
 
 mod control;
 pub mod schema;
+pub mod service;
 mod trajectory;
 pub mod vehicles;
 

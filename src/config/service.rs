@@ -1,0 +1,183 @@
+//! The service's configuration file (what `skyhose serve` runs; `configs/default.toml` when
+//! no arguments are given). Paths in it are relative to the file.
+//!
+//! ```toml
+//! scenario = "scenarios/setpoint-2quad.toml"
+//! [fleet]
+//! emulate = true                  # run the emulated fleet in-process
+//! # vehicles = "px4-fleet.example.toml"   # the real fleet's links instead
+//! gcs_port_base = 14540           # PX4 SITL style links when no vehicles file
+//! sysid_base = 1
+//! profile = "px4"
+//! [control]
+//! rate = 100.0
+//! [api]
+//! listen = "127.0.0.1:8080"
+//! ```
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::ConfigError;
+use crate::link::profile::Profile;
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ServiceFile {
+    scenario: PathBuf,
+    #[serde(default)]
+    fleet: FleetSection,
+    #[serde(default)]
+    control: ControlSection,
+    #[serde(default)]
+    api: Option<ApiSection>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct FleetSection {
+    emulate: bool,
+    vehicles: Option<PathBuf>,
+    gcs_port_base: u16,
+    sysid_base: u8,
+    profile: Profile,
+}
+
+impl Default for FleetSection {
+    fn default() -> Self {
+        Self { emulate: false, vehicles: None, gcs_port_base: 14540, sysid_base: 1, profile: Profile::Px4 }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ControlSection {
+    rate: f64,
+}
+
+impl Default for ControlSection {
+    fn default() -> Self {
+        Self { rate: 100.0 }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ApiSection {
+    listen: SocketAddr,
+}
+
+/// What `serve` runs, resolved (paths absolute or relative to the working directory).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServiceConfig {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Run the emulated fleet in-process.
+    pub emulate: bool,
+    /// A vehicles file, else PX4 SITL style links.
+    pub vehicles: Option<PathBuf>,
+    /// Vehicle j on 127.0.0.1:(this + j) without a vehicles file.
+    pub gcs_port_base: u16,
+    /// Vehicle j has sysid (this + j) without a vehicles file.
+    pub sysid_base: u8,
+    /// The vehicles' autopilot.
+    pub profile: Profile,
+    /// Control rate \[Hz\].
+    pub rate: f64,
+    /// Where the API listens (None: no API).
+    pub api: Option<SocketAddr>,
+    /// Stop after this many seconds (None: until Ctrl-C).
+    pub duration: Option<f64>,
+}
+
+/// The configuration `skyhose serve` runs without arguments.
+pub const DEFAULT_PATH: &str = "configs/default.toml";
+
+impl ServiceConfig {
+    /// Flags only: `scenario`, no emulator, no API, PX4 SITL links, 100 Hz.
+    pub fn for_scenario(scenario: PathBuf) -> Self {
+        let f = FleetSection::default();
+        Self {
+            scenario,
+            emulate: f.emulate,
+            vehicles: None,
+            gcs_port_base: f.gcs_port_base,
+            sysid_base: f.sysid_base,
+            profile: f.profile,
+            rate: ControlSection::default().rate,
+            api: None,
+            duration: None,
+        }
+    }
+
+    /// Reads a service file; its paths are taken relative to its directory.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io { path: path.to_owned(), error })?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        Self::from_toml(&text, dir)
+    }
+
+    /// Parses service TOML whose relative paths start at `dir`.
+    pub fn from_toml(text: &str, dir: &Path) -> Result<Self, ConfigError> {
+        let f: ServiceFile = toml::from_str(text)?;
+        let c = Self {
+            scenario: dir.join(&f.scenario),
+            emulate: f.fleet.emulate,
+            vehicles: f.fleet.vehicles.map(|v| dir.join(v)),
+            gcs_port_base: f.fleet.gcs_port_base,
+            sysid_base: f.fleet.sysid_base,
+            profile: f.fleet.profile,
+            rate: f.control.rate,
+            api: f.api.map(|a| a.listen),
+            duration: None,
+        };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The checks a file and the flags over it must pass.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |field: &str, value: String, reason: &str| ConfigError::Invalid {
+            field: field.into(),
+            value,
+            reason: reason.into(),
+        };
+        if !(self.rate.is_finite() && (1.0..=1000.0).contains(&self.rate)) {
+            return Err(invalid("control.rate", self.rate.to_string(), "must be within 1..=1000 Hz"));
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(invalid("duration", d.to_string(), "must be finite and > 0"));
+            }
+        }
+        if self.emulate && self.profile != Profile::Px4 {
+            return Err(invalid("fleet.profile", format!("{:?}", self.profile), "the emulated vehicles are PX4-like"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_default_parses_and_bad_fields_are_named() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let c = ServiceConfig::load(&dir.join("default.toml")).unwrap();
+        assert!(c.emulate && c.scenario.ends_with("scenarios/setpoint-2quad.toml") && c.scenario.exists());
+        assert_eq!((c.api, c.rate), (Some("127.0.0.1:8080".parse().unwrap()), 100.0));
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrate = 0.0\n", &dir).unwrap_err();
+        assert!(e.to_string().contains("control.rate = 0"), "{e}");
+        let e =
+            ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulate = true\nprofile = \"ardupilot\"\n", &dir);
+        assert!(e.unwrap_err().to_string().contains("fleet.profile"));
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[api]\nlisten = \"everywhere\"\n", &dir);
+        assert!(e.unwrap_err().to_string().contains("listen"));
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);
+        assert!(e.unwrap_err().to_string().contains("emulat"));
+    }
+}
