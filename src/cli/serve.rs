@@ -47,6 +47,9 @@ pub struct ServeArgs {
     /// Control rate [Hz] [default: 100].
     #[arg(long)]
     rate: Option<f64>,
+    /// Write a .tlog of all MAVLink traffic here (8-byte big-endian µs + raw frame, both ways).
+    #[arg(long)]
+    tlog: Option<PathBuf>,
 }
 
 impl ServeArgs {
@@ -73,6 +76,9 @@ impl ServeArgs {
         }
         c.api = self.api.or(c.api);
         c.rate = self.rate.unwrap_or(c.rate);
+        if self.tlog.is_some() {
+            c.tlog = self.tlog;
+        }
         c.validate()?;
         Ok(c)
     }
@@ -120,7 +126,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
     let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::service::status::Status::default());
     let status = api.map(|_| std::sync::Arc::new(status_tx));
-    let cfg = ServeConfig { vehicles, duration, rate, profile, status };
+    let cfg = ServeConfig { vehicles, duration, rate, profile, status, tlog: c.tlog.clone() };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -173,6 +179,9 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
         report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
+    if let Some(path) = &c.tlog {
+        println!("tlog: {} frames in {}", report.tlog_records, path.display());
+    }
     for (j, (mode, armed)) in report.modes.iter().enumerate() {
         let acked = report.commands[j].len();
         println!(

@@ -13,6 +13,8 @@
 //! rate = 100.0
 //! [api]
 //! listen = "127.0.0.1:8080"
+//! [logs]
+//! tlog = "flight.tlog"            # all MAVLink traffic, readable by pymavlink
 //! ```
 
 use std::net::SocketAddr;
@@ -34,6 +36,14 @@ struct ServiceFile {
     control: ControlSection,
     #[serde(default)]
     api: Option<ApiSection>,
+    #[serde(default)]
+    logs: LogsSection,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct LogsSection {
+    tlog: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -91,6 +101,8 @@ pub struct ServiceConfig {
     pub api: Option<SocketAddr>,
     /// Stop after this many seconds (None: until Ctrl-C).
     pub duration: Option<f64>,
+    /// Where to write the `.tlog` of all MAVLink traffic (None: none).
+    pub tlog: Option<PathBuf>,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -110,6 +122,7 @@ impl ServiceConfig {
             rate: ControlSection::default().rate,
             api: None,
             duration: None,
+            tlog: None,
         }
     }
 
@@ -133,6 +146,7 @@ impl ServiceConfig {
             rate: f.control.rate,
             api: f.api.map(|a| a.listen),
             duration: None,
+            tlog: f.logs.tlog.map(|t| dir.join(t)),
         };
         c.validate()?;
         Ok(c)

@@ -40,6 +40,8 @@ pub struct GcsLink {
     sequence: u8,
     /// Health of the link.
     pub health: LinkHealth,
+    /// Raw frames in both directions, with their Unix time \[µs\], when tapped (for a tlog).
+    tap: Option<Vec<(u64, Vec<u8>)>>,
 }
 
 impl GcsLink {
@@ -51,7 +53,18 @@ impl GcsLink {
             expected_sysid,
             sequence: 0,
             health: LinkHealth::default(),
+            tap: None,
         })
+    }
+
+    /// Keeps every raw frame sent and received (drained by [`Self::take_tapped`]).
+    pub fn tap(&mut self) {
+        self.tap.get_or_insert_with(Vec::new);
+    }
+
+    /// The raw frames (datagrams) since the last call, in order, with their Unix time \[µs\].
+    pub fn take_tapped(&mut self) -> Vec<(u64, Vec<u8>)> {
+        self.tap.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// The local address.
@@ -69,7 +82,11 @@ impl GcsLink {
         let Some(to) = self.vehicle else { return Ok(false) };
         let header = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: self.sequence };
         self.sequence = self.sequence.wrapping_add(1);
-        self.socket.send_to(&to_frame(header, msg), to).await?;
+        let frame = to_frame(header, msg);
+        self.socket.send_to(&frame, to).await?;
+        if let Some(tap) = &mut self.tap {
+            tap.push((super::tlog::unix_us(), frame));
+        }
         Ok(true)
     }
 
@@ -79,6 +96,9 @@ impl GcsLink {
         let mut out = Vec::new();
         let mut buf = [0u8; MAX_DATAGRAM];
         while let Ok((len, from)) = self.socket.try_recv_from(&mut buf) {
+            if let Some(tap) = &mut self.tap {
+                tap.push((super::tlog::unix_us(), buf[..len].to_vec()));
+            }
             let mut reader = MavlinkReader::new(&buf[..len]);
             let mut any = false;
             while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {

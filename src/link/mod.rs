@@ -9,4 +9,5 @@ pub mod gcs;
 pub mod health;
 pub mod profile;
 pub mod timesync;
+pub mod tlog;
 pub mod vehicle_messages;

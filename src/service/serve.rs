@@ -28,6 +28,8 @@ pub struct ServeConfig {
     pub rate: f64,
     /// The vehicles' autopilot.
     pub profile: Profile,
+    /// Where to write a `.tlog` of all MAVLink traffic, if anywhere.
+    pub tlog: Option<std::path::PathBuf>,
     /// Where to publish the status at every tick (the API reads it), if anywhere.
     pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<Status>>>,
 }
@@ -54,6 +56,18 @@ pub struct ServeReport {
     pub commands: Vec<Vec<(f64, mavlink::dialects::common::MavCmd, CommandOutcome)>>,
     /// Per vehicle at the end: mode name and armed state, per its heartbeats.
     pub modes: Vec<(Option<String>, Option<bool>)>,
+    /// Frames written to the tlog.
+    pub tlog_records: u64,
+}
+
+/// Moves every link's tapped frames into the tlog, in time order.
+fn write_tapped(w: &mut crate::link::tlog::TlogWriter, links: &mut [GcsLink]) -> std::io::Result<()> {
+    let mut frames: Vec<(u64, Vec<u8>)> = links.iter_mut().flat_map(GcsLink::take_tapped).collect();
+    frames.sort_by_key(|(t, _)| *t);
+    for (t, f) in frames {
+        w.record(t, &f)?;
+    }
+    Ok(())
 }
 
 /// Why serve stopped early.
@@ -98,6 +112,15 @@ pub async fn serve(
         links.push(GcsLink::bind(v.listen, v.sysid).await?);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
+    let mut tlog = match &cfg.tlog {
+        Some(path) => {
+            for l in &mut links {
+                l.tap();
+            }
+            Some(crate::link::tlog::TlogWriter::create(path)?)
+        }
+        None => None,
+    };
     let mut sessions: Vec<Session> = sysids.iter().map(|&s| Session::new(cfg.profile, s, true)).collect();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
@@ -146,6 +169,9 @@ pub async fn serve(
             }
             Err(e) => return Err(e.into()),
         };
+        if let Some(w) = &mut tlog {
+            write_tapped(w, &mut links)?;
+        }
         if let Some(tx) = &cfg.status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             tx.send_replace(Status::of(t, report.ticks, report.withheld, &core, &sessions, &health));
@@ -164,6 +190,11 @@ pub async fn serve(
                 link.send(&msg).await?;
             }
         }
+    }
+    if let Some(w) = &mut tlog {
+        write_tapped(w, &mut links)?;
+        w.flush()?;
+        report.tlog_records = w.records();
     }
     report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
     report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();
