@@ -35,6 +35,7 @@ pub mod export;
 pub mod flatness;
 pub mod linearize;
 pub mod link;
+pub mod logfile;
 pub mod math;
 pub mod model;
 pub mod plot;

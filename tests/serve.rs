@@ -24,8 +24,15 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
     fleet.set_sensors(TelemetryConfig::default());
     let emu_cfg = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut };
     let vehicles = listen.iter().enumerate().map(|(j, &a)| VehicleEndpoint { listen: a, sysid: 1 + j as u8 }).collect();
-    let serve_cfg =
-        ServeConfig { vehicles, duration: Some(seconds), rate, profile: Default::default(), status: None, tlog: None };
+    let serve_cfg = ServeConfig {
+        vehicles,
+        duration: Some(seconds),
+        rate,
+        profile: Default::default(),
+        status: None,
+        tlog: None,
+        journal: None,
+    };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let (report, (stats, fleet)) = rt.block_on(async {
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();

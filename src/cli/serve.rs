@@ -50,6 +50,10 @@ pub struct ServeArgs {
     /// Write a .tlog of all MAVLink traffic here (8-byte big-endian µs + raw frame, both ways).
     #[arg(long)]
     tlog: Option<PathBuf>,
+    /// Write the structured journal here (JSON lines: each tick's estimate, desired state and
+    /// commands; events).
+    #[arg(long)]
+    journal: Option<PathBuf>,
 }
 
 impl ServeArgs {
@@ -78,6 +82,9 @@ impl ServeArgs {
         c.rate = self.rate.unwrap_or(c.rate);
         if self.tlog.is_some() {
             c.tlog = self.tlog;
+        }
+        if self.journal.is_some() {
+            c.journal = self.journal;
         }
         c.validate()?;
         Ok(c)
@@ -126,7 +133,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
     let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::service::status::Status::default());
     let status = api.map(|_| std::sync::Arc::new(status_tx));
-    let cfg = ServeConfig { vehicles, duration, rate, profile, status, tlog: c.tlog.clone() };
+    let cfg =
+        ServeConfig { vehicles, duration, rate, profile, status, tlog: c.tlog.clone(), journal: c.journal.clone() };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -181,6 +189,9 @@ pub fn run(args: ServeArgs) -> Result<()> {
     );
     if let Some(path) = &c.tlog {
         println!("tlog: {} frames in {}", report.tlog_records, path.display());
+    }
+    if let Some(path) = &c.journal {
+        println!("journal: {} lines in {}", report.journal_lines, path.display());
     }
     for (j, (mode, armed)) in report.modes.iter().enumerate() {
         let acked = report.commands[j].len();

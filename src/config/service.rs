@@ -15,6 +15,7 @@
 //! listen = "127.0.0.1:8080"
 //! [logs]
 //! tlog = "flight.tlog"            # all MAVLink traffic, readable by pymavlink
+//! journal = "flight.jsonl"        # estimates, desired states, commands, events
 //! ```
 
 use std::net::SocketAddr;
@@ -44,6 +45,7 @@ struct ServiceFile {
 #[serde(deny_unknown_fields, default)]
 struct LogsSection {
     tlog: Option<PathBuf>,
+    journal: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -103,6 +105,8 @@ pub struct ServiceConfig {
     pub duration: Option<f64>,
     /// Where to write the `.tlog` of all MAVLink traffic (None: none).
     pub tlog: Option<PathBuf>,
+    /// Where to write the structured journal, JSON lines (None: none).
+    pub journal: Option<PathBuf>,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -123,6 +127,7 @@ impl ServiceConfig {
             api: None,
             duration: None,
             tlog: None,
+            journal: None,
         }
     }
 
@@ -147,6 +152,7 @@ impl ServiceConfig {
             api: f.api.map(|a| a.listen),
             duration: None,
             tlog: f.logs.tlog.map(|t| dir.join(t)),
+            journal: f.logs.journal.map(|t| dir.join(t)),
         };
         c.validate()?;
         Ok(c)

@@ -6,6 +6,7 @@
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
+use super::journal::{CommandEntry, Entry, EventTracker, Journal};
 use super::session::Session;
 use super::status::Status;
 use crate::config::Scenario;
@@ -28,6 +29,8 @@ pub struct ServeConfig {
     pub rate: f64,
     /// The vehicles' autopilot.
     pub profile: Profile,
+    /// Where to write the structured journal (JSON lines), if anywhere.
+    pub journal: Option<std::path::PathBuf>,
     /// Where to write a `.tlog` of all MAVLink traffic, if anywhere.
     pub tlog: Option<std::path::PathBuf>,
     /// Where to publish the status at every tick (the API reads it), if anywhere.
@@ -58,6 +61,8 @@ pub struct ServeReport {
     pub modes: Vec<(Option<String>, Option<bool>)>,
     /// Frames written to the tlog.
     pub tlog_records: u64,
+    /// Lines written to the journal.
+    pub journal_lines: u64,
 }
 
 /// Moves every link's tapped frames into the tlog, in time order.
@@ -121,6 +126,8 @@ pub async fn serve(
         }
         None => None,
     };
+    let mut journal = cfg.journal.as_deref().map(Journal::create).transpose()?;
+    let mut events = EventTracker::default();
     let mut sessions: Vec<Session> = sysids.iter().map(|&s| Session::new(cfg.profile, s, true)).collect();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
@@ -172,6 +179,16 @@ pub async fn serve(
         if let Some(w) = &mut tlog {
             write_tapped(w, &mut links)?;
         }
+        if let Some(j) = &mut journal {
+            let resets = core.filter().health(t).resets;
+            for e in events.events(t, &sessions, &report.link_lost, resets) {
+                j.write(&e)?;
+            }
+            let x0 = core.filter().belief().x.x0;
+            let commands = setpoints.iter().flatten().filter_map(CommandEntry::of).collect();
+            let x0_desired = core.desired_x0(t).map(|d| [d.x, d.y, d.z]);
+            j.write(&Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands })?;
+        }
         if let Some(tx) = &cfg.status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             tx.send_replace(Status::of(t, report.ticks, report.withheld, &core, &sessions, &health));
@@ -195,6 +212,10 @@ pub async fn serve(
         write_tapped(w, &mut links)?;
         w.flush()?;
         report.tlog_records = w.records();
+    }
+    if let Some(j) = &mut journal {
+        j.flush()?;
+        report.journal_lines = j.lines();
     }
     report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
     report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();

@@ -1,21 +1,25 @@
-//! `skyhose serve --tlog FILE` writes all MAVLink traffic as a .tlog that pymavlink reads:
-//! both directions, every vehicle, monotonic Unix timestamps.
+//! Flight logs of a serve run: `--tlog FILE`, all MAVLink traffic as a .tlog that pymavlink
+//! reads (both directions, every vehicle, monotonic Unix timestamps), and `--journal FILE`,
+//! the structured log (each tick's estimate, desired state and commands; the events).
 
 mod common;
 
 use std::process::Command;
 
 #[test]
-fn pymavlink_reads_the_tlog_of_a_serve_run() {
+fn a_serve_run_leaves_a_tlog_pymavlink_reads_and_a_journal_of_ticks_and_events() {
     let Some(py) = common::python() else { return };
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenarios/setpoint-2quad.toml");
     let base = 42000 + (std::process::id() % 1000) as u16 * 2;
     let tlog = std::env::temp_dir().join(format!("skyhose-{}.tlog", std::process::id()));
+    let journal = std::env::temp_dir().join(format!("skyhose-{}.jsonl", std::process::id()));
     let start = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
     let out = Command::new(env!("CARGO_BIN_EXE_skyhose"))
         .args(["serve", "--scenario", scenario, "--emulate", "--duration", "3", "--gcs-port-base", &base.to_string()])
         .arg("--tlog")
         .arg(&tlog)
+        .arg("--journal")
+        .arg(&journal)
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&out.stdout);
@@ -39,4 +43,24 @@ fn pymavlink_reads_the_tlog_of_a_serve_run() {
     let first = doc["first"].as_f64().unwrap();
     assert!((first - start).abs() < 5.0, "Unix time: {first} vs {start}");
     assert!(said.contains("tlog: ") && said.contains(" frames in "), "{said}");
+    // The journal: one JSON object per line, ticks in time order, the handshake's events.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let _ = std::fs::remove_file(&journal);
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let ticks: Vec<&serde_json::Value> = lines.iter().filter(|l| l["kind"] == "tick").collect();
+    let events: Vec<&serde_json::Value> = lines.iter().filter(|l| l["kind"] == "event").collect();
+    eprintln!(
+        "journal: {} ticks, events {:?}",
+        ticks.len(),
+        events.iter().map(|e| format!("{}:{}", e["event"], e["vehicle"])).collect::<Vec<_>>()
+    );
+    assert!(ticks.len() > 250, "100 Hz for ~3 s");
+    assert!(ticks.windows(2).all(|w| w[1]["t"].as_f64() > w[0]["t"].as_f64()));
+    let last = ticks.last().unwrap();
+    assert_eq!(last["commands"].as_array().unwrap().len(), 2);
+    assert!(last["x0_desired"].is_array() && last["x0"].as_array().unwrap().len() == 3);
+    for j in 0..2u64 {
+        assert!(events.iter().any(|e| e["event"] == "offboard" && e["vehicle"] == j), "vehicle {j} reached OFFBOARD");
+        assert!(events.iter().any(|e| e["event"] == "command" && e["vehicle"] == j), "its mode request's outcome");
+    }
 }
