@@ -72,7 +72,9 @@ fn serve_holds_setpoint_2quad_over_udp_at_50_hz_with_noisy_late_telemetry() {
         report.offboard_at,
         fleet.time()
     );
-    assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Offboard));
+    // The run ends leaving the team holding on its own (acknowledged).
+    assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Hold), "{:?}", report.held);
+    assert_eq!(report.held, vec![true, true]);
     assert!(report.offboard_at.iter().all(|t| t.is_some_and(|t| t < 3.0)), "{:?}", report.offboard_at);
     // 50 Hz for ~19.9 s on a shared machine: at least 80 % of the ticks.
     assert!(report.ticks as f64 > 0.8 * 50.0 * (SECONDS - 0.2), "{}", report.ticks);

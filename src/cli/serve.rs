@@ -195,8 +195,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
     }
     for (j, (mode, armed)) in report.modes.iter().enumerate() {
         let acked = report.commands[j].len();
+        let left =
+            if report.held.get(j).copied().unwrap_or(false) { "holding (acknowledged)" } else { "to its own failsafe" };
         println!(
-            "vehicle {j}: mode {mode:?}, armed {armed:?}, {acked} commands ended; link lost at {:?}",
+            "vehicle {j}: last heartbeat mode {mode:?}, armed {armed:?}; {acked} commands ended; link lost at {:?}; left {left}",
             report.link_lost[j]
         );
     }

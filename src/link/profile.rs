@@ -62,6 +62,24 @@ impl Profile {
         }
     }
 
+    /// DO_SET_MODE asking vehicle `target` to hold where it is on its own (PX4 AUTO.LOITER;
+    /// ArduPilot LOITER), the team's safe state when the ground station stops.
+    pub fn hold_request(self, target: u8) -> COMMAND_LONG_DATA {
+        let (mode, sub) = match self {
+            Profile::Px4 => (4.0, 3.0),
+            Profile::ArduPilot => (5.0, 0.0),
+        };
+        COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            param1: 1.0,
+            param2: mode,
+            param3: sub,
+            target_system: target,
+            target_component: 1,
+            ..Default::default()
+        }
+    }
+
     /// Whether `custom_mode` is the setpoint-taking mode.
     pub fn is_offboard(self, custom_mode: u32) -> bool {
         match self {

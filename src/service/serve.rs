@@ -15,6 +15,9 @@ use crate::link::commands::CommandOutcome;
 use crate::link::gcs::GcsLink;
 use crate::link::profile::Profile;
 
+/// How long the end of a run waits for the vehicles to acknowledge holding \[s\].
+pub const SAFE_STOP: f64 = 1.5;
+
 /// The default control rate \[Hz\].
 pub const DEFAULT_RATE: f64 = 100.0;
 
@@ -63,6 +66,8 @@ pub struct ServeReport {
     pub tlog_records: u64,
     /// Lines written to the journal.
     pub journal_lines: u64,
+    /// Per vehicle: whether it acknowledged the hold it was asked for at the end.
+    pub held: Vec<bool>,
 }
 
 /// Moves every link's tapped frames into the tlog, in time order.
@@ -206,6 +211,37 @@ pub async fn serve(
             for msg in sessions[j].outgoing(t) {
                 link.send(&msg).await?;
             }
+        }
+    }
+    // Leave every vehicle safe before going: each is asked to hold on its own (PX4
+    // AUTO.LOITER), the request retried until acknowledged or SAFE_STOP has passed.
+    let stop_at = start.elapsed().as_secs_f64();
+    for (j, link) in links.iter_mut().enumerate() {
+        let hold = sessions[j].request_hold(stop_at);
+        link.send(&hold).await?;
+    }
+    while start.elapsed().as_secs_f64() - stop_at < SAFE_STOP && !sessions.iter().all(Session::hold_accepted) {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        let t = start.elapsed().as_secs_f64();
+        for (j, link) in links.iter_mut().enumerate() {
+            for (msg, tel) in link.poll(t) {
+                sessions[j].heard(t, &msg, &tel);
+            }
+            for msg in sessions[j].outgoing(t) {
+                link.send(&msg).await?;
+            }
+        }
+    }
+    report.held = sessions.iter().map(Session::hold_accepted).collect();
+    for (j, held) in report.held.iter().enumerate() {
+        if !held {
+            tracing::warn!(vehicle = j, "did not acknowledge the hold request: its own failsafe takes over");
+        }
+    }
+    if let Some(j) = &mut journal {
+        let t = start.elapsed().as_secs_f64();
+        for e in events.events(t, &sessions, &report.link_lost, core.filter().health(t).resets) {
+            j.write(&e)?;
         }
     }
     if let Some(w) = &mut tlog {

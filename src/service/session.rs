@@ -33,6 +33,8 @@ pub struct Session {
     last_arm_request: Option<f64>,
     offboard_at: Option<f64>,
     outcomes: Vec<(f64, MavCmd, CommandOutcome)>,
+    /// Since when the vehicle has been asked to hold (the session is ending).
+    holding_since: Option<f64>,
 }
 
 impl Session {
@@ -51,6 +53,7 @@ impl Session {
             last_arm_request: None,
             offboard_at: None,
             outcomes: Vec::new(),
+            holding_since: None,
         }
     }
 
@@ -96,7 +99,7 @@ impl Session {
             tracing::warn!(sysid = self.sysid, ?command, "no COMMAND_ACK after retries");
             self.outcomes.push((t, command, outcome));
         }
-        let Some(since) = self.streaming_since else { return out };
+        let Some(since) = self.streaming_since.filter(|_| self.holding_since.is_none()) else { return out };
         if t - since < PREROLL {
             return out;
         }
@@ -124,6 +127,24 @@ impl Session {
             out.push(self.tracker.send(t, arm));
         }
         out
+    }
+
+    /// Asks the vehicle to hold on its own (the handshake stops: no more mode or arm
+    /// requests); returns the request to send. Its outcome lands in [`Self::outcomes`].
+    pub fn request_hold(&mut self, t: f64) -> MavMessage {
+        self.streaming_since = None;
+        self.holding_since = Some(t);
+        self.tracker.send(t, self.profile.hold_request(self.sysid))
+    }
+
+    /// Whether the vehicle accepted the hold request.
+    pub fn hold_accepted(&self) -> bool {
+        let Some(since) = self.holding_since else { return false };
+        self.outcomes.iter().any(|(t, c, o)| {
+            *t >= since
+                && *c == MavCmd::MAV_CMD_DO_SET_MODE
+                && *o == CommandOutcome::Acked(mavlink::dialects::common::MavResult::MAV_RESULT_ACCEPTED)
+        })
     }
 
     /// Since when its heartbeat has shown the setpoint-taking mode.
