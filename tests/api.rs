@@ -46,6 +46,7 @@ fn the_status_document_follows_the_emulated_fleet() {
     let doc: serde_json::Value = serde_json::from_str(&body).unwrap();
     eprintln!("status at {} s: {}", doc["t"], &body[..body.len().min(600)]);
     assert!(doc["t"].as_f64().unwrap() > 3.0 && doc["ticks"].as_u64().unwrap() > 250);
+    assert!(doc["deadline_misses"].is_u64(), "deadline misses are exposed");
     let vehicles = doc["vehicles"].as_array().unwrap();
     assert_eq!(vehicles.len(), 2);
     for (j, v) in vehicles.iter().enumerate() {

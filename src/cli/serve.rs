@@ -187,6 +187,13 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
         report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
+    println!(
+        "control deadline: {} of {} ticks missed their {:.1} ms period; longest {:.3} ms",
+        report.deadline_misses,
+        report.ticks,
+        1e3 / rate,
+        report.longest_tick.as_secs_f64() * 1e3
+    );
     if let Some(path) = &c.tlog {
         println!("tlog: {} frames in {}", report.tlog_records, path.display());
     }

@@ -68,6 +68,10 @@ pub struct ServeReport {
     pub journal_lines: u64,
     /// Per vehicle: whether it acknowledged the hold it was asked for at the end.
     pub held: Vec<bool>,
+    /// Ticks that finished after their period, or were skipped.
+    pub deadline_misses: usize,
+    /// The longest tick, from its scheduled start to its end.
+    pub longest_tick: Duration,
 }
 
 /// Moves every link's tapped frames into the tlog, in time order.
@@ -142,10 +146,18 @@ pub async fn serve(
     let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.rate));
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     tokio::pin!(shutdown);
+    let period = Duration::from_secs_f64(1.0 / cfg.rate);
+    let mut last_deadline: Option<tokio::time::Instant> = None;
     loop {
-        tokio::select! {
+        let scheduled = tokio::select! {
             _ = &mut shutdown => break,
-            _ = interval.tick() => {}
+            at = interval.tick() => at,
+        };
+        // The previous tick's work must have ended before this one was due.
+        if let Some(deadline) = last_deadline.take() {
+            if scheduled > deadline + period / 2 {
+                report.deadline_misses += 1; // a whole tick was skipped
+            }
         }
         let t = start.elapsed().as_secs_f64();
         if cfg.duration.is_some_and(|d| t >= d) {
@@ -196,7 +208,9 @@ pub async fn serve(
         }
         if let Some(tx) = &cfg.status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
-            tx.send_replace(Status::of(t, report.ticks, report.withheld, &core, &sessions, &health));
+            let mut st = Status::of(t, report.ticks, report.withheld, &core, &sessions, &health);
+            st.deadline_misses = report.deadline_misses;
+            tx.send_replace(st);
         }
         for (j, link) in links.iter_mut().enumerate() {
             match setpoints.as_ref().map(|s| &s[j]) {
@@ -212,6 +226,14 @@ pub async fn serve(
                 link.send(&msg).await?;
             }
         }
+        let done = tokio::time::Instant::now();
+        let work = done.saturating_duration_since(scheduled);
+        report.longest_tick = report.longest_tick.max(work);
+        if work > period {
+            report.deadline_misses += 1;
+            tracing::debug!(t, ms = work.as_secs_f64() * 1e3, "control tick overran its period");
+        }
+        last_deadline = Some(scheduled + period);
     }
     // Leave every vehicle safe before going: each is asked to hold on its own (PX4
     // AUTO.LOITER), the request retried until acknowledged or SAFE_STOP has passed.

@@ -58,6 +58,8 @@ pub struct Status {
     pub ticks: usize,
     /// Ticks whose commands were withheld (not finite).
     pub withheld: usize,
+    /// Control ticks that overran their period or were skipped.
+    pub deadline_misses: usize,
     /// Per vehicle.
     pub vehicles: Vec<VehicleStatus>,
     /// The estimate (None before the first tick).
@@ -109,6 +111,6 @@ impl Status {
             rejected: health.rejected,
             mean_nis: health.mean_nis,
         };
-        Status { t, ticks, withheld, vehicles, estimate: Some(estimate) }
+        Status { t, ticks, withheld, deadline_misses: 0, vehicles, estimate: Some(estimate) }
     }
 }
