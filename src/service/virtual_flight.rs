@@ -77,6 +77,9 @@ pub fn fly_virtual(
         fleet.set_attitude_servo(servo);
     }
     let gcs = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: 0 };
+    // Vehicle j's frames: sysid first_sysid + j, component 1 (the autopilot).
+    let vehicle =
+        |j: usize| MavHeader { system_id: u32::from(cfg.first_sysid) + j as u32, component_id: 1, sequence: 0 };
     let mut sessions: Vec<Session> =
         (0..n_q).map(|j| Session::new(Profile::Px4, cfg.first_sysid.wrapping_add(j as u8), true)).collect();
     let mut first_offboard = vec![None; n_q];
@@ -88,8 +91,7 @@ pub fn fly_virtual(
     for k in 0..steps {
         let t = k as f64 * cfg.plant_dt;
         for (j, msg) in fleet.telemetry() {
-            let header = MavHeader { system_id: u32::from(cfg.first_sysid) + j as u32, component_id: 1, sequence: 0 };
-            inbox.push((j, to_frame(header, &msg)));
+            inbox.push((j, to_frame(vehicle(j), &msg)));
         }
         if k % cfg.tick_every.max(1) != 0 {
             fleet.step(cfg.plant_dt);
@@ -127,17 +129,7 @@ pub fn fly_virtual(
             }
             for msg in session.outgoing(t) {
                 for reply in fleet.receive(j, (GCS_SYSID, GCS_COMPID), &msg) {
-                    inbox.push((
-                        j,
-                        to_frame(
-                            MavHeader {
-                                system_id: u32::from(cfg.first_sysid) + j as u32,
-                                component_id: 1,
-                                sequence: 0,
-                            },
-                            &reply,
-                        ),
-                    ));
+                    inbox.push((j, to_frame(vehicle(j), &reply)));
                 }
             }
         }
