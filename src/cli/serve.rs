@@ -95,12 +95,8 @@ impl ServeArgs {
 pub fn run(args: ServeArgs) -> Result<()> {
     let c = args.resolve()?;
     let (path, duration, emulate, rate, api) = (&c.scenario, c.duration, c.emulate, c.rate, c.api);
+    // (`resolve` validated the duration and the rate.)
     let sc = Scenario::load(path)?;
-    if let Some(d) = duration {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--duration {d}: must be finite and > 0");
-        }
-    }
     let n_q = sc.system.n_q();
     let (vehicles, profile) = match &c.vehicles {
         Some(file) => {
