@@ -12,7 +12,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
 
-use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant};
+use super::riccati::{RiccatiStatus, solve_time_invariant};
 use crate::flatness::{Desired, FlatSample, FlatTrajectory, attitude_from_thrust};
 use crate::linearize::{Layout, error_state, linearize};
 use crate::math::so3::hat;
@@ -85,7 +85,10 @@ pub const ATTITUDE_LAG: f64 = 0.08;
 pub struct ThrustVectorLqr {
     p: SystemParams,
     desired: Desired,
-    schedule: GainSchedule,
+    /// The gain at the start of the horizon: the converged (steady-state) gain, used at every
+    /// time. (Read at t the schedule would fade to the terminal gain R⁻¹BᵀP_T near the end of
+    /// its horizon; a service flies for longer than any horizon.)
+    K: DMatrix<f64>,
     /// The controller's model of each vehicle's actual thrust vector (the lag state).
     F_model: Vec<Vector3<f64>>,
     last_t: Option<f64>,
@@ -122,7 +125,21 @@ impl ThrustVectorLqr {
         let R = DMatrix::identity(nf, nf) * r;
         let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, 0.1)?;
         let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
-        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, F_model, last_t: None })
+        let K = schedule.gain(0.0);
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), K, F_model, last_t: None })
+    }
+
+    /// Follows `trajectory` from now on, with the same gains: it must keep the design's
+    /// formation shape (the dynamics are invariant under translations of x_0, so the gains
+    /// designed about one setpoint hold about any translate of it, and approximately along
+    /// slow moves).
+    pub fn set_trajectory(&mut self, trajectory: &FlatTrajectory) {
+        self.desired = Desired::new(&self.p, trajectory);
+    }
+
+    /// The desired trajectory followed.
+    pub fn trajectory(&self) -> &FlatTrajectory {
+        self.desired.trajectory()
     }
 
     /// The paper's translational weights (0.5 on δx_0 and ξ_1, 0.75 on the rest).
@@ -147,7 +164,7 @@ impl ThrustVectorLqr {
             let dF = self.F_model[j] - q.thrust_vector;
             e_aug.fixed_rows_mut::<3>(idx.len() + 3 * j).copy_from(&dF);
         }
-        let dF_cmd = self.schedule.gain(t) * e_aug;
+        let dF_cmd = &self.K * e_aug;
         let dt = self.last_t.map_or(0.0, |s| (t - s).max(0.0));
         self.last_t = Some(t);
         Some(

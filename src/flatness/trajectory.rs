@@ -70,6 +70,8 @@ pub enum Signal {
     Piecewise(Vec<Piece>),
     /// A sum.
     Sum(Vec<Signal>),
+    /// A product (a trajectory faded in and out by an envelope).
+    Product(Vec<Signal>),
 }
 
 /// Smoothness of a signal: the number of continuous derivatives (`usize::MAX` = C^∞).
@@ -196,6 +198,9 @@ impl Signal {
                 acc
             }
             Self::Sum(terms) => terms.iter().fold(Jet::constant(0.0, order), |acc, s| &acc + &s.jet(t, order)),
+            Self::Product(factors) => {
+                factors.iter().fold(Jet::constant(1.0, order), |acc, s| &acc * &s.jet(t, order))
+            }
         }
     }
 
@@ -219,7 +224,9 @@ impl Signal {
                 Ok(shape.smoothness())
             }
             Self::Piecewise(pieces) => piecewise_smoothness(pieces).map_err(invalid),
-            Self::Sum(terms) => terms.iter().try_fold(usize::MAX, |m, s| Ok(m.min(s.smoothness(field)?))),
+            Self::Sum(terms) | Self::Product(terms) => {
+                terms.iter().try_fold(usize::MAX, |m, s| Ok(m.min(s.smoothness(field)?)))
+            }
             _ => Err(invalid("every number must be finite".into())),
         }
     }

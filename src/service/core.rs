@@ -81,7 +81,11 @@ pub fn service_weights(p: &crate::model::SystemParams) -> nalgebra::DVector<f64>
 /// Estimator + cascaded controller for one fleet.
 pub struct ControlCore {
     p: crate::model::SystemParams,
+    /// The filter's configuration (kept for re-initialisations).
+    filter_cfg: EkfConfig,
+    /// The reference: the desired trajectory, read at t − `origin` at ground time t.
     trajectory: crate::flatness::FlatTrajectory,
+    origin: f64,
     filter: HoseFilter,
     ctrl: ThrustVectorLqr,
     inputs: Inputs,
@@ -106,10 +110,13 @@ impl ControlCore {
         let ctrl =
             ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
+        let filter_cfg = service_filter(p, &nominal);
         Ok(Self {
             p: p.clone(),
             trajectory: traj.clone(),
-            filter: HoseFilter::new(p, service_filter(p, &nominal), 0.0, nominal.state()),
+            origin: 0.0,
+            filter: HoseFilter::new(p, filter_cfg.clone(), 0.0, nominal.state()),
+            filter_cfg,
             ctrl,
             inputs: Inputs::zeros(p.n_q()),
             max_thrust: p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect(),
@@ -153,7 +160,8 @@ impl ControlCore {
         // The setpoints reach the vehicles half a round trip from now: command for then.
         let lead = self.uplink_delay();
         let x = self.filter.estimate(t + lead).clone();
-        let cmds = self.ctrl.commands(t + lead, &x).ok_or(CoreError::Desired(t + lead))?;
+        let tr = t + lead - self.origin;
+        let cmds = self.ctrl.commands(tr, &x).ok_or(CoreError::Desired(tr))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
             return Err(CoreError::NonFinite(t));
         }
@@ -208,7 +216,41 @@ impl ControlCore {
 
     /// The desired x_0 at ground time `t`.
     pub fn desired_x0(&self, t: f64) -> Option<Vector3<f64>> {
-        self.trajectory.sample(&self.p, t).ok().map(|d| d.x[0])
+        self.desired(t).map(|d| d.x[0])
+    }
+
+    /// The desired state and inputs at ground time `t`.
+    pub fn desired(&self, t: f64) -> Option<crate::flatness::FlatSample> {
+        self.trajectory.sample(&self.p, t - self.origin).ok()
+    }
+
+    /// Follows `trajectory` from now on, read at t − `origin` at ground time t. It must keep
+    /// the scenario's formation shape (see [`ThrustVectorLqr::set_trajectory`]).
+    pub fn set_reference(&mut self, trajectory: crate::flatness::FlatTrajectory, origin: f64) {
+        self.ctrl.set_trajectory(&trajectory);
+        self.trajectory = trajectory;
+        self.origin = origin;
+    }
+
+    /// The reference followed and its origin.
+    pub fn reference(&self) -> (&crate::flatness::FlatTrajectory, f64) {
+        (&self.trajectory, self.origin)
+    }
+
+    /// Starts the filter over at ground time `t` from `state` (after a take-off: the
+    /// quasi-static estimate of the hanging hose).
+    pub fn reset_estimate(&mut self, t: f64, state: crate::model::State) {
+        self.filter = HoseFilter::new(&self.p, self.filter_cfg.clone(), t, state);
+        self.filter.set_commands(t, &self.inputs, &self.setpoints);
+    }
+
+    /// The quasi-static estimate from the filter's current quadrotor positions and
+    /// attitudes (the hanging shape they imply), if one exists.
+    pub fn quasi_static(&self) -> Option<crate::model::State> {
+        let x = &self.filter.belief().x;
+        let pos = x.positions(&self.p);
+        let quads: Vec<Vector3<f64>> = self.p.quads().iter().map(|q| pos[q.index]).collect();
+        crate::estimate::quasi_static::quasi_static(&self.p, &quads, &x.R).ok().filter(|s| s.is_finite())
     }
 
     /// The current hose-state estimate's filter.

@@ -1,0 +1,10 @@
+//! Missions (pure): what a user writes ([`spec`]), compiled to one flat trajectory in mission
+//! time ([`plan`]), checked against the safety limits before it starts ([`validate`]).
+
+pub mod plan;
+pub mod spec;
+pub mod validate;
+
+pub use plan::{MissionError, Plan, Segment, compile};
+pub use spec::{Formation, Mission, Sine, Step, TrackTrajectory};
+pub use validate::{Assessment, formation_x0, validate};

@@ -1,0 +1,134 @@
+//! Checks a compiled mission against the safety limits along its whole flat trajectory
+//! (sampled every [`SAMPLE_DT`] and at every step's end): every desired state reachable by
+//! the flatness map, every hose point and vehicle inside the geofence and above the ground,
+//! thrust within its margin, tilt, separation, and the battery. The first failure is
+//! reported with its step, the quantity, its value and the limit.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::plan::{MissionError, Plan};
+use crate::flatness::Equilibrium;
+use crate::model::SystemParams;
+use crate::safety::Limits;
+
+/// Sampling step of the validation \[s\].
+pub const SAMPLE_DT: f64 = 0.05;
+
+/// Climb and descent speed assumed for take-off and landing time estimates \[m/s\].
+pub const VERTICAL_SPEED: f64 = 0.5;
+
+/// What validation found (the extremes along the flown trajectory).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Assessment {
+    /// Largest tilt of any vehicle \[deg\].
+    pub peak_tilt_deg: f64,
+    /// Largest thrust as a fraction of the vehicle's maximum.
+    pub peak_thrust_fraction: f64,
+    /// Smallest distance between vehicles \[m\].
+    pub min_separation: f64,
+    /// Lowest hose point in flight \[m\].
+    pub lowest_point: f64,
+    /// Bounding box of every point: min and max corners \[m\].
+    pub extent: [[f64; 3]; 2],
+    /// Estimated duration, take-off and landing included \[s\].
+    pub duration: f64,
+    /// Estimated battery used (fraction of a full one).
+    pub battery_use: f64,
+}
+
+/// Validates `plan` for system `p` (flying `formation`'s shape) against `limits`, vehicles
+/// giving at most `max_thrust[j]` \[N\], with `battery` (fraction left, the lowest of the
+/// team; None: unknown, taken as full).
+pub fn validate(
+    p: &SystemParams,
+    plan: &Plan,
+    limits: &Limits,
+    max_thrust: &[f64],
+    battery: Option<f64>,
+) -> Result<Assessment, MissionError> {
+    let mut a = Assessment {
+        peak_tilt_deg: 0.0,
+        peak_thrust_fraction: 0.0,
+        min_separation: f64::INFINITY,
+        lowest_point: f64::INFINITY,
+        extent: [[f64::INFINITY; 3], [f64::NEG_INFINITY; 3]],
+        duration: plan.duration,
+        battery_use: 0.0,
+    };
+    let first = plan.segments.first().map_or(0, |s| s.step);
+    let mut times: Vec<(f64, usize, &'static str)> = Vec::new();
+    for s in &plan.segments {
+        let n = ((s.end - s.start) / SAMPLE_DT).ceil().max(1.0) as usize;
+        times.extend((0..=n).map(|k| (s.start + (s.end - s.start) * k as f64 / n as f64, s.step, s.kind)));
+    }
+    if times.is_empty() {
+        times.push((0.0, first, "takeoff"));
+    }
+    let max_tilt = limits.max_tilt_deg.to_radians();
+    for (tau, step, kind) in times {
+        let fail = |field: &str, value: String, reason: String| MissionError::at(step, kind, field, value, &format!("{reason} at τ = {tau:.2} s"));
+        let d = plan
+            .trajectory
+            .sample(p, tau)
+            .map_err(|e| fail("trajectory", "(flat outputs)".into(), format!("not reachable: {e}")))?;
+        for (k, x) in d.x.iter().enumerate() {
+            if !limits.inside(x, 0.0) {
+                return Err(fail("geofence", format!("point {k} at [{:.2}, {:.2}, {:.2}] m", x.x, x.y, x.z), format!("outside {:?} .. {:?}", limits.geofence_min, limits.geofence_max)));
+            }
+            for c in 0..3 {
+                a.extent[0][c] = a.extent[0][c].min(x[c]);
+                a.extent[1][c] = a.extent[1][c].max(x[c]);
+            }
+            a.lowest_point = a.lowest_point.min(x.z);
+        }
+        let lowest = d.x.iter().map(|x| x.z).fold(f64::INFINITY, f64::min);
+        if lowest < limits.ground + limits.ground_clearance {
+            return Err(fail("ground_clearance", format!("lowest hose point {lowest:.2} m"), format!("below the ground ({}) + {} m", limits.ground, limits.ground_clearance)));
+        }
+        for (j, q) in d.quads.iter().enumerate() {
+            let fraction = q.f / max_thrust[j];
+            a.peak_thrust_fraction = a.peak_thrust_fraction.max(fraction);
+            if !(q.f > 0.0 && fraction <= 1.0 - limits.thrust_margin) {
+                return Err(fail("thrust", format!("vehicle {j}: {:.1} N = {:.0} % of its maximum", q.f, 100.0 * fraction), format!("exceeds the {:.0} % allowed", 100.0 * (1.0 - limits.thrust_margin))));
+            }
+            let tilt = (q.R * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+            a.peak_tilt_deg = a.peak_tilt_deg.max(tilt.to_degrees());
+            if tilt > max_tilt {
+                return Err(fail("tilt", format!("vehicle {j}: {:.1}°", tilt.to_degrees()), format!("exceeds {}°", limits.max_tilt_deg)));
+            }
+        }
+        for j in 0..d.quads.len() {
+            for k in j + 1..d.quads.len() {
+                let s = (d.x[d.quads[j].index] - d.x[d.quads[k].index]).norm();
+                a.min_separation = a.min_separation.min(s);
+                if s < limits.min_separation {
+                    return Err(fail("separation", format!("vehicles {j} and {k}: {s:.2} m"), format!("below {} m", limits.min_separation)));
+                }
+            }
+        }
+    }
+    // Take-off and landing: a vertical climb and descent of the vehicles' height.
+    let quad_height = p.quads().iter().map(|q| formation_height(plan, p, q.index)).fold(0.0, f64::max) - limits.ground;
+    let vertical = [plan.takeoff.is_some(), plan.land].iter().filter(|b| **b).count() as f64 * quad_height / VERTICAL_SPEED;
+    a.duration = plan.duration + vertical;
+    a.battery_use = a.duration / limits.endurance;
+    let left = battery.unwrap_or(1.0);
+    if a.battery_use > left - limits.battery_reserve {
+        let (step, kind) = (plan.segments.last().map_or(0, |s| s.step), "mission");
+        return Err(MissionError::at(step, kind, "battery", format!("{:.0} % left", 100.0 * left), &format!("the mission needs ~{:.0} % ({:.0} s) and {:.0} % must remain", 100.0 * a.battery_use, a.duration, 100.0 * limits.battery_reserve)));
+    }
+    Ok(a)
+}
+
+fn formation_height(plan: &Plan, p: &SystemParams, index: usize) -> f64 {
+    plan.trajectory.sample(p, 0.0).map_or(0.0, |d| d.x[index].z)
+}
+
+/// The formation of `shape` (an equilibrium of the scenario) translated so that its
+/// vehicles' mean is at horizontal position `xy` and height `z`: x_0 of that formation.
+pub fn formation_x0(p: &SystemParams, shape: &Equilibrium, xy: [f64; 2], z: f64) -> Vector3<f64> {
+    let n = p.n_q() as f64;
+    let mean = p.quads().iter().map(|q| shape.x[q.index]).sum::<Vector3<f64>>() / n;
+    shape.x[0] + Vector3::new(xy[0], xy[1], z) - mean
+}
