@@ -32,6 +32,7 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
         status: None,
         tlog: None,
         journal: None,
+        ..Default::default()
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let (report, (stats, fleet)) = rt.block_on(async {

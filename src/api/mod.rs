@@ -1,29 +1,60 @@
-//! The REST API (axum) under `/api/v1`: an edge over the service's published status. So far
-//! read-only: `GET /api/v1/health`, `GET /api/v1/status`; errors are JSON with a stable
-//! `code` and a human `message`. Missions, commands, the OpenAPI document and the live
-//! stream come with the rest of the service issue.
+//! The REST API (axum) under `/api/v1`, an edge over the service: reads come from the
+//! status the control task publishes (a watch channel), commands and missions go to the
+//! control task through a bounded channel and wait for its answer. Commands and missions
+//! need `Authorization: Bearer <token>`; reads are open. Bodies over [`BODY_LIMIT`] get 413;
+//! every error is JSON `{code, message}` with a stable code. The OpenAPI document
+//! (`/api/v1/openapi.json`) is generated from the handlers and types ([`openapi`]); the live
+//! stream is Server-Sent Events at [`STREAM_RATE`] ([`stream`]).
+
+mod handlers;
+pub mod openapi;
+mod stream;
 
 use std::net::SocketAddr;
+use std::sync::Arc;
 
+use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
+use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Serialize;
-use tokio::sync::watch;
+use tokio::sync::{mpsc, watch};
 
+pub use stream::STREAM_RATE;
+
+use crate::service::serve::ApiRequest;
 use crate::service::status::Status;
 
+/// The largest request body accepted \[bytes\].
+pub const BODY_LIMIT: usize = 64 * 1024;
+
+/// How long a command waits for the control task's answer \[s\].
+pub const COMMAND_TIMEOUT: f64 = 2.0;
+
 /// An API error: HTTP status, stable code, message.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ApiError {
     /// HTTP status.
     #[serde(skip)]
     pub status: u16,
-    /// Stable machine-readable code.
+    /// Stable machine-readable code (`not_found`, `unauthorized`, `bad_request`,
+    /// `payload_too_large`, `mission_invalid`, `conflict`, `invalid_parameter`,
+    /// `unavailable`).
     pub code: &'static str,
     /// What went wrong, for a person.
     pub message: String,
+    /// Machine-readable details (an invalid mission: its step, field, value, reason).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub details: Option<serde_json::Value>,
+}
+
+impl ApiError {
+    /// An error of HTTP `status` with `code`.
+    pub fn new(status: u16, code: &'static str, message: impl Into<String>) -> Self {
+        Self { status, code, message: message.into(), details: None }
+    }
 }
 
 impl IntoResponse for ApiError {
@@ -33,26 +64,40 @@ impl IntoResponse for ApiError {
     }
 }
 
-#[derive(Serialize)]
-struct HealthDoc {
-    ok: bool,
-    version: &'static str,
+/// What the handlers share.
+#[derive(Clone)]
+pub struct ApiState {
+    /// The status the control task publishes.
+    pub status: watch::Receiver<Status>,
+    /// Where commands go (None: read-only, as in a replay).
+    pub commands: Option<mpsc::Sender<ApiRequest>>,
+    /// The bearer token commands need.
+    pub token: Arc<str>,
+    /// The running configuration, as JSON.
+    pub config: Arc<serde_json::Value>,
 }
 
-/// The API's router over the status channel.
-pub fn router(status: watch::Receiver<Status>) -> Router {
+/// The API's router.
+pub fn router(state: ApiState) -> Router {
+    use handlers::*;
     Router::new()
-        .route("/api/v1/health", get(|| async { Json(HealthDoc { ok: true, version: env!("CARGO_PKG_VERSION") }) }))
-        .route(
-            "/api/v1/status",
-            get(move || {
-                let status = status.clone();
-                async move { Json(status.borrow().clone()) }
-            }),
-        )
-        .fallback(|uri: axum::http::Uri| async move {
-            ApiError { status: 404, code: "not_found", message: format!("no such endpoint: {uri}") }
-        })
+        .route("/api/v1/health", get(health))
+        .route("/api/v1/status", get(status))
+        .route("/api/v1/vehicles", get(vehicles))
+        .route("/api/v1/estimate", get(estimate))
+        .route("/api/v1/desired", get(desired))
+        .route("/api/v1/tracking", get(tracking))
+        .route("/api/v1/config", get(config))
+        .route("/api/v1/stream", get(stream::stream))
+        .route("/api/v1/openapi.json", get(|| async { Json(openapi::document()) }))
+        .route("/api/v1/missions", get(list_missions).post(create_mission))
+        .route("/api/v1/missions/validate", post(validate_mission))
+        .route("/api/v1/missions/{id}", get(get_mission))
+        .route("/api/v1/missions/{id}/{action}", post(mission_action))
+        .route("/api/v1/commands/{command}", post(team_command))
+        .fallback(|uri: axum::http::Uri| async move { ApiError::new(404, "not_found", format!("no such endpoint: {uri}")) })
+        .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .with_state(state)
 }
 
 /// Binds `listen` (say 127.0.0.1:8080; port 0 picks one) and returns the listener and the
@@ -66,8 +111,21 @@ pub async fn bind(listen: SocketAddr) -> std::io::Result<(tokio::net::TcpListene
 /// Serves the API on `listener` until `shutdown`.
 pub async fn run(
     listener: tokio::net::TcpListener,
-    status: watch::Receiver<Status>,
+    state: ApiState,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    axum::serve(listener, router(status)).with_graceful_shutdown(shutdown).await
+    axum::serve(listener, router(state)).with_graceful_shutdown(shutdown).await
+}
+
+/// A fresh random token (128 bits from the process's hash keys and the clock).
+pub fn generate_token() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let mut words = [0u64; 2];
+    for (k, w) in words.iter_mut().enumerate() {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+        h.write_usize(k);
+        *w = h.finish();
+    }
+    format!("{:016x}{:016x}", words[0], words[1])
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use skyhose::config::Scenario;
-use skyhose::config::service::{DEFAULT_PATH, ServiceConfig};
+use skyhose::config::service::{DEFAULT_PATH, FleetStart, ServiceConfig};
 use skyhose::config::vehicles::{VehicleEndpoint, VehiclesFile};
 use skyhose::emulator::{Fleet as EmulatedFleet, udp};
 use skyhose::link::profile::Profile;
@@ -54,6 +54,14 @@ pub struct ServeArgs {
     /// commands; events).
     #[arg(long)]
     journal: Option<PathBuf>,
+    /// The bearer token the API's commands need (default: the file's, else one generated and
+    /// printed at start).
+    #[arg(long)]
+    token: Option<String>,
+    /// Where the emulated fleet starts: air (hovering, taken on the LQR at once) or ground
+    /// (disarmed, the hose on the ground; fly it with a mission).
+    #[arg(long)]
+    start: Option<String>,
 }
 
 impl ServeArgs {
@@ -85,6 +93,15 @@ impl ServeArgs {
         }
         if self.journal.is_some() {
             c.journal = self.journal;
+        }
+        if self.token.is_some() {
+            c.token = self.token;
+        }
+        match self.start.as_deref() {
+            None => {}
+            Some("air") => (c.start, c.engage) = (FleetStart::Air, true),
+            Some("ground") => (c.start, c.engage) = (FleetStart::Ground, false),
+            Some(other) => bail!("--start {other:?}: air or ground"),
         }
         c.validate()?;
         Ok(c)
@@ -129,8 +146,30 @@ pub fn run(args: ServeArgs) -> Result<()> {
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
     let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::service::status::Status::default());
     let status = api.map(|_| std::sync::Arc::new(status_tx));
-    let cfg =
-        ServeConfig { vehicles, duration, rate, profile, status, tlog: c.tlog.clone(), journal: c.journal.clone() };
+    let (command_tx, command_rx) = tokio::sync::mpsc::channel(skyhose::service::serve::COMMAND_CAPACITY);
+    let token: std::sync::Arc<str> = match &c.token {
+        Some(t) => t.as_str().into(),
+        None => skyhose::api::generate_token().into(),
+    };
+    let running = serde_json::json!({
+        "scenario": c.scenario, "emulate": emulate, "start": format!("{:?}", c.start).to_lowercase(), "engage": c.engage,
+        "rate": rate, "profile": format!("{profile:?}").to_lowercase(), "api": api,
+        "vehicles": vehicles.iter().map(|v| serde_json::json!({"listen": v.listen, "sysid": v.sysid})).collect::<Vec<_>>(),
+        "tlog": c.tlog, "journal": c.journal, "safety": c.limits,
+        "system": {"links": sc.system.n(), "quadrotors": n_q},
+    });
+    let cfg = ServeConfig {
+        vehicles,
+        duration,
+        rate,
+        profile,
+        status,
+        tlog: c.tlog.clone(),
+        journal: c.journal.clone(),
+        idle: !c.engage,
+        limits: c.limits.clone(),
+        commands: api.map(|_| command_rx),
+    };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -140,15 +179,29 @@ pub fn run(args: ServeArgs) -> Result<()> {
                 let (listener, bound) =
                     skyhose::api::bind(addr).await.with_context(|| format!("--api {addr}: cannot listen"))?;
                 println!("API on http://{bound}/api/v1/status");
-                Some(tokio::spawn(skyhose::api::run(listener, status_rx, async {
+                if c.token.is_none() {
+                    println!("API token (commands need Authorization: Bearer <token>): {token}");
+                }
+                let state = skyhose::api::ApiState {
+                    status: status_rx,
+                    commands: Some(command_tx),
+                    token: token.clone(),
+                    config: std::sync::Arc::new(running),
+                };
+                Some(tokio::spawn(skyhose::api::run(listener, state, async {
                     let _ = api_stop_rx.await;
                 })))
             }
             None => None,
         };
         let emulator = emulate.then(|| {
-            let mut fleet =
-                EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, skyhose::control::DEFAULT_THRUST_FACTOR);
+            let thrust = skyhose::control::DEFAULT_THRUST_FACTOR;
+            let mut fleet = match (c.start, &sc.equilibrium) {
+                (FleetStart::Ground, Some(eq)) => {
+                    EmulatedFleet::on_ground(&sc.plant, &eq.state(&sc.plant), c.limits.ground, first_sysid, thrust)
+                }
+                _ => EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, thrust),
+            };
             // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
             fleet.set_sensors(sc.telemetry.clone());
             let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut: None };

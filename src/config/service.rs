@@ -39,6 +39,8 @@ struct ServiceFile {
     api: Option<ApiSection>,
     #[serde(default)]
     logs: LogsSection,
+    #[serde(default)]
+    safety: crate::safety::Limits,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -56,11 +58,23 @@ struct FleetSection {
     gcs_port_base: u16,
     sysid_base: u8,
     profile: Profile,
+    start: FleetStart,
+}
+
+/// Where the emulated fleet starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FleetStart {
+    /// Flying, the hose hanging in the scenario's initial state, the vehicles holding.
+    #[default]
+    Air,
+    /// On the ground, disarmed, the hose lying under them.
+    Ground,
 }
 
 impl Default for FleetSection {
     fn default() -> Self {
-        Self { emulate: false, vehicles: None, gcs_port_base: 14540, sysid_base: 1, profile: Profile::Px4 }
+        Self { emulate: false, vehicles: None, gcs_port_base: 14540, sysid_base: 1, profile: Profile::Px4, start: FleetStart::Air }
     }
 }
 
@@ -68,11 +82,12 @@ impl Default for FleetSection {
 #[serde(deny_unknown_fields, default)]
 struct ControlSection {
     rate: f64,
+    engage: bool,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { rate: 100.0 }
+        Self { rate: 100.0, engage: false }
     }
 }
 
@@ -80,6 +95,8 @@ impl Default for ControlSection {
 #[serde(deny_unknown_fields)]
 struct ApiSection {
     listen: SocketAddr,
+    #[serde(default)]
+    token: Option<String>,
 }
 
 /// What `serve` runs, resolved (paths absolute or relative to the working directory).
@@ -107,6 +124,14 @@ pub struct ServiceConfig {
     pub tlog: Option<PathBuf>,
     /// Where to write the structured journal, JSON lines (None: none).
     pub journal: Option<PathBuf>,
+    /// Where the emulated fleet starts.
+    pub start: FleetStart,
+    /// Take the team on the LQR at start (vehicles already flying), holding the formation.
+    pub engage: bool,
+    /// The bearer token commands need (None: one is generated at start and printed).
+    pub token: Option<String>,
+    /// The safety limits.
+    pub limits: crate::safety::Limits,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -128,6 +153,11 @@ impl ServiceConfig {
             duration: None,
             tlog: None,
             journal: None,
+            start: FleetStart::Air,
+            engage: true,
+            token: None,
+            // No site known: no geofence or ground to speak of.
+            limits: crate::safety::Limits::unbounded(),
         }
     }
 
@@ -149,7 +179,11 @@ impl ServiceConfig {
             sysid_base: f.fleet.sysid_base,
             profile: f.fleet.profile,
             rate: f.control.rate,
-            api: f.api.map(|a| a.listen),
+            api: f.api.as_ref().map(|a| a.listen),
+            token: f.api.and_then(|a| a.token),
+            start: f.fleet.start,
+            engage: f.control.engage,
+            limits: f.safety,
             duration: None,
             tlog: f.logs.tlog.map(|t| dir.join(t)),
             journal: f.logs.journal.map(|t| dir.join(t)),
@@ -171,6 +205,14 @@ impl ServiceConfig {
         if let Some(d) = self.duration {
             if !(d.is_finite() && d > 0.0) {
                 return Err(invalid("duration", d.to_string(), "must be finite and > 0"));
+            }
+        }
+        if let Err((field, value, reason)) = self.limits.check() {
+            return Err(invalid(&field, value, reason));
+        }
+        if let Some(t) = &self.token {
+            if t.len() < 16 || !t.chars().all(|c| c.is_ascii_graphic()) {
+                return Err(invalid("api.token", "(hidden)".into(), "must be at least 16 printable ASCII characters"));
             }
         }
         if self.emulate && self.profile != Profile::Px4 {

@@ -57,6 +57,8 @@ pub const LANDED_AFTER: f64 = 1.0;
 pub const DEFAULT_TAKEOFF_HEIGHT: f64 = 2.5;
 /// PX4 AUTO sub mode TAKEOFF.
 pub const SUB_MODE_AUTO_TAKEOFF: u8 = 2;
+/// ARM_DISARM param2 that disarms in flight (an emergency stop).
+pub const FORCE_DISARM: u16 = 21196;
 
 /// The vehicle's physical parameters the onboard loops need.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,6 +88,8 @@ pub struct Autopilot {
     sysid: u8,
     airframe: Airframe,
     armed: bool,
+    /// Height at which it was armed (its ground; −∞ when it started armed in the air).
+    armed_z: f64,
     mode: Mode,
     hold: Vector3<f64>,
     setpoint: Option<Setpoint>,
@@ -160,6 +164,7 @@ impl Autopilot {
             sysid,
             airframe,
             armed: false,
+            armed_z: f64::NEG_INFINITY,
             mode: Mode::Hold,
             hold: position,
             setpoint: None,
@@ -290,7 +295,17 @@ impl Autopilot {
     fn command(&mut self, t: f64, c: &COMMAND_LONG_DATA, state: &VehicleState) -> MavResult {
         match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
-                self.armed = c.param1 >= 0.5;
+                let arm = c.param1 >= 0.5;
+                // PX4 refuses to disarm in flight unless forced (the kill: param2 = 21196).
+                let forced = c.param2.round() as i64 == i64::from(FORCE_DISARM);
+                let landed = state.v.norm() < 0.1 && state.x.z <= self.armed_z + 0.3;
+                if self.armed && !arm && !forced && !landed {
+                    return MavResult::MAV_RESULT_DENIED;
+                }
+                if arm && !self.armed {
+                    self.armed_z = state.x.z;
+                }
+                self.armed = arm;
                 if !self.armed {
                     self.mode = Mode::Hold;
                 }

@@ -45,6 +45,19 @@ pub fn px4_sub_mode(custom_mode: u32) -> u8 {
     ((custom_mode >> PX4_SUB_MODE_SHIFT) & 0xff) as u8
 }
 
+/// DO_SET_MODE with a custom main mode and sub mode.
+fn set_mode(target: u8, mode: f32, sub: f32) -> COMMAND_LONG_DATA {
+    COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_DO_SET_MODE,
+        param1: 1.0, // MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        param2: mode,
+        param3: sub,
+        target_system: target,
+        target_component: 1,
+        ..Default::default()
+    }
+}
+
 impl Profile {
     /// DO_SET_MODE asking vehicle `target` for the setpoint-taking mode.
     pub fn offboard_request(self, target: u8) -> COMMAND_LONG_DATA {
@@ -65,18 +78,34 @@ impl Profile {
     /// DO_SET_MODE asking vehicle `target` to hold where it is on its own (PX4 AUTO.LOITER;
     /// ArduPilot LOITER), the team's safe state when the ground station stops.
     pub fn hold_request(self, target: u8) -> COMMAND_LONG_DATA {
-        let (mode, sub) = match self {
-            Profile::Px4 => (4.0, 3.0),
-            Profile::ArduPilot => (5.0, 0.0),
-        };
-        COMMAND_LONG_DATA {
-            command: MavCmd::MAV_CMD_DO_SET_MODE,
-            param1: 1.0,
-            param2: mode,
-            param3: sub,
-            target_system: target,
-            target_component: 1,
-            ..Default::default()
+        match self {
+            Profile::Px4 => set_mode(target, 4.0, 3.0),
+            Profile::ArduPilot => set_mode(target, 5.0, 0.0),
+        }
+    }
+
+    /// DO_SET_MODE asking vehicle `target` to land on its own (PX4 AUTO.LAND; ArduPilot
+    /// LAND): a vertical descent, then disarm on touchdown.
+    pub fn land_request(self, target: u8) -> COMMAND_LONG_DATA {
+        match self {
+            Profile::Px4 => set_mode(target, 4.0, 6.0),
+            Profile::ArduPilot => set_mode(target, 9.0, 0.0),
+        }
+    }
+
+    /// The name ([`Self::mode_name`]) of the mode [`Self::hold_request`] asks for.
+    pub fn hold_name(self) -> &'static str {
+        match self {
+            Profile::Px4 => "AUTO.LOITER",
+            Profile::ArduPilot => "LOITER",
+        }
+    }
+
+    /// The name of the mode [`Self::land_request`] asks for.
+    pub fn land_name(self) -> &'static str {
+        match self {
+            Profile::Px4 => "AUTO.LAND",
+            Profile::ArduPilot => "LAND",
         }
     }
 

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 /// A mission: a name and its steps, flown in order.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Mission {
     /// A name for people (optional).
@@ -16,7 +16,7 @@ pub struct Mission {
 }
 
 /// Where the team is: the scenario's formation shape, placed by its x_0.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Formation {
     /// x_0 in the model frame \[m\] (exclusive with `offset`).
@@ -28,7 +28,7 @@ pub struct Formation {
 }
 
 /// One sine term a sin(2π f t + φ).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Sine {
     /// a \[m\].
@@ -41,7 +41,7 @@ pub struct Sine {
 }
 
 /// A flat trajectory of x_0 to track, offset so that it starts where the team is.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum TrackTrajectory {
     /// The paper's x_0 = [a_x(1 − cos 2πf_1t), a_y sin 2πf_2t, a_z cos 2πf_3t] with
@@ -67,7 +67,7 @@ fn one() -> f64 {
 }
 
 /// One step.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Step {
     /// From the ground (hose lying on it) to the formation hanging with the quadrotors at

@@ -19,7 +19,7 @@ pub const SAMPLE_DT: f64 = 0.05;
 pub const VERTICAL_SPEED: f64 = 0.5;
 
 /// What validation found (the extremes along the flown trajectory).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Assessment {
     /// Largest tilt of any vehicle \[deg\].
     pub peak_tilt_deg: f64,

@@ -52,6 +52,12 @@ impl Default for Limits {
 }
 
 impl Limits {
+    /// The defaults without a site: a geofence of ±1 km and the ground 1 km down (a run from
+    /// flags only, where the scenario's frame says nothing of the ground).
+    pub fn unbounded() -> Self {
+        Self { geofence_min: [-1e3; 3], geofence_max: [1e3; 3], ground: -1e3, ..Self::default() }
+    }
+
     /// Whether the limits themselves make sense; the error names the field and its value.
     pub fn check(&self) -> Result<(), (String, String, &'static str)> {
         let bad = |f: &str, v: String, why| Err((format!("safety.{f}"), v, why));

@@ -96,6 +96,10 @@ pub struct ControlCore {
     reported: Vec<Option<f64>>,
     /// Per vehicle: the attitude setpoint its onboard loop tracks (reported, else commanded).
     setpoints: Vec<Option<Matrix3<f64>>>,
+    /// Per vehicle: its last measured position (model frame) and when (ground time).
+    measured: Vec<Option<(f64, Vector3<f64>)>>,
+    /// Per vehicle: its last measured attitude.
+    attitudes: Vec<Option<Matrix3<f64>>>,
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -123,6 +127,8 @@ impl ControlCore {
             clocks: vec![ClockSync::default(); p.n_q()],
             reported: vec![None; p.n_q()],
             setpoints: vec![None; p.n_q()],
+            measured: vec![None; p.n_q()],
+            attitudes: vec![None; p.n_q()],
         })
     }
 
@@ -146,6 +152,16 @@ impl ControlCore {
             self.filter.set_commands(t, &self.inputs, &self.setpoints);
             self.reported[j] = Some(self.reported[j].map_or(t, |r: f64| r.max(t)));
             return;
+        }
+        if let Telemetry::Attitude { R, .. } = telemetry {
+            if R.iter().all(|v| v.is_finite()) {
+                self.attitudes[j] = Some(*R);
+            }
+        }
+        if let Telemetry::LocalPosition { position, .. } = telemetry {
+            if position.iter().all(|v| v.is_finite()) && self.measured[j].is_none_or(|(s, _)| t >= s) {
+                self.measured[j] = Some((t, *position));
+            }
         }
         for m in measurements(telemetry, j, t) {
             let _ = self.filter.push(m);
@@ -251,6 +267,29 @@ impl ControlCore {
         let pos = x.positions(&self.p);
         let quads: Vec<Vector3<f64>> = self.p.quads().iter().map(|q| pos[q.index]).collect();
         crate::estimate::quasi_static::quasi_static(&self.p, &quads, &x.R).ok().filter(|s| s.is_finite())
+    }
+
+    /// The quasi-static estimate from the vehicles' last measured positions and attitudes,
+    /// if every vehicle has been heard and a hanging shape fits.
+    pub fn quasi_static_from_measured(&self) -> Option<crate::model::State> {
+        let quads: Option<Vec<Vector3<f64>>> = self.measured.iter().map(|m| m.map(|(_, x)| x)).collect();
+        let attitudes: Option<Vec<Matrix3<f64>>> = self.attitudes.iter().copied().collect();
+        crate::estimate::quasi_static::quasi_static(&self.p, &quads?, &attitudes?).ok().filter(|s| s.is_finite())
+    }
+
+    /// Per vehicle: its last measured position (model frame) and when (ground time).
+    pub fn measured_positions(&self) -> &[Option<(f64, Vector3<f64>)>] {
+        &self.measured
+    }
+
+    /// Per vehicle: its last measured attitude.
+    pub fn measured_attitudes(&self) -> &[Option<Matrix3<f64>>] {
+        &self.attitudes
+    }
+
+    /// The maximum thrust of each vehicle \[N\].
+    pub fn max_thrust(&self) -> &[f64] {
+        &self.max_thrust
     }
 
     /// The current hose-state estimate's filter.

@@ -1,11 +1,13 @@
-//! `skyhose serve` (minimal, issue 6): one UDP link per vehicle, the control core at the
-//! configured rate, and per vehicle a [`Session`] (GCS heartbeat, TIMESYNC, the offboard
-//! handshake through acknowledged commands, link-loss detection). Missions, safety and the
-//! API are the service issue's.
+//! `skyhose serve`, the edge around the [`FlightManager`]: one UDP link per vehicle, the
+//! control tick at the configured rate with deadline monitoring, the API's commands in
+//! through a bounded channel, the status out through a watch channel, the logs. Every run
+//! ends by leaving the vehicles safe (holding on their own, or landing) before the logs
+//! close.
 
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
+use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker, Journal};
 use super::session::Session;
 use super::status::Status;
@@ -21,8 +23,20 @@ pub const SAFE_STOP: f64 = 1.5;
 /// The default control rate \[Hz\].
 pub const DEFAULT_RATE: f64 = 100.0;
 
+/// How many API commands may wait for the control task.
+pub const COMMAND_CAPACITY: usize = 16;
+
+/// A command from the API and where its answer goes.
+#[derive(Debug)]
+pub struct ApiRequest {
+    /// The command.
+    pub command: TeamCommand,
+    /// The answer.
+    pub reply: tokio::sync::oneshot::Sender<Result<serde_json::Value, CommandError>>,
+}
+
 /// Where the vehicles are.
-#[derive(Debug, Clone)]
+#[derive(Debug, Default)]
 pub struct ServeConfig {
     /// Per vehicle (in the scenario's order of quadrotors): where to listen and its sysid.
     pub vehicles: Vec<VehicleEndpoint>,
@@ -38,6 +52,13 @@ pub struct ServeConfig {
     pub tlog: Option<std::path::PathBuf>,
     /// Where to publish the status at every tick (the API reads it), if anywhere.
     pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<Status>>>,
+    /// Start idle (vehicles on the ground, or on their own) rather than taking the team on
+    /// the LQR at once, holding the scenario's formation.
+    pub idle: bool,
+    /// The safety limits.
+    pub limits: crate::safety::Limits,
+    /// The API's commands ([`COMMAND_CAPACITY`]), if any.
+    pub commands: Option<tokio::sync::mpsc::Receiver<ApiRequest>>,
 }
 
 /// What a serve run did.
@@ -96,6 +117,9 @@ pub enum ServeError {
     /// The control rate is not usable.
     #[error("rate = {0}: must be finite, within 1..=1000 Hz")]
     Rate(f64),
+    /// The scenario has no formation.
+    #[error("scenario {0:?} has no formation (equilibrium) to fly")]
+    NoFormation(String),
     /// Configuration does not match the scenario.
     #[error("vehicles: {got} listed for the scenario's {want} quadrotors")]
     Vehicles {
@@ -109,7 +133,7 @@ pub enum ServeError {
 /// Runs the loop until `duration` or `shutdown`.
 pub async fn serve(
     sc: &Scenario,
-    cfg: ServeConfig,
+    mut cfg: ServeConfig,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<ServeReport, ServeError> {
     let n_q = sc.system.n_q();
@@ -120,7 +144,9 @@ pub async fn serve(
     if !(cfg.rate.is_finite() && (1.0..=1000.0).contains(&cfg.rate)) {
         return Err(ServeError::Rate(cfg.rate));
     }
-    let mut core = ControlCore::new(sc)?;
+    let shape = sc.equilibrium.clone().ok_or_else(|| ServeError::NoFormation(sc.name.clone()))?;
+    let core = ControlCore::new(sc)?;
+    let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {
         links.push(GcsLink::bind(v.listen, v.sysid).await?);
@@ -137,7 +163,6 @@ pub async fn serve(
     };
     let mut journal = cfg.journal.as_deref().map(Journal::create).transpose()?;
     let mut events = EventTracker::default();
-    let mut sessions: Vec<Session> = sysids.iter().map(|&s| Session::new(cfg.profile, s, true)).collect();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
     }
@@ -148,6 +173,7 @@ pub async fn serve(
     tokio::pin!(shutdown);
     let period = Duration::from_secs_f64(1.0 / cfg.rate);
     let mut last_deadline: Option<tokio::time::Instant> = None;
+    let mut commands = cfg.commands.take();
     loop {
         let scheduled = tokio::select! {
             _ = &mut shutdown => break,
@@ -165,9 +191,8 @@ pub async fn serve(
         }
         for (j, link) in links.iter_mut().enumerate() {
             for (msg, tel) in link.poll(t) {
-                sessions[j].heard(t, &msg, &tel);
-                report.offboard_at[j] = report.offboard_at[j].or(sessions[j].offboard_at());
-                core.ingest(j, &tel, t);
+                fm.heard(j, t, &msg, &tel);
+                report.offboard_at[j] = report.offboard_at[j].or(fm.sessions()[j].offboard_at());
                 report.telemetry += 1;
             }
         }
@@ -177,54 +202,45 @@ pub async fn serve(
                 tracing::warn!(vehicle = j, t, "link lost: nothing heard for {} s", crate::link::health::SILENT_AFTER);
             }
         }
+        if let Some(rx) = &mut commands {
+            while let Ok(req) = rx.try_recv() {
+                let answer = fm.command(t, req.command);
+                let _ = req.reply.send(answer);
+            }
+        }
         if !links.iter().all(GcsLink::connected) {
             continue;
         }
-        for (j, req) in core.timesync_requests(t, &sysids) {
-            links[j].send(&req).await?;
-        }
         report.ticks += 1;
-        let setpoints = match core.tick(t, &sysids) {
-            Ok(s) => Some(s),
-            // Withhold the setpoints: the vehicles fall back to their own failsafe.
-            Err(CoreError::NonFinite(_)) => {
-                report.withheld += 1;
-                None
+        let health: Vec<_> = links.iter().map(|l| l.health.report(t)).collect();
+        let out = fm.tick(t, &health);
+        let mut sent_commands = Vec::new();
+        for (j, msg) in &out {
+            if let Some(c) = CommandEntry::of(msg) {
+                sent_commands.push(c);
+                report.setpoints += 1;
             }
-            Err(e) => return Err(e.into()),
-        };
+            links[*j].send(msg).await?;
+        }
         if let Some(w) = &mut tlog {
             write_tapped(w, &mut links)?;
         }
         if let Some(j) = &mut journal {
-            let resets = core.filter().health(t).resets;
-            for e in events.events(t, &sessions, &report.link_lost, resets) {
+            let resets = fm.core().filter().health(t).resets;
+            for e in events.events(t, fm.sessions(), &[], resets).into_iter().chain(fm.take_events()) {
                 j.write(&e)?;
             }
-            let x0 = core.filter().belief().x.x0;
-            let commands = setpoints.iter().flatten().filter_map(CommandEntry::of).collect();
-            let x0_desired = core.desired_x0(t).map(|d| [d.x, d.y, d.z]);
-            j.write(&Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands })?;
+            let x0 = fm.core().filter().belief().x.x0;
+            let x0_desired = fm.core().desired_x0(t).map(|d| [d.x, d.y, d.z]);
+            j.write(&Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands: sent_commands })?;
+        } else {
+            fm.take_events();
         }
         if let Some(tx) = &cfg.status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
-            let mut st = Status::of(t, report.ticks, report.withheld, &core, &sessions, &health);
+            let mut st = Status::of(t, report.ticks, &fm, &health);
             st.deadline_misses = report.deadline_misses;
             tx.send_replace(st);
-        }
-        for (j, link) in links.iter_mut().enumerate() {
-            match setpoints.as_ref().map(|s| &s[j]) {
-                Some(sp) => {
-                    if link.send(sp).await? {
-                        report.setpoints += 1;
-                    }
-                    sessions[j].streaming(t);
-                }
-                None => sessions[j].stopped_streaming(),
-            }
-            for msg in sessions[j].outgoing(t) {
-                link.send(&msg).await?;
-            }
         }
         let done = tokio::time::Instant::now();
         let work = done.saturating_duration_since(scheduled);
@@ -235,14 +251,21 @@ pub async fn serve(
         }
         last_deadline = Some(scheduled + period);
     }
-    // Leave every vehicle safe before going: each is asked to hold on its own (PX4
-    // AUTO.LOITER), the request retried until acknowledged or SAFE_STOP has passed.
+    report.withheld = fm.withheld();
+    // Leave every vehicle safe before going: a flying team is asked to hold on its own (PX4
+    // AUTO.LOITER), the request retried until acknowledged or SAFE_STOP has passed; a
+    // landing team goes on landing by itself; a team on the ground stays there.
     let stop_at = start.elapsed().as_secs_f64();
-    for (j, link) in links.iter_mut().enumerate() {
-        let hold = sessions[j].request_hold(stop_at);
-        link.send(&hold).await?;
+    let (mode, _, _) = fm.mode();
+    let must_hold = matches!(mode, TeamMode::Flying | TeamMode::TakingOff | TeamMode::Holding);
+    let sessions = fm.sessions_mut();
+    if must_hold {
+        for (j, link) in links.iter_mut().enumerate() {
+            let hold = sessions[j].request_hold(stop_at);
+            link.send(&hold).await?;
+        }
     }
-    while start.elapsed().as_secs_f64() - stop_at < SAFE_STOP && !sessions.iter().all(Session::hold_accepted) {
+    while must_hold && start.elapsed().as_secs_f64() - stop_at < SAFE_STOP && !sessions.iter().all(Session::hold_accepted) {
         tokio::time::sleep(Duration::from_millis(10)).await;
         let t = start.elapsed().as_secs_f64();
         for (j, link) in links.iter_mut().enumerate() {
@@ -254,7 +277,7 @@ pub async fn serve(
             }
         }
     }
-    report.held = sessions.iter().map(Session::hold_accepted).collect();
+    report.held = sessions.iter().map(|s| !must_hold || s.hold_accepted()).collect();
     for (j, held) in report.held.iter().enumerate() {
         if !held {
             tracing::warn!(vehicle = j, "did not acknowledge the hold request: its own failsafe takes over");
@@ -262,9 +285,11 @@ pub async fn serve(
     }
     if let Some(j) = &mut journal {
         let t = start.elapsed().as_secs_f64();
-        for e in events.events(t, &sessions, &report.link_lost, core.filter().health(t).resets) {
+        let resets = fm.core().filter().health(t).resets;
+        for e in events.events(t, fm.sessions(), &[], resets).into_iter().chain(fm.take_events()) {
             j.write(&e)?;
         }
+        j.write(&Entry::Event { t, vehicle: None, event: "stopped", detail: format!("team {mode:?}; hold requested: {must_hold}") })?;
     }
     if let Some(w) = &mut tlog {
         write_tapped(w, &mut links)?;
@@ -275,6 +300,7 @@ pub async fn serve(
         j.flush()?;
         report.journal_lines = j.lines();
     }
+    let sessions = fm.sessions();
     report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
     report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();
     Ok(report)

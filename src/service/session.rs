@@ -137,6 +137,36 @@ impl Session {
         self.tracker.send(t, self.profile.hold_request(self.sysid))
     }
 
+    /// Asks the vehicle to land on its own (the handshake stops); returns the request.
+    pub fn request_land(&mut self, t: f64) -> MavMessage {
+        self.streaming_since = None;
+        self.holding_since = Some(t);
+        self.tracker.send(t, self.profile.land_request(self.sysid))
+    }
+
+    /// The ground station takes the vehicle again: the handshake (mode, arm) resumes once
+    /// setpoints stream.
+    pub fn engage(&mut self) {
+        self.holding_since = None;
+    }
+
+    /// Sends `command` to the vehicle, tracked (ACK, retries); returns the message.
+    pub fn send_command(&mut self, t: f64, mut command: COMMAND_LONG_DATA) -> MavMessage {
+        command.target_system = self.sysid;
+        command.target_component = 1;
+        self.tracker.send(t, command)
+    }
+
+    /// The outcome of the last `command` that ended at or after `since`.
+    pub fn outcome_since(&self, command: MavCmd, since: f64) -> Option<CommandOutcome> {
+        self.outcomes.iter().rev().find(|(t, c, _)| *c == command && *t >= since).map(|(_, _, o)| *o)
+    }
+
+    /// Whether a `command` to the vehicle awaits its ACK.
+    pub fn pending(&self, command: MavCmd) -> bool {
+        self.tracker.pending(self.sysid, command)
+    }
+
     /// Whether the vehicle accepted the hold request.
     pub fn hold_accepted(&self) -> bool {
         let Some(since) = self.holding_since else { return false };

@@ -1,0 +1,185 @@
+//! The handlers: reads from the published status; commands and missions through the
+//! control task.
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, State};
+use axum::http::HeaderMap;
+use serde::Serialize;
+use serde_json::Value;
+
+use super::{ApiError, ApiState, COMMAND_TIMEOUT};
+use crate::mission::Mission;
+use crate::service::flight::{CommandError, TeamCommand};
+use crate::service::serve::ApiRequest;
+use crate::service::status::{EstimateStatus, Status, TrackingStatus, VehicleStatus};
+
+/// The service is up.
+#[derive(Serialize, utoipa::ToSchema)]
+pub struct HealthDoc {
+    /// Always true.
+    pub ok: bool,
+    /// The service's version.
+    pub version: &'static str,
+}
+
+/// A take-off's parameters.
+#[derive(serde::Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TakeoffBody {
+    /// The vehicles' height above the ground \[m\].
+    pub height: f64,
+}
+
+type Answer = Result<Json<Value>, ApiError>;
+
+fn unauthorized(message: &str) -> ApiError {
+    ApiError::new(401, "unauthorized", message)
+}
+
+fn authorize(headers: &HeaderMap, s: &ApiState) -> Result<(), ApiError> {
+    let Some(value) = headers.get(axum::http::header::AUTHORIZATION) else {
+        return Err(unauthorized("commands need the header Authorization: Bearer <token> (printed at start)"));
+    };
+    let given = value.to_str().ok().and_then(|v| v.strip_prefix("Bearer ")).map(str::trim);
+    // Compared in full whatever the first difference, not to leak it by timing.
+    let matches = given.is_some_and(|g| g.len() == s.token.len() && g.bytes().zip(s.token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0);
+    if matches { Ok(()) } else { Err(unauthorized("the bearer token is not the service's")) }
+}
+
+fn body<T: serde::de::DeserializeOwned>(bytes: Result<Bytes, BytesRejection>) -> Result<T, ApiError> {
+    let bytes = bytes.map_err(|r| {
+        let status = r.status().as_u16();
+        let code = if status == 413 { "payload_too_large" } else { "bad_request" };
+        ApiError::new(status, code, format!("body: {}", r.body_text()))
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| ApiError::new(400, "bad_request", format!("body is not the JSON expected: {e}")))
+}
+
+fn command_error(e: CommandError) -> ApiError {
+    match &e {
+        CommandError::Invalid(m) => ApiError { details: serde_json::to_value(m).ok(), ..ApiError::new(422, "mission_invalid", e.to_string()) },
+        CommandError::NotFound(_) => ApiError::new(404, "not_found", e.to_string()),
+        CommandError::Conflict(_) => ApiError::new(409, "conflict", e.to_string()),
+        CommandError::Parameter { .. } => ApiError::new(422, "invalid_parameter", e.to_string()),
+    }
+}
+
+async fn send(s: &ApiState, command: TeamCommand) -> Answer {
+    let Some(tx) = &s.commands else {
+        return Err(ApiError::new(503, "unavailable", "read-only: this service replays a log"));
+    };
+    let (reply, answer) = tokio::sync::oneshot::channel();
+    tx.try_send(ApiRequest { command, reply })
+        .map_err(|_| ApiError::new(503, "unavailable", "the control task is busy or stopping; retry"))?;
+    match tokio::time::timeout(std::time::Duration::from_secs_f64(COMMAND_TIMEOUT), answer).await {
+        Ok(Ok(Ok(v))) => Ok(Json(v)),
+        Ok(Ok(Err(e))) => Err(command_error(e)),
+        _ => Err(ApiError::new(503, "unavailable", "no answer from the control task (vehicles not connected yet?)")),
+    }
+}
+
+fn id_of(raw: &str) -> Result<u32, ApiError> {
+    raw.parse().map_err(|_| ApiError::new(400, "bad_request", format!("mission id = {raw:?}: must be a positive integer")))
+}
+
+/// Liveness.
+#[utoipa::path(get, path = "/api/v1/health", responses((status = 200, body = HealthDoc)))]
+pub async fn health() -> Json<HealthDoc> {
+    Json(HealthDoc { ok: true, version: env!("CARGO_PKG_VERSION") })
+}
+
+/// The whole status: fleet, estimate, team mode, mission, tracking.
+#[utoipa::path(get, path = "/api/v1/status", responses((status = 200, body = Status)))]
+pub async fn status(State(s): State<ApiState>) -> Json<Status> {
+    Json(s.status.borrow().clone())
+}
+
+/// Every vehicle's link, mode and estimated pose.
+#[utoipa::path(get, path = "/api/v1/vehicles", responses((status = 200, body = Vec<VehicleStatus>)))]
+pub async fn vehicles(State(s): State<ApiState>) -> Json<Vec<VehicleStatus>> {
+    Json(s.status.borrow().vehicles.clone())
+}
+
+/// The hose-state estimate.
+#[utoipa::path(get, path = "/api/v1/estimate", responses((status = 200, body = EstimateStatus), (status = 404, body = ApiError)))]
+pub async fn estimate(State(s): State<ApiState>) -> Result<Json<EstimateStatus>, ApiError> {
+    s.status.borrow().estimate.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no estimate yet: no vehicle connected"))
+}
+
+/// The desired hose points now.
+#[utoipa::path(get, path = "/api/v1/desired", responses((status = 200, body = Vec<[f64; 3]>), (status = 404, body = ApiError)))]
+pub async fn desired(State(s): State<ApiState>) -> Result<Json<Vec<[f64; 3]>>, ApiError> {
+    s.status.borrow().desired.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no desired state yet"))
+}
+
+/// Tracking errors ‖x_0 − x_0d‖, Ψ_q, Ψ_R.
+#[utoipa::path(get, path = "/api/v1/tracking", responses((status = 200, body = TrackingStatus), (status = 404, body = ApiError)))]
+pub async fn tracking(State(s): State<ApiState>) -> Result<Json<TrackingStatus>, ApiError> {
+    s.status.borrow().tracking.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no tracking errors yet"))
+}
+
+/// The running configuration.
+#[utoipa::path(get, path = "/api/v1/config", responses((status = 200, description = "the service's configuration", body = Object)))]
+pub async fn config(State(s): State<ApiState>) -> Json<Value> {
+    Json((*s.config).clone())
+}
+
+/// Every stored mission.
+#[utoipa::path(get, path = "/api/v1/missions", responses((status = 200, body = Vec<crate::service::flight::MissionRecord>)))]
+pub async fn list_missions(State(s): State<ApiState>) -> Answer {
+    send(&s, TeamCommand::List).await
+}
+
+/// One stored mission.
+#[utoipa::path(get, path = "/api/v1/missions/{id}", params(("id" = u32, Path, description = "mission id")), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 404, body = ApiError)))]
+pub async fn get_mission(State(s): State<ApiState>, Path(id): Path<String>) -> Answer {
+    send(&s, TeamCommand::Get(id_of(&id)?)).await
+}
+
+/// Validates a mission from where the team is, without storing it.
+#[utoipa::path(post, path = "/api/v1/missions/validate", request_body = Mission, security(("bearer" = [])), responses((status = 200, description = "{valid: true, assessment}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, description = "invalid: the step, field, value and reason", body = ApiError)))]
+pub async fn validate_mission(State(s): State<ApiState>, headers: HeaderMap, bytes: Result<Bytes, BytesRejection>) -> Answer {
+    authorize(&headers, &s)?;
+    let m: Mission = body(bytes)?;
+    send(&s, TeamCommand::Validate(m)).await
+}
+
+/// Validates and stores a mission.
+#[utoipa::path(post, path = "/api/v1/missions", request_body = Mission, security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, body = ApiError)))]
+pub async fn create_mission(State(s): State<ApiState>, headers: HeaderMap, bytes: Result<Bytes, BytesRejection>) -> Answer {
+    authorize(&headers, &s)?;
+    let m: Mission = body(bytes)?;
+    send(&s, TeamCommand::Create(m)).await
+}
+
+/// Starts, pauses, resumes or aborts a mission.
+#[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume or abort")), security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 401, body = ApiError), (status = 404, body = ApiError), (status = 409, body = ApiError), (status = 422, body = ApiError)))]
+pub async fn mission_action(State(s): State<ApiState>, headers: HeaderMap, Path((id, action)): Path<(String, String)>) -> Answer {
+    authorize(&headers, &s)?;
+    let id = id_of(&id)?;
+    let c = match action.as_str() {
+        "start" => TeamCommand::Start(id),
+        "pause" => TeamCommand::Pause(id),
+        "resume" => TeamCommand::Resume(id),
+        "abort" => TeamCommand::Abort(id),
+        other => return Err(ApiError::new(404, "not_found", format!("mission action = {other:?}: one of start, pause, resume, abort"))),
+    };
+    send(&s, c).await
+}
+
+/// A team command: arm, takeoff (body {"height": m}), land, hold, estop.
+#[utoipa::path(post, path = "/api/v1/commands/{command}", params(("command" = String, Path, description = "arm, takeoff, land, hold or estop")), request_body(content = Option<TakeoffBody>, description = "takeoff only"), security(("bearer" = [])), responses((status = 200, description = "{accepted: true}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 409, body = ApiError)))]
+pub async fn team_command(State(s): State<ApiState>, headers: HeaderMap, Path(command): Path<String>, bytes: Result<Bytes, BytesRejection>) -> Answer {
+    authorize(&headers, &s)?;
+    let c = match command.as_str() {
+        "arm" => TeamCommand::Arm,
+        "takeoff" => TeamCommand::Takeoff { height: body::<TakeoffBody>(bytes)?.height },
+        "land" => TeamCommand::Land,
+        "hold" => TeamCommand::Hold,
+        "estop" => TeamCommand::Estop,
+        other => return Err(ApiError::new(404, "not_found", format!("command = {other:?}: one of arm, takeoff, land, hold, estop"))),
+    };
+    send(&s, c).await
+}

@@ -1,0 +1,369 @@
+//! Missions and commands on the flight manager: the mission store (validate, create, start,
+//! pause, resume, abort, list, get) and the team commands (arm, take-off, land, hold,
+//! emergency stop). Every refusal says why.
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+use super::{Active, FlightManager, TeamMode, Takeoff};
+use crate::mission::{Assessment, Mission, MissionError, Plan, Step, compile, formation_x0, validate};
+
+/// A mission's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionState {
+    /// Validated and stored, not started.
+    Validated,
+    /// Being flown (take-off included).
+    Running,
+    /// Paused: the team holds its formation on the LQR.
+    Paused,
+    /// Every step flown.
+    Completed,
+    /// Stopped before its end (by a user, or a safety response).
+    Aborted,
+    /// Could not start (its validation failed at start).
+    Failed,
+}
+
+/// A stored mission.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct MissionRecord {
+    /// Its id.
+    pub id: u32,
+    /// What was asked.
+    pub mission: Mission,
+    /// Its state.
+    pub state: MissionState,
+    /// Why it is in that state (aborted, failed, paused), for a person.
+    pub reason: Option<String>,
+    /// Validation's findings when it was created (or started).
+    pub assessment: Assessment,
+    /// Ground times \[s\].
+    pub created: f64,
+    /// When started.
+    pub started: Option<f64>,
+    /// When it ended.
+    pub ended: Option<f64>,
+    /// The step flown now.
+    pub step: Option<usize>,
+    /// Mission time flown (τ) \[s\].
+    pub progress: f64,
+    /// Mission time of its flown steps \[s\].
+    pub duration: f64,
+}
+
+/// A command to the team (from the API).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(tag = "command", rename_all = "snake_case")]
+pub enum TeamCommand {
+    /// Arm every vehicle (on the ground).
+    Arm,
+    /// Take off to a hanging formation at `height` and hold it on the LQR.
+    Takeoff {
+        /// Vehicles' height above the ground \[m\].
+        height: f64,
+    },
+    /// Land every vehicle (the autopilots' land mode).
+    Land,
+    /// Hold: on the LQR where the team is when flying (a mission is paused), else every
+    /// vehicle on its own.
+    Hold,
+    /// Emergency stop: every vehicle force-disarmed (it falls).
+    Estop,
+    /// Validate a mission without storing it.
+    Validate(Mission),
+    /// Validate and store a mission.
+    Create(Mission),
+    /// Start a stored mission.
+    Start(u32),
+    /// Pause the running mission.
+    Pause(u32),
+    /// Resume a paused mission.
+    Resume(u32),
+    /// Abort a mission.
+    Abort(u32),
+    /// Every stored mission.
+    List,
+    /// One stored mission.
+    Get(u32),
+}
+
+/// Why a command was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    /// The mission cannot be flown.
+    #[error("{0}")]
+    Invalid(MissionError),
+    /// No such mission.
+    #[error("no mission {0}")]
+    NotFound(u32),
+    /// Not possible in the team's current state.
+    #[error("{0}")]
+    Conflict(String),
+    /// A parameter is out of range.
+    #[error("{field} = {value}: {reason}")]
+    Parameter {
+        /// Which.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// Why.
+        reason: &'static str,
+    },
+}
+
+impl FlightManager {
+    /// Runs a command at ground time `t`; the answer is a JSON document.
+    pub fn command(&mut self, t: f64, c: TeamCommand) -> Result<Value, CommandError> {
+        let conflict = |m: String| Err(CommandError::Conflict(m));
+        match c {
+            TeamCommand::Validate(m) => {
+                let (_, a) = self.plan_for(&m, t).map_err(CommandError::Invalid)?;
+                Ok(json!({ "valid": true, "assessment": a }))
+            }
+            TeamCommand::Create(m) => {
+                let (plan, assessment) = self.plan_for(&m, t).map_err(CommandError::Invalid)?;
+                let id = self.missions.last().map_or(1, |r| r.id + 1);
+                let r = MissionRecord { id, mission: m, state: MissionState::Validated, reason: None, assessment, created: t, started: None, ended: None, step: None, progress: 0.0, duration: plan.duration };
+                self.missions.push(r);
+                self.event(t, None, "mission", format!("mission {id} created"));
+                Ok(json!(self.record(id)))
+            }
+            TeamCommand::List => Ok(json!(self.missions)),
+            TeamCommand::Get(id) => self.record(id).map(|r| json!(r)).ok_or(CommandError::NotFound(id)),
+            TeamCommand::Start(id) => self.start(t, id),
+            TeamCommand::Pause(id) => {
+                self.running(id)?;
+                if !self.pause_active(t, Some("paused by the operator")) {
+                    return conflict(format!("mission {id} cannot pause now (take-off or landing under way, or already paused)"));
+                }
+                Ok(json!(self.record(id)))
+            }
+            TeamCommand::Resume(id) => {
+                self.running(id)?;
+                let Some(a) = self.active.as_mut() else { return Err(CommandError::NotFound(id)) };
+                let Some(tau) = a.paused.take() else { return conflict(format!("mission {id} is not paused")) };
+                if self.mode != TeamMode::Flying {
+                    a.paused = Some(tau);
+                    return conflict(format!("the team is {:?}, not flying", self.mode));
+                }
+                a.origin = Some(t - tau);
+                let tr = a.plan.trajectory.clone();
+                self.core.set_reference(tr, t - tau);
+                self.set_record(id, MissionState::Running, None);
+                self.event(t, None, "mission", format!("mission {id} resumed at τ = {tau:.2} s"));
+                Ok(json!(self.record(id)))
+            }
+            TeamCommand::Abort(id) => {
+                if self.record(id).is_none() {
+                    return Err(CommandError::NotFound(id));
+                }
+                if self.active.as_ref().is_none_or(|a| a.id != id) {
+                    return conflict(format!("mission {id} is not running"));
+                }
+                match self.mode {
+                    TeamMode::Flying => {
+                        self.freeze(t);
+                        self.finish_mission(t, MissionState::Aborted, "aborted by the operator; holding the formation");
+                    }
+                    TeamMode::TakingOff => self.team_hold(t, "aborted by the operator during take-off"),
+                    _ => self.finish_mission(t, MissionState::Aborted, "aborted by the operator"),
+                }
+                Ok(json!(self.record(id)))
+            }
+            TeamCommand::Arm => {
+                if self.mode != TeamMode::Idle {
+                    return conflict(format!("the team is {:?}: arm only when idle", self.mode));
+                }
+                for j in 0..self.sessions.len() {
+                    let arm = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 1.0, ..Default::default() };
+                    let m = self.sessions[j].send_command(t, arm);
+                    self.outbox.push((j, m));
+                }
+                Ok(json!({ "accepted": true }))
+            }
+            TeamCommand::Takeoff { height } => {
+                if !(height.is_finite() && height > 0.0 && height <= 100.0) {
+                    return Err(CommandError::Parameter { field: "height", value: height.to_string(), reason: "must be within (0, 100] m" });
+                }
+                let m = Mission { name: Some("take-off".into()), steps: vec![Step::Takeoff { height }] };
+                self.plan_for(&m, t).map_err(CommandError::Invalid)?;
+                self.begin_takeoff(t, height)?;
+                Ok(json!({ "accepted": true }))
+            }
+            TeamCommand::Land => {
+                if self.mode == TeamMode::Idle && self.sessions.iter().all(|s| s.armed() != Some(true)) {
+                    return conflict("every vehicle is already disarmed".into());
+                }
+                self.finish_mission(t, MissionState::Aborted, "land commanded by the operator");
+                self.begin_landing(t, "land commanded by the operator");
+                Ok(json!({ "accepted": true }))
+            }
+            TeamCommand::Hold => {
+                match self.mode {
+                    TeamMode::Flying => {
+                        if !self.pause_active(t, Some("hold commanded by the operator")) {
+                            self.freeze(t);
+                        }
+                    }
+                    TeamMode::Estopped => return conflict("the team is emergency-stopped".into()),
+                    _ => self.team_hold(t, "hold commanded by the operator"),
+                }
+                Ok(json!({ "accepted": true }))
+            }
+            TeamCommand::Estop => {
+                self.finish_mission(t, MissionState::Aborted, "emergency stop");
+                self.last_request.iter_mut().for_each(|r| *r = None);
+                self.set_mode(t, TeamMode::Estopped, "emergency stop commanded");
+                Ok(json!({ "accepted": true }))
+            }
+        }
+    }
+
+    fn start(&mut self, t: f64, id: u32) -> Result<Value, CommandError> {
+        let Some(r) = self.record(id) else { return Err(CommandError::NotFound(id)) };
+        if r.state != MissionState::Validated {
+            return Err(CommandError::Conflict(format!("mission {id} is {:?}: only a validated mission starts", r.state)));
+        }
+        if let Some(a) = &self.active {
+            return Err(CommandError::Conflict(format!("mission {} is running", a.id)));
+        }
+        let m = r.mission.clone();
+        let (plan, assessment) = match self.plan_for(&m, t) {
+            Ok(p) => p,
+            Err(e) => {
+                self.set_record(id, MissionState::Failed, Some(e.to_string()));
+                return Err(CommandError::Invalid(e));
+            }
+        };
+        match (plan.takeoff, self.mode) {
+            (Some(h), _) => self.begin_takeoff(t, h)?,
+            (None, TeamMode::Flying) => {}
+            (None, TeamMode::Holding) if self.sessions.iter().all(|s| s.armed() == Some(true)) => {
+                self.core.set_reference(self.hold_trajectory(plan.start), 0.0);
+                self.engage(t, "mission start: the LQR takes the holding team");
+            }
+            (None, mode) => return Err(CommandError::Conflict(format!("the team is {mode:?}: a mission without take-off starts from flight"))),
+        }
+        // From flight the plan starts where the team is; τ = 0 at the next tick.
+        let origin = if plan.takeoff.is_none() && self.mode == TeamMode::Flying && self.sessions.iter().all(|s| s.offboard_at().is_some()) {
+            self.core.set_reference(plan.trajectory.clone(), t);
+            Some(t)
+        } else {
+            None
+        };
+        self.active = Some(Active { id, plan, origin, paused: None });
+        if let Some(r) = self.record_mut(id) {
+            r.state = MissionState::Running;
+            r.started = Some(t);
+            r.assessment = assessment;
+        }
+        self.event(t, None, "mission", format!("mission {id} started"));
+        Ok(json!(self.record(id)))
+    }
+
+    fn begin_takeoff(&mut self, t: f64, height: f64) -> Result<(), CommandError> {
+        if self.mode != TeamMode::Idle || self.sessions.iter().any(|s| s.armed() == Some(true)) {
+            return Err(CommandError::Conflict(format!("the team is {:?}: take-off starts idle, on the ground, disarmed", self.mode)));
+        }
+        if let Some(j) = self.home_amsl.iter().position(Option::is_none) {
+            return Err(CommandError::Conflict(format!("vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown")));
+        }
+        self.takeoff = Some(Takeoff { z: self.limits.ground + height, reached_since: None });
+        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.set_mode(t, TeamMode::TakingOff, &format!("take-off to {height} m"));
+        Ok(())
+    }
+
+    /// Compiles and validates `m` from where the team is at `t`.
+    pub fn plan_for(&self, m: &Mission, t: f64) -> Result<(Plan, Assessment), MissionError> {
+        let p = self.core.system();
+        let start = match m.steps.first() {
+            Some(Step::Takeoff { height }) => {
+                let mut xy = [0.0, 0.0];
+                for (j, pos) in self.core.measured_positions().iter().enumerate() {
+                    let Some((_, x)) = pos else {
+                        return Err(MissionError::at(0, "takeoff", "vehicles", j, "no position heard from this vehicle yet"));
+                    };
+                    xy[0] += x.x / p.n_q() as f64;
+                    xy[1] += x.y / p.n_q() as f64;
+                }
+                formation_x0(p, &self.shape, xy, self.limits.ground + height)
+            }
+            _ if self.mode == TeamMode::Flying => self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0),
+            _ => self.core.filter().belief().x.x0,
+        };
+        let plan = compile(p, &self.shape, start, m)?;
+        let battery = self.battery.iter().flatten().copied().reduce(f64::min);
+        let a = validate(p, &plan, &self.limits, self.core.max_thrust(), battery)?;
+        Ok((plan, a))
+    }
+
+    /// Pauses the running mission (hold on the LQR where its reference is); false when
+    /// there is none to pause.
+    pub(super) fn pause_active(&mut self, t: f64, why: Option<&str>) -> bool {
+        let Some(a) = &mut self.active else { return false };
+        let (Some(origin), None) = (a.origin, a.paused) else { return false };
+        a.paused = Some(t - origin);
+        let id = a.id;
+        self.freeze(t);
+        self.set_record(id, MissionState::Paused, why.map(str::to_string));
+        self.event(t, None, "mission", format!("mission {id} paused: {}", why.unwrap_or("")));
+        true
+    }
+
+    /// Holds the formation where the reference is now.
+    fn freeze(&mut self, t: f64) {
+        let x0 = self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0);
+        self.core.set_reference(self.hold_trajectory(x0), 0.0);
+    }
+
+    /// Ends the running mission in `state`.
+    pub(super) fn finish_mission(&mut self, t: f64, state: MissionState, why: &str) {
+        let Some(a) = self.active.take() else { return };
+        if let Some(r) = self.record_mut(a.id) {
+            r.state = state;
+            r.reason = Some(why.to_string());
+            r.ended = Some(t);
+        }
+        self.event(t, None, "mission", format!("mission {} {state:?}: {why}", a.id));
+    }
+
+    fn running(&self, id: u32) -> Result<(), CommandError> {
+        if self.record(id).is_none() {
+            return Err(CommandError::NotFound(id));
+        }
+        match &self.active {
+            Some(a) if a.id == id => Ok(()),
+            _ => Err(CommandError::Conflict(format!("mission {id} is not running"))),
+        }
+    }
+
+    fn record(&self, id: u32) -> Option<&MissionRecord> {
+        self.missions.iter().find(|r| r.id == id)
+    }
+
+    pub(super) fn record_mut(&mut self, id: u32) -> Option<&mut MissionRecord> {
+        self.missions.iter_mut().find(|r| r.id == id)
+    }
+
+    fn set_record(&mut self, id: u32, state: MissionState, reason: Option<String>) {
+        if let Some(r) = self.record_mut(id) {
+            r.state = state;
+            r.reason = reason;
+        }
+    }
+
+    /// The running mission's record, if any.
+    pub fn active_mission(&self) -> Option<&MissionRecord> {
+        self.active.as_ref().and_then(|a| self.record(a.id))
+    }
+
+    /// Every stored mission.
+    pub fn missions(&self) -> &[MissionRecord] {
+        &self.missions
+    }
+}
+

@@ -1,0 +1,427 @@
+//! The team's flight manager: the one owner of the fleet's state on the ground. It runs the
+//! team's mode (idle, taking off, flying on the LQR, holding or landing on the autopilots'
+//! own modes, emergency-stopped), the missions, and the safety responses, and says what to
+//! send each vehicle. Pure: time is an argument, messages go in and out; `serve` carries
+//! them over UDP and the API's commands in.
+//!
+//! Safety responses (issue 7): a vehicle's link lost → every vehicle asked to hold on its
+//! own (AUTO.LOITER; the silent one's offboard-loss failsafe holds it too), then all land if
+//! the link is not back within `land_after_link_loss`; the estimate out of the geofence,
+//! tilted past the limit, vehicles too close, or the thrust saturated → team hold; the
+//! estimator diverging → the filter restarts from the quasi-static estimate and the team
+//! holds its formation on the LQR (the mission paused); commands not finite for
+//! [`NONFINITE_HOLD`] ticks → team hold; emergency stop → every vehicle force-disarmed.
+
+mod missions;
+mod monitor;
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
+use serde::Serialize;
+
+pub use missions::{CommandError, MissionRecord, MissionState, TeamCommand};
+pub use monitor::Breach;
+
+use super::core::{ControlCore, CoreError};
+use super::journal::Entry;
+use super::session::Session;
+use crate::flatness::{Equilibrium, FlatTrajectory, Signal, VectorSignal};
+use crate::link::codec::Telemetry;
+use crate::link::health::HealthReport;
+use crate::link::profile::Profile;
+use crate::mission::Plan;
+use crate::safety::Limits;
+
+/// Consecutive ticks with non-finite commands before the team is put on hold.
+pub const NONFINITE_HOLD: usize = 10;
+/// A take-off has reached its height when every vehicle is within this of it \[m\].
+pub const TAKEOFF_REACHED: f64 = 0.15;
+/// After reaching the height, the hose is left this long to hang still before the LQR
+/// takes the team \[s\].
+pub const TAKEOFF_SETTLE: f64 = 5.0;
+/// Between repeated arm, take-off, hold, land or disarm requests not yet shown by the
+/// vehicle's heartbeat \[s\].
+pub const REQUEST_RETRY: f64 = 1.0;
+
+/// The team's mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TeamMode {
+    /// Not commanding: the vehicles on the ground, or on their own.
+    Idle,
+    /// Arming and climbing vertically under the vehicles' own position hold.
+    TakingOff,
+    /// On the LQR (OFFBOARD): the mission's trajectory or a held formation.
+    Flying,
+    /// Every vehicle holding on its own (AUTO.LOITER).
+    Holding,
+    /// Every vehicle landing on its own (AUTO.LAND).
+    Landing,
+    /// Every vehicle force-disarmed.
+    Estopped,
+}
+
+/// The mission being flown.
+#[derive(Debug, Clone)]
+struct Active {
+    id: u32,
+    plan: Plan,
+    /// Ground time of τ = 0 (None until every vehicle is in OFFBOARD).
+    origin: Option<f64>,
+    /// τ at which it was paused.
+    paused: Option<f64>,
+}
+
+/// The take-off under way.
+#[derive(Debug, Clone, Copy)]
+struct Takeoff {
+    /// Target height of the vehicles (model frame) \[m\].
+    z: f64,
+    reached_since: Option<f64>,
+}
+
+/// The flight manager.
+pub struct FlightManager {
+    core: ControlCore,
+    sessions: Vec<Session>,
+    sysids: Vec<u8>,
+    profile: Profile,
+    limits: Limits,
+    shape: Equilibrium,
+    mode: TeamMode,
+    mode_since: f64,
+    reason: String,
+    takeoff: Option<Takeoff>,
+    active: Option<Active>,
+    missions: Vec<MissionRecord>,
+    events: Vec<Entry>,
+    /// Per vehicle: home altitude AMSL (GLOBAL_POSITION_INT alt − relative_alt) \[m\].
+    home_amsl: Vec<Option<f64>>,
+    /// Per vehicle: battery fraction left (SYS_STATUS).
+    battery: Vec<Option<f64>>,
+    /// Per vehicle: when the current mode's request was last sent.
+    last_request: Vec<Option<f64>>,
+    /// Per vehicle: whether the link is lost now.
+    lost: Vec<bool>,
+    nonfinite: usize,
+    withheld: usize,
+    resets_seen: usize,
+    breach: Option<Breach>,
+    /// The last setpoints sent (for the thrust monitor).
+    last_setpoints: Vec<MavMessage>,
+    /// Since when a commanded thrust has been near the maximum.
+    saturated_since: Option<f64>,
+    /// Commands queued by [`Self::command`] for the next tick.
+    outbox: Vec<(usize, MavMessage)>,
+    /// When the estimate was last started over.
+    estimate_since: f64,
+    /// Whether the estimate was trusted at the last check.
+    estimate_settled: bool,
+}
+
+impl FlightManager {
+    /// A manager for the scenario's team (`core`), vehicles `sysids` of autopilot
+    /// `profile`, the formation `shape`, within `limits`. `engage`: take the team on the LQR
+    /// at once, holding the scenario's formation (vehicles already flying).
+    pub fn new(core: ControlCore, sysids: Vec<u8>, profile: Profile, shape: Equilibrium, limits: Limits, engage: bool) -> Self {
+        let n = sysids.len();
+        Self {
+            core,
+            sessions: sysids.iter().map(|&s| Session::new(profile, s, true)).collect(),
+            sysids,
+            profile,
+            limits,
+            shape,
+            mode: if engage { TeamMode::Flying } else { TeamMode::Idle },
+            mode_since: 0.0,
+            reason: if engage { "engaged at start".into() } else { String::new() },
+            takeoff: None,
+            active: None,
+            missions: Vec::new(),
+            events: Vec::new(),
+            home_amsl: vec![None; n],
+            battery: vec![None; n],
+            last_request: vec![None; n],
+            lost: vec![false; n],
+            nonfinite: 0,
+            withheld: 0,
+            resets_seen: 0,
+            breach: None,
+            last_setpoints: Vec::new(),
+            saturated_since: None,
+            outbox: Vec::new(),
+            estimate_since: 0.0,
+            estimate_settled: false,
+        }
+    }
+
+    /// A message from vehicle `j` (and its decoding) heard at ground time `t`.
+    pub fn heard(&mut self, j: usize, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
+        let Some(s) = self.sessions.get_mut(j) else { return };
+        s.heard(t, msg, telemetry);
+        match msg {
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.home_amsl[j] = Some(f64::from(g.alt) * 1e-3 - f64::from(g.relative_alt) * 1e-3);
+            }
+            MavMessage::SYS_STATUS(s) if s.battery_remaining >= 0 => {
+                self.battery[j] = Some(f64::from(s.battery_remaining) / 100.0);
+            }
+            _ => {}
+        }
+        self.core.ingest(j, telemetry, t);
+    }
+
+    /// Everything to send at ground time `t` (vehicle index, message), given each link's
+    /// health: setpoints, commands, heartbeats, TIMESYNC.
+    pub fn tick(&mut self, t: f64, health: &[HealthReport]) -> Vec<(usize, MavMessage)> {
+        let mut out = self.core.timesync_requests(t, &self.sysids);
+        out.append(&mut self.outbox);
+        self.watch_links(t, health);
+        self.last_setpoints.clear();
+        match self.mode {
+            TeamMode::TakingOff => self.takeoff_tick(t, &mut out),
+            TeamMode::Flying => self.fly_tick(t, &mut out),
+            TeamMode::Holding => {
+                let name = self.profile.hold_name();
+                self.repeat(t, &mut out, |s| s.hold_accepted() || s.mode_name().as_deref() == Some(name), |s, t| s.request_hold(t));
+                let lost = self.lost.iter().any(|l| *l);
+                if lost && self.reason.starts_with("link") && t - self.mode_since > self.limits.land_after_link_loss {
+                    self.begin_landing(t, &format!("link not back within {} s", self.limits.land_after_link_loss));
+                }
+            }
+            TeamMode::Landing => {
+                let name = self.profile.land_name();
+                self.repeat(t, &mut out, |s| s.armed() == Some(false) || s.hold_accepted() || s.mode_name().as_deref() == Some(name), |s, t| s.request_land(t));
+                if self.sessions.iter().all(|s| s.armed() == Some(false)) {
+                    self.finish_mission(t, MissionState::Completed, "landed");
+                    self.set_mode(t, TeamMode::Idle, "landed: every vehicle disarmed");
+                }
+            }
+            TeamMode::Estopped => {
+                self.repeat(t, &mut out, |s| s.armed() == Some(false), |s, t| {
+                    let kill = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 0.0, param2: 21196.0, ..Default::default() };
+                    s.send_command(t, kill)
+                });
+            }
+            TeamMode::Idle => {}
+        }
+        if !matches!(self.mode, TeamMode::Flying) {
+            for s in &mut self.sessions {
+                s.stopped_streaming();
+            }
+        }
+        for (j, s) in self.sessions.iter_mut().enumerate() {
+            out.extend(s.outgoing(t).into_iter().map(|m| (j, m)));
+        }
+        out
+    }
+
+    /// Sends `request` to each vehicle not yet `done`, at most every [`REQUEST_RETRY`].
+    fn repeat(
+        &mut self,
+        t: f64,
+        out: &mut Vec<(usize, MavMessage)>,
+        done: impl Fn(&Session) -> bool,
+        request: impl Fn(&mut Session, f64) -> MavMessage,
+    ) {
+        for (j, s) in self.sessions.iter_mut().enumerate() {
+            if done(s) || self.last_request[j].is_some_and(|l| t - l < REQUEST_RETRY) {
+                continue;
+            }
+            self.last_request[j] = Some(t);
+            out.push((j, request(s, t)));
+        }
+    }
+
+    fn takeoff_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
+        let Some(mut to) = self.takeoff else { return };
+        for (j, s) in self.sessions.iter_mut().enumerate() {
+            if self.last_request[j].is_some_and(|l| t - l < REQUEST_RETRY) {
+                continue;
+            }
+            let below = self.core.measured_positions()[j].is_none_or(|(_, x)| x.z < to.z - TAKEOFF_REACHED);
+            if s.armed() != Some(true) {
+                self.last_request[j] = Some(t);
+                let arm = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 1.0, ..Default::default() };
+                out.push((j, s.send_command(t, arm)));
+            } else if below && s.mode_name().as_deref() != Some("AUTO.TAKEOFF") && !s.pending(MavCmd::MAV_CMD_NAV_TAKEOFF) {
+                if let Some(home) = self.home_amsl[j] {
+                    self.last_request[j] = Some(t);
+                    let cmd = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_NAV_TAKEOFF, param4: f32::NAN, param7: (home + to.z) as f32, ..Default::default() };
+                    out.push((j, s.send_command(t, cmd)));
+                }
+            }
+        }
+        // Reached: every vehicle within TAKEOFF_REACHED of the height; left: one beyond twice that.
+        let off = |k: f64| self.core.measured_positions().iter().any(|m| m.is_none_or(|(_, x)| (x.z - to.z).abs() >= k * TAKEOFF_REACHED));
+        let (reached, left) = (!off(1.0), off(2.0));
+        if left {
+            to.reached_since = None;
+        } else if reached && to.reached_since.is_none() {
+            to.reached_since = Some(t);
+            self.event(t, None, "takeoff", format!("every vehicle within {TAKEOFF_REACHED} m of {:.2} m", to.z));
+        }
+        self.takeoff = Some(to);
+        if to.reached_since.is_some_and(|r| t - r >= TAKEOFF_SETTLE) {
+            // The hose hangs free and still: start the estimate over from the hanging shape
+            // the vehicles' positions imply, and take the team on the LQR holding it.
+            match self.core.quasi_static_from_measured() {
+                Some(x) => {
+                    let x0 = x.x0;
+                    self.core.reset_estimate(t, x);
+                    self.estimate_since = t;
+                    let hold = match &self.active {
+                        Some(a) => a.plan.start,
+                        None => x0,
+                    };
+                    self.core.set_reference(self.hold_trajectory(hold), 0.0);
+                    self.engage(t, "take-off complete: the hose hangs free");
+                }
+                None => self.team_hold(t, "take-off: no hanging shape fits the vehicles' positions"),
+            }
+        }
+    }
+
+    fn fly_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
+        match self.core.tick(t, &self.sysids) {
+            Ok(setpoints) => {
+                self.nonfinite = 0;
+                for (j, sp) in setpoints.iter().enumerate() {
+                    self.sessions[j].streaming(t);
+                    out.push((j, sp.clone()));
+                }
+                self.last_setpoints = setpoints;
+            }
+            Err(CoreError::NonFinite(_)) => {
+                self.withheld += 1;
+                self.nonfinite += 1;
+                if self.nonfinite >= NONFINITE_HOLD {
+                    self.team_hold(t, &format!("commands not finite for {NONFINITE_HOLD} ticks"));
+                }
+                return;
+            }
+            Err(e) => {
+                self.team_hold(t, &format!("control: {e}"));
+                return;
+            }
+        }
+        self.monitor(t);
+        if self.mode != TeamMode::Flying {
+            return;
+        }
+        let all_offboard = self.sessions.iter().all(|s| s.offboard_at().is_some());
+        let Some(a) = &mut self.active else { return };
+        if a.origin.is_none() && all_offboard {
+            a.origin = Some(t);
+            self.core.set_reference(a.plan.trajectory.clone(), t);
+            let id = a.id;
+            self.event(t, None, "mission", format!("mission {id}: every vehicle in OFFBOARD, τ = 0"));
+        }
+        let Some(a) = &self.active else { return };
+        let (Some(origin), None) = (a.origin, a.paused) else { return };
+        let tau = t - origin;
+        let step = a.plan.segment_at(tau).map(|s| s.step);
+        let (id, duration, land) = (a.id, a.plan.duration, a.plan.land);
+        if let Some(r) = self.record_mut(id) {
+            r.step = step;
+            r.progress = tau.min(duration);
+        }
+        if tau >= duration {
+            if land {
+                self.begin_landing(t, "mission: last step, land");
+            } else {
+                self.finish_mission(t, MissionState::Completed, "every step flown; holding the last formation");
+            }
+        }
+    }
+
+    /// The scenario's formation shape with x_0 held at `x0`.
+    fn hold_trajectory(&self, x0: nalgebra::Vector3<f64>) -> FlatTrajectory {
+        let mut tr = FlatTrajectory::hold(self.core.system(), &self.shape);
+        tr.x0 = VectorSignal([Signal::Constant(x0.x), Signal::Constant(x0.y), Signal::Constant(x0.z)]);
+        tr
+    }
+
+    fn engage(&mut self, t: f64, why: &str) {
+        for s in &mut self.sessions {
+            s.engage();
+        }
+        self.set_mode(t, TeamMode::Flying, why);
+    }
+
+    /// Every vehicle holds on its own; a running mission is aborted.
+    pub(crate) fn team_hold(&mut self, t: f64, why: &str) {
+        if matches!(self.mode, TeamMode::Holding | TeamMode::Landing | TeamMode::Estopped) {
+            return;
+        }
+        self.finish_mission(t, MissionState::Aborted, why);
+        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.set_mode(t, TeamMode::Holding, why);
+    }
+
+    fn begin_landing(&mut self, t: f64, why: &str) {
+        if matches!(self.mode, TeamMode::Landing | TeamMode::Estopped) {
+            return;
+        }
+        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.set_mode(t, TeamMode::Landing, why);
+    }
+
+    fn set_mode(&mut self, t: f64, mode: TeamMode, why: &str) {
+        if mode != self.mode {
+            tracing::info!(t, ?mode, "team: {why}");
+            self.event(t, None, "team_mode", format!("{mode:?}: {why}"));
+        }
+        self.mode = mode;
+        self.mode_since = t;
+        self.reason = why.to_string();
+    }
+
+    fn event(&mut self, t: f64, vehicle: Option<usize>, event: &'static str, detail: String) {
+        self.events.push(Entry::Event { t, vehicle, event, detail });
+    }
+
+    /// The events since the last call (for the journal).
+    pub fn take_events(&mut self) -> Vec<Entry> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// The team's mode, since when, and why.
+    pub fn mode(&self) -> (TeamMode, f64, &str) {
+        (self.mode, self.mode_since, &self.reason)
+    }
+
+    /// The control core.
+    pub fn core(&self) -> &ControlCore {
+        &self.core
+    }
+
+    /// The sessions with the vehicles.
+    pub fn sessions(&self) -> &[Session] {
+        &self.sessions
+    }
+
+    /// The mutable sessions (the end-of-run hold).
+    pub fn sessions_mut(&mut self) -> &mut [Session] {
+        &mut self.sessions
+    }
+
+    /// Ticks whose commands were withheld (not finite).
+    pub fn withheld(&self) -> usize {
+        self.withheld
+    }
+
+    /// The last safety breach, if any.
+    pub fn breach(&self) -> Option<&Breach> {
+        self.breach.as_ref()
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Per vehicle: battery fraction left, as reported.
+    pub fn battery(&self) -> &[Option<f64>] {
+        &self.battery
+    }
+}

@@ -1,0 +1,125 @@
+//! The in-flight safety monitor: link loss, the estimate against the geofence, tilt and
+//! separation limits, thrust saturation, and estimator divergence, each turned into the
+//! team's defined response (see the module above).
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::{FlightManager, TeamMode};
+use crate::link::health::HealthReport;
+
+/// Commanded thrust above (1 − margin/2) of the maximum for this long is a saturation \[s\].
+pub const SATURATION_TIME: f64 = 0.5;
+/// Filter resets in the first seconds after the LQR takes the team are its settling, not a
+/// divergence \[s\].
+pub const DIVERGENCE_GRACE: f64 = 2.0;
+
+/// A safety limit crossed.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct Breach {
+    /// Ground time \[s\].
+    pub t: f64,
+    /// `link_lost`, `geofence`, `tilt`, `separation`, `thrust`, `divergence`.
+    pub kind: &'static str,
+    /// The vehicle concerned, if one.
+    pub vehicle: Option<usize>,
+    /// What was seen, against which limit.
+    pub detail: String,
+}
+
+impl FlightManager {
+    pub(super) fn watch_links(&mut self, t: f64, health: &[HealthReport]) {
+        for (j, h) in health.iter().enumerate().take(self.lost.len()) {
+            let lost = h.silent && h.since_heard.is_finite();
+            if lost && !self.lost[j] {
+                let detail = format!("nothing heard for {:.2} s", h.since_heard);
+                self.event(t, Some(j), "link_lost", detail.clone());
+                self.breach = Some(Breach { t, kind: "link_lost", vehicle: Some(j), detail });
+                let why = format!("link lost: vehicle {j}");
+                match self.mode {
+                    TeamMode::Flying | TeamMode::TakingOff => self.team_hold(t, &why),
+                    TeamMode::Holding => {
+                        // The land timer starts now.
+                        self.mode_since = t;
+                        self.reason = why;
+                    }
+                    _ => {}
+                }
+            } else if !lost && self.lost[j] {
+                self.event(t, Some(j), "link_back", format!("heard again after {:.2} s", h.since_heard));
+            }
+            self.lost[j] = lost;
+        }
+    }
+
+    /// Checks the estimate and the commands while flying.
+    pub(super) fn monitor(&mut self, t: f64) {
+        let p = self.core.system().clone();
+        let health = self.core.filter().health(t);
+        let fresh_resets = health.resets > self.resets_seen;
+        self.resets_seen = health.resets;
+        // The estimate is trusted once the filter is past its grace period and a while has
+        // passed since it was last started over.
+        let settled = self.core.filter().settled(t) && t - self.estimate_since > DIVERGENCE_GRACE;
+        let was_settled = std::mem::replace(&mut self.estimate_settled, settled && !fresh_resets);
+        let [fence_slack, tilt_slack] = self.limits.monitor_slack;
+        let mut breach: Option<(&'static str, Option<usize>, String)> = None;
+        if settled {
+            let points = self.core.filter().belief().x.positions(&p);
+            if let Some((k, v)) = points.iter().enumerate().find(|(_, v)| !self.limits.inside(v, fence_slack)) {
+                breach = Some(("geofence", None, format!("point {k} estimated at [{:.2}, {:.2}, {:.2}] m, outside the geofence by more than {fence_slack} m", v.x, v.y, v.z)));
+            }
+        }
+        // Tilt and separation from the vehicles' own measurements.
+        for (j, r) in self.core.measured_attitudes().iter().enumerate() {
+            let Some(r) = r else { continue };
+            let tilt = (r * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees();
+            if breach.is_none() && tilt > self.limits.max_tilt_deg + tilt_slack {
+                breach = Some(("tilt", Some(j), format!("tilt {tilt:.1}° > {} + {tilt_slack}°", self.limits.max_tilt_deg)));
+            }
+        }
+        let quads: Vec<Option<Vector3<f64>>> = self.core.measured_positions().iter().map(|m| m.map(|(_, x)| x)).collect();
+        for j in 0..quads.len() {
+            for k in j + 1..quads.len() {
+                let (Some(a), Some(b)) = (quads[j], quads[k]) else { continue };
+                let d = (a - b).norm();
+                if breach.is_none() && d < self.limits.min_separation {
+                    breach = Some(("separation", Some(j), format!("vehicles {j} and {k} {d:.2} m apart < {} m", self.limits.min_separation)));
+                }
+            }
+        }
+        let ceiling = 1.0 - self.limits.thrust_margin / 2.0;
+        let saturated = self.last_setpoints.iter().position(|m| matches!(m, mavlink::dialects::common::MavMessage::SET_ATTITUDE_TARGET(s) if f64::from(s.thrust) > ceiling));
+        match (saturated, self.saturated_since) {
+            (Some(j), Some(since)) if t - since >= SATURATION_TIME && breach.is_none() => {
+                breach = Some(("thrust", Some(j), format!("thrust above {:.0} % of the maximum for {SATURATION_TIME} s", 100.0 * ceiling)));
+            }
+            (Some(_), None) => self.saturated_since = Some(t),
+            (None, _) => self.saturated_since = None,
+            _ => {}
+        }
+        if let Some((kind, vehicle, detail)) = breach {
+            tracing::warn!(t, kind, "safety: {detail}");
+            self.event(t, vehicle, "safety", format!("{kind}: {detail}"));
+            self.breach = Some(Breach { t, kind, vehicle, detail: detail.clone() });
+            self.team_hold(t, &format!("{kind}: {detail}"));
+            return;
+        }
+        if fresh_resets && was_settled {
+            self.divergence_hold(t, health.resets);
+        }
+    }
+
+    /// The estimator diverged (it was settled, and reset itself onto the quasi-static
+    /// estimate): hold the formation there on the LQR, the mission paused.
+    pub(super) fn divergence_hold(&mut self, t: f64, resets: usize) {
+        let detail = format!("filter reset ({resets} so far): holding on the quasi-static estimate");
+        tracing::warn!(t, "safety: {detail}");
+        self.event(t, None, "safety", format!("divergence: {detail}"));
+        self.breach = Some(Breach { t, kind: "divergence", vehicle: None, detail });
+        self.estimate_since = t;
+        let x0 = self.core.filter().belief().x.x0;
+        self.pause_active(t, Some("estimator diverged"));
+        self.core.set_reference(self.hold_trajectory(x0), 0.0);
+    }
+}
