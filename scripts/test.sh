@@ -6,9 +6,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=target/peers-venv
-if ! "$venv/bin/python" -c "import pymavlink, serial" 2>/dev/null || [ ! -f "$venv/bin/mavproxy.py" ]; then
+if ! "$venv/bin/python" -c "import pymavlink, serial, requests" 2>/dev/null || [ ! -f "$venv/bin/mavproxy.py" ]; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check "pymavlink==2.4.50" "pyserial==3.5"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check "pymavlink==2.4.50" "pyserial==3.5" "requests==2.32.3"
   "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
 fi
 export SKYHOSE_PYTHON="$PWD/$venv/bin/python"

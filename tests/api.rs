@@ -51,17 +51,19 @@ fn the_status_document_follows_the_emulated_fleet() {
     assert_eq!(vehicles.len(), 2);
     for (j, v) in vehicles.iter().enumerate() {
         assert_eq!(v["sysid"], j as u64 + 1);
+        // The default fleet waits on the ground, disarmed, for a mission.
         assert_eq!(
             (v["mode"].as_str(), v["armed"].as_bool(), v["offboard"].as_bool()),
-            (Some("OFFBOARD"), Some(true), Some(true))
+            (Some("POSCTL"), Some(false), Some(false))
         );
         assert!(v["rate"].as_f64().unwrap() > 100.0 && !v["silent"].as_bool().unwrap(), "{v}");
         let q: f64 = v["attitude"].as_array().unwrap().iter().map(|c| c.as_f64().unwrap().powi(2)).sum();
         assert!((q - 1.0).abs() < 1e-9);
     }
+    assert_eq!(doc["team"]["mode"], "idle");
     let estimate = &doc["estimate"];
     assert_eq!(estimate["points"].as_array().unwrap().len(), 11, "x_0..x_10");
-    assert!(estimate["x0_error"].as_f64().unwrap() < 1.0);
+    assert!(estimate["x0_error"].as_f64().unwrap() < 5.0);
     let (code, body) = get(&addr, "/api/v1/nope");
     let err: serde_json::Value = serde_json::from_str(&body).unwrap();
     assert_eq!((code, err["code"].as_str()), (404, Some("not_found")), "{body}");

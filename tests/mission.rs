@@ -75,7 +75,8 @@ fn invalid_missions_are_rejected_naming_the_step_and_the_reason() {
     assert!(e.starts_with("step 2 (move): geofence = point") && e.contains("outside"), "{e}");
 
     let mut m = demo();
-    m.steps[3] = Step::Track { trajectory: TrackTrajectory::Paper { scale: 1.0, speed: 3.0 }, duration: 14.0, ramp: None };
+    m.steps[3] =
+        Step::Track { trajectory: TrackTrajectory::Paper { scale: 1.0, speed: 3.0 }, duration: 14.0, ramp: None };
     let e = rejection(&m, &Limits { geofence_min: [-50.0; 3], geofence_max: [50.0; 3], ..Limits::default() }, None);
     assert!(e.starts_with("step 3 (track): ") && (e.contains("tilt") || e.contains("thrust")), "{e}");
 
@@ -87,7 +88,10 @@ fn invalid_missions_are_rejected_naming_the_step_and_the_reason() {
 
     let mut m = demo();
     m.steps.swap(0, 1);
-    assert!(rejection(&m, &Limits::default(), None).starts_with("step 1 (takeoff): kind = takeoff: take-off can only be the first step"));
+    assert!(
+        rejection(&m, &Limits::default(), None)
+            .starts_with("step 1 (takeoff): kind = takeoff: take-off can only be the first step")
+    );
     let mut m = demo();
     m.steps.swap(3, 4);
     assert!(rejection(&m, &Limits::default(), None).starts_with("step 3 (land)"));

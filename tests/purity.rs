@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-const CORE: [&str; 10] = ["math", "model", "flatness", "linearize", "control", "estimate", "sim", "scenario", "mission", "safety"];
+const CORE: [&str; 10] =
+    ["math", "model", "flatness", "linearize", "control", "estimate", "sim", "scenario", "mission", "safety"];
 const FORBIDDEN: [&str; 10] = [
     "std::fs",
     "std::net",

@@ -44,7 +44,9 @@ fn authorize(headers: &HeaderMap, s: &ApiState) -> Result<(), ApiError> {
     };
     let given = value.to_str().ok().and_then(|v| v.strip_prefix("Bearer ")).map(str::trim);
     // Compared in full whatever the first difference, not to leak it by timing.
-    let matches = given.is_some_and(|g| g.len() == s.token.len() && g.bytes().zip(s.token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0);
+    let matches = given.is_some_and(|g| {
+        g.len() == s.token.len() && g.bytes().zip(s.token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    });
     if matches { Ok(()) } else { Err(unauthorized("the bearer token is not the service's")) }
 }
 
@@ -54,12 +56,15 @@ fn body<T: serde::de::DeserializeOwned>(bytes: Result<Bytes, BytesRejection>) ->
         let code = if status == 413 { "payload_too_large" } else { "bad_request" };
         ApiError::new(status, code, format!("body: {}", r.body_text()))
     })?;
-    serde_json::from_slice(&bytes).map_err(|e| ApiError::new(400, "bad_request", format!("body is not the JSON expected: {e}")))
+    serde_json::from_slice(&bytes)
+        .map_err(|e| ApiError::new(400, "bad_request", format!("body is not the JSON expected: {e}")))
 }
 
 fn command_error(e: CommandError) -> ApiError {
     match &e {
-        CommandError::Invalid(m) => ApiError { details: serde_json::to_value(m).ok(), ..ApiError::new(422, "mission_invalid", e.to_string()) },
+        CommandError::Invalid(m) => {
+            ApiError { details: serde_json::to_value(m).ok(), ..ApiError::new(422, "mission_invalid", e.to_string()) }
+        }
         CommandError::NotFound(_) => ApiError::new(404, "not_found", e.to_string()),
         CommandError::Conflict(_) => ApiError::new(409, "conflict", e.to_string()),
         CommandError::Parameter { .. } => ApiError::new(422, "invalid_parameter", e.to_string()),
@@ -81,7 +86,8 @@ async fn send(s: &ApiState, command: TeamCommand) -> Answer {
 }
 
 fn id_of(raw: &str) -> Result<u32, ApiError> {
-    raw.parse().map_err(|_| ApiError::new(400, "bad_request", format!("mission id = {raw:?}: must be a positive integer")))
+    raw.parse()
+        .map_err(|_| ApiError::new(400, "bad_request", format!("mission id = {raw:?}: must be a positive integer")))
 }
 
 /// Liveness.
@@ -105,7 +111,12 @@ pub async fn vehicles(State(s): State<ApiState>) -> Json<Vec<VehicleStatus>> {
 /// The hose-state estimate.
 #[utoipa::path(get, path = "/api/v1/estimate", responses((status = 200, body = EstimateStatus), (status = 404, body = ApiError)))]
 pub async fn estimate(State(s): State<ApiState>) -> Result<Json<EstimateStatus>, ApiError> {
-    s.status.borrow().estimate.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no estimate yet: no vehicle connected"))
+    s.status
+        .borrow()
+        .estimate
+        .clone()
+        .map(Json)
+        .ok_or_else(|| ApiError::new(404, "not_found", "no estimate yet: no vehicle connected"))
 }
 
 /// The desired hose points now.
@@ -117,7 +128,12 @@ pub async fn desired(State(s): State<ApiState>) -> Result<Json<Vec<[f64; 3]>>, A
 /// Tracking errors ‖x_0 − x_0d‖, Ψ_q, Ψ_R.
 #[utoipa::path(get, path = "/api/v1/tracking", responses((status = 200, body = TrackingStatus), (status = 404, body = ApiError)))]
 pub async fn tracking(State(s): State<ApiState>) -> Result<Json<TrackingStatus>, ApiError> {
-    s.status.borrow().tracking.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no tracking errors yet"))
+    s.status
+        .borrow()
+        .tracking
+        .clone()
+        .map(Json)
+        .ok_or_else(|| ApiError::new(404, "not_found", "no tracking errors yet"))
 }
 
 /// The running configuration.
@@ -140,7 +156,11 @@ pub async fn get_mission(State(s): State<ApiState>, Path(id): Path<String>) -> A
 
 /// Validates a mission from where the team is, without storing it.
 #[utoipa::path(post, path = "/api/v1/missions/validate", request_body = Mission, security(("bearer" = [])), responses((status = 200, description = "{valid: true, assessment}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, description = "invalid: the step, field, value and reason", body = ApiError)))]
-pub async fn validate_mission(State(s): State<ApiState>, headers: HeaderMap, bytes: Result<Bytes, BytesRejection>) -> Answer {
+pub async fn validate_mission(
+    State(s): State<ApiState>,
+    headers: HeaderMap,
+    bytes: Result<Bytes, BytesRejection>,
+) -> Answer {
     authorize(&headers, &s)?;
     let m: Mission = body(bytes)?;
     send(&s, TeamCommand::Validate(m)).await
@@ -148,7 +168,11 @@ pub async fn validate_mission(State(s): State<ApiState>, headers: HeaderMap, byt
 
 /// Validates and stores a mission.
 #[utoipa::path(post, path = "/api/v1/missions", request_body = Mission, security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, body = ApiError)))]
-pub async fn create_mission(State(s): State<ApiState>, headers: HeaderMap, bytes: Result<Bytes, BytesRejection>) -> Answer {
+pub async fn create_mission(
+    State(s): State<ApiState>,
+    headers: HeaderMap,
+    bytes: Result<Bytes, BytesRejection>,
+) -> Answer {
     authorize(&headers, &s)?;
     let m: Mission = body(bytes)?;
     send(&s, TeamCommand::Create(m)).await
@@ -156,7 +180,11 @@ pub async fn create_mission(State(s): State<ApiState>, headers: HeaderMap, bytes
 
 /// Starts, pauses, resumes or aborts a mission.
 #[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume or abort")), security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 401, body = ApiError), (status = 404, body = ApiError), (status = 409, body = ApiError), (status = 422, body = ApiError)))]
-pub async fn mission_action(State(s): State<ApiState>, headers: HeaderMap, Path((id, action)): Path<(String, String)>) -> Answer {
+pub async fn mission_action(
+    State(s): State<ApiState>,
+    headers: HeaderMap,
+    Path((id, action)): Path<(String, String)>,
+) -> Answer {
     authorize(&headers, &s)?;
     let id = id_of(&id)?;
     let c = match action.as_str() {
@@ -164,14 +192,25 @@ pub async fn mission_action(State(s): State<ApiState>, headers: HeaderMap, Path(
         "pause" => TeamCommand::Pause(id),
         "resume" => TeamCommand::Resume(id),
         "abort" => TeamCommand::Abort(id),
-        other => return Err(ApiError::new(404, "not_found", format!("mission action = {other:?}: one of start, pause, resume, abort"))),
+        other => {
+            return Err(ApiError::new(
+                404,
+                "not_found",
+                format!("mission action = {other:?}: one of start, pause, resume, abort"),
+            ));
+        }
     };
     send(&s, c).await
 }
 
 /// A team command: arm, takeoff (body {"height": m}), land, hold, estop.
 #[utoipa::path(post, path = "/api/v1/commands/{command}", params(("command" = String, Path, description = "arm, takeoff, land, hold or estop")), request_body(content = Option<TakeoffBody>, description = "takeoff only"), security(("bearer" = [])), responses((status = 200, description = "{accepted: true}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 409, body = ApiError)))]
-pub async fn team_command(State(s): State<ApiState>, headers: HeaderMap, Path(command): Path<String>, bytes: Result<Bytes, BytesRejection>) -> Answer {
+pub async fn team_command(
+    State(s): State<ApiState>,
+    headers: HeaderMap,
+    Path(command): Path<String>,
+    bytes: Result<Bytes, BytesRejection>,
+) -> Answer {
     authorize(&headers, &s)?;
     let c = match command.as_str() {
         "arm" => TeamCommand::Arm,
@@ -179,7 +218,13 @@ pub async fn team_command(State(s): State<ApiState>, headers: HeaderMap, Path(co
         "land" => TeamCommand::Land,
         "hold" => TeamCommand::Hold,
         "estop" => TeamCommand::Estop,
-        other => return Err(ApiError::new(404, "not_found", format!("command = {other:?}: one of arm, takeoff, land, hold, estop"))),
+        other => {
+            return Err(ApiError::new(
+                404,
+                "not_found",
+                format!("command = {other:?}: one of arm, takeoff, land, hold, estop"),
+            ));
+        }
     };
     send(&s, c).await
 }

@@ -95,7 +95,9 @@ pub fn router(state: ApiState) -> Router {
         .route("/api/v1/missions/{id}", get(get_mission))
         .route("/api/v1/missions/{id}/{action}", post(mission_action))
         .route("/api/v1/commands/{command}", post(team_command))
-        .fallback(|uri: axum::http::Uri| async move { ApiError::new(404, "not_found", format!("no such endpoint: {uri}")) })
+        .fallback(
+            |uri: axum::http::Uri| async move { ApiError::new(404, "not_found", format!("no such endpoint: {uri}")) },
+        )
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .with_state(state)
 }

@@ -62,11 +62,25 @@ pub struct ServeArgs {
     /// (disarmed, the hose on the ground; fly it with a mission).
     #[arg(long)]
     start: Option<String>,
+    /// Fault injection (tests): cut the emulated vehicle J's link at S seconds, as "J:S".
+    #[arg(long, hide = true)]
+    emulate_cut: Option<String>,
 }
 
 impl ServeArgs {
     /// The configuration these arguments select.
-    pub fn resolve(self) -> Result<ServiceConfig> {
+    pub fn resolve(mut self) -> Result<(ServiceConfig, Option<(usize, f64)>)> {
+        let cut = match self.emulate_cut.take() {
+            None => None,
+            Some(s) => {
+                let parsed = s.split_once(':').and_then(|(j, t)| Some((j.parse().ok()?, t.parse().ok()?)));
+                Some(parsed.with_context(|| format!("--emulate-cut {s:?}: expected VEHICLE:SECONDS"))?)
+            }
+        };
+        Ok((self.resolve_config()?, cut))
+    }
+
+    fn resolve_config(self) -> Result<ServiceConfig> {
         let from_file = |path: &Path| ServiceConfig::load(path).with_context(|| format!("--config {}", path.display()));
         let mut c = match (&self.config, &self.scenario) {
             (Some(file), _) => from_file(file)?,
@@ -110,7 +124,7 @@ impl ServeArgs {
 
 /// Runs `serve` until its duration or Ctrl-C.
 pub fn run(args: ServeArgs) -> Result<()> {
-    let c = args.resolve()?;
+    let (c, cut) = args.resolve()?;
     let (path, duration, emulate, rate, api) = (&c.scenario, c.duration, c.emulate, c.rate, c.api);
     // (`resolve` validated the duration and the rate.)
     let sc = Scenario::load(path)?;
@@ -200,11 +214,18 @@ pub fn run(args: ServeArgs) -> Result<()> {
                 (FleetStart::Ground, Some(eq)) => {
                     EmulatedFleet::on_ground(&sc.plant, &eq.state(&sc.plant), c.limits.ground, first_sysid, thrust)
                 }
-                _ => EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, thrust),
+                _ => {
+                    let mut f = EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, thrust);
+                    // A site with its ground: the flying team lands on it.
+                    if c.limits.ground > -1e2 {
+                        f.set_ground(skyhose::sim::ground::Ground::at(c.limits.ground));
+                    }
+                    f
+                }
             };
             // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
             fleet.set_sensors(sc.telemetry.clone());
-            let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut: None };
+            let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut };
             tokio::spawn(udp::run(fleet, emu, async {
                 let _ = stop_rx.await;
             }))

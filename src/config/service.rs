@@ -74,7 +74,14 @@ pub enum FleetStart {
 
 impl Default for FleetSection {
     fn default() -> Self {
-        Self { emulate: false, vehicles: None, gcs_port_base: 14540, sysid_base: 1, profile: Profile::Px4, start: FleetStart::Air }
+        Self {
+            emulate: false,
+            vehicles: None,
+            gcs_port_base: 14540,
+            sysid_base: 1,
+            profile: Profile::Px4,
+            start: FleetStart::Air,
+        }
     }
 }
 

@@ -198,9 +198,7 @@ impl Signal {
                 acc
             }
             Self::Sum(terms) => terms.iter().fold(Jet::constant(0.0, order), |acc, s| &acc + &s.jet(t, order)),
-            Self::Product(factors) => {
-                factors.iter().fold(Jet::constant(1.0, order), |acc, s| &acc * &s.jet(t, order))
-            }
+            Self::Product(factors) => factors.iter().fold(Jet::constant(1.0, order), |acc, s| &acc * &s.jet(t, order)),
         }
     }
 

@@ -117,8 +117,15 @@ fn track_terms(i: usize, kind: &'static str, tr: &TrackTrajectory) -> Result<[Ax
                         && (0.0..=5.0).contains(&s.frequency)
                         && s.phase.is_finite();
                     if !ok {
-                        let value = format!("{{amplitude: {}, frequency: {}, phase: {}}}", s.amplitude, s.frequency, s.phase);
-                        return Err(MissionError::at(i, kind, &field, value, "needs |amplitude| <= 100 m, frequency in [0, 5] Hz, finite phase"));
+                        let value =
+                            format!("{{amplitude: {}, frequency: {}, phase: {}}}", s.amplitude, s.frequency, s.phase);
+                        return Err(MissionError::at(
+                            i,
+                            kind,
+                            &field,
+                            value,
+                            "needs |amplitude| <= 100 m, frequency in [0, 5] Hz, finite phase",
+                        ));
                     }
                     out[k].1.push((s.amplitude, s.frequency, s.phase));
                 }
@@ -149,16 +156,36 @@ fn duration_ok(i: usize, kind: &'static str, d: f64) -> Result<f64, MissionError
 
 /// Compiles `mission` for system `p` flying the shape of `formation`, the flown part
 /// starting with x_0 at `start`.
-pub fn compile(p: &SystemParams, formation: &Equilibrium, start: Vector3<f64>, mission: &Mission) -> Result<Plan, MissionError> {
+pub fn compile(
+    p: &SystemParams,
+    formation: &Equilibrium,
+    start: Vector3<f64>,
+    mission: &Mission,
+) -> Result<Plan, MissionError> {
     let steps = &mission.steps;
     if steps.is_empty() {
-        return Err(MissionError { step: None, kind: "mission", field: "steps".into(), value: "[]".into(), reason: "a mission needs at least one step".into() });
+        return Err(MissionError {
+            step: None,
+            kind: "mission",
+            field: "steps".into(),
+            value: "[]".into(),
+            reason: "a mission needs at least one step".into(),
+        });
     }
     let shape = TransitionShape::Polynomial { smoothness: required_order(p) };
-    let transition = |from: f64, to: f64, start: f64, duration: f64| Signal::Transition { from, to, start, duration, shape };
-    let mut axes: [Vec<Signal>; 3] = [vec![Signal::Constant(start.x)], vec![Signal::Constant(start.y)], vec![Signal::Constant(start.z)]];
+    let transition =
+        |from: f64, to: f64, start: f64, duration: f64| Signal::Transition { from, to, start, duration, shape };
+    let mut axes: [Vec<Signal>; 3] =
+        [vec![Signal::Constant(start.x)], vec![Signal::Constant(start.y)], vec![Signal::Constant(start.z)]];
     let (mut tau, mut here) = (0.0, start);
-    let mut plan = Plan { takeoff: None, land: false, trajectory: FlatTrajectory::hold(p, formation), segments: Vec::new(), duration: 0.0, start };
+    let mut plan = Plan {
+        takeoff: None,
+        land: false,
+        trajectory: FlatTrajectory::hold(p, formation),
+        segments: Vec::new(),
+        duration: 0.0,
+        start,
+    };
     for (i, step) in steps.iter().enumerate() {
         let kind = step.kind();
         let begin = tau;
@@ -188,7 +215,10 @@ pub fn compile(p: &SystemParams, formation: &Equilibrium, start: Vector3<f64>, m
                         let value = fmt3([at.x, at.y, at.z]);
                         let reason = format!(
                             "is {:.3} m from where the previous step ends ([{:.3}, {:.3}, {:.3}]): move there first",
-                            (at - here).norm(), here.x, here.y, here.z
+                            (at - here).norm(),
+                            here.x,
+                            here.y,
+                            here.z
                         );
                         return Err(MissionError::at(i, kind, "formation", value, &reason));
                     }
@@ -222,7 +252,11 @@ pub fn compile(p: &SystemParams, formation: &Equilibrium, start: Vector3<f64>, m
                     // Σ a sin(2πf(τ − τ_s) + φ) − Σ a sin φ: zero at the step's start.
                     let mut rel: Vec<Signal> = sines
                         .iter()
-                        .map(|&(amplitude, frequency, phase)| Signal::Sine { amplitude, frequency, phase: phase - w * frequency * tau })
+                        .map(|&(amplitude, frequency, phase)| Signal::Sine {
+                            amplitude,
+                            frequency,
+                            phase: phase - w * frequency * tau,
+                        })
                         .collect();
                     rel.push(Signal::Constant(-sines.iter().map(|&(a, _, phase)| a * phase.sin()).sum::<f64>()));
                     axes[k].push(Signal::Product(vec![envelope.clone(), Signal::Sum(rel)]));

@@ -67,14 +67,20 @@ pub fn validate(
     }
     let max_tilt = limits.max_tilt_deg.to_radians();
     for (tau, step, kind) in times {
-        let fail = |field: &str, value: String, reason: String| MissionError::at(step, kind, field, value, &format!("{reason} at τ = {tau:.2} s"));
+        let fail = |field: &str, value: String, reason: String| {
+            MissionError::at(step, kind, field, value, &format!("{reason} at τ = {tau:.2} s"))
+        };
         let d = plan
             .trajectory
             .sample(p, tau)
             .map_err(|e| fail("trajectory", "(flat outputs)".into(), format!("not reachable: {e}")))?;
         for (k, x) in d.x.iter().enumerate() {
             if !limits.inside(x, 0.0) {
-                return Err(fail("geofence", format!("point {k} at [{:.2}, {:.2}, {:.2}] m", x.x, x.y, x.z), format!("outside {:?} .. {:?}", limits.geofence_min, limits.geofence_max)));
+                return Err(fail(
+                    "geofence",
+                    format!("point {k} at [{:.2}, {:.2}, {:.2}] m", x.x, x.y, x.z),
+                    format!("outside {:?} .. {:?}", limits.geofence_min, limits.geofence_max),
+                ));
             }
             for c in 0..3 {
                 a.extent[0][c] = a.extent[0][c].min(x[c]);
@@ -84,18 +90,30 @@ pub fn validate(
         }
         let lowest = d.x.iter().map(|x| x.z).fold(f64::INFINITY, f64::min);
         if lowest < limits.ground + limits.ground_clearance {
-            return Err(fail("ground_clearance", format!("lowest hose point {lowest:.2} m"), format!("below the ground ({}) + {} m", limits.ground, limits.ground_clearance)));
+            return Err(fail(
+                "ground_clearance",
+                format!("lowest hose point {lowest:.2} m"),
+                format!("below the ground ({}) + {} m", limits.ground, limits.ground_clearance),
+            ));
         }
         for (j, q) in d.quads.iter().enumerate() {
             let fraction = q.f / max_thrust[j];
             a.peak_thrust_fraction = a.peak_thrust_fraction.max(fraction);
             if !(q.f > 0.0 && fraction <= 1.0 - limits.thrust_margin) {
-                return Err(fail("thrust", format!("vehicle {j}: {:.1} N = {:.0} % of its maximum", q.f, 100.0 * fraction), format!("exceeds the {:.0} % allowed", 100.0 * (1.0 - limits.thrust_margin))));
+                return Err(fail(
+                    "thrust",
+                    format!("vehicle {j}: {:.1} N = {:.0} % of its maximum", q.f, 100.0 * fraction),
+                    format!("exceeds the {:.0} % allowed", 100.0 * (1.0 - limits.thrust_margin)),
+                ));
             }
             let tilt = (q.R * Vector3::z()).z.clamp(-1.0, 1.0).acos();
             a.peak_tilt_deg = a.peak_tilt_deg.max(tilt.to_degrees());
             if tilt > max_tilt {
-                return Err(fail("tilt", format!("vehicle {j}: {:.1}°", tilt.to_degrees()), format!("exceeds {}°", limits.max_tilt_deg)));
+                return Err(fail(
+                    "tilt",
+                    format!("vehicle {j}: {:.1}°", tilt.to_degrees()),
+                    format!("exceeds {}°", limits.max_tilt_deg),
+                ));
             }
         }
         for j in 0..d.quads.len() {
@@ -103,20 +121,36 @@ pub fn validate(
                 let s = (d.x[d.quads[j].index] - d.x[d.quads[k].index]).norm();
                 a.min_separation = a.min_separation.min(s);
                 if s < limits.min_separation {
-                    return Err(fail("separation", format!("vehicles {j} and {k}: {s:.2} m"), format!("below {} m", limits.min_separation)));
+                    return Err(fail(
+                        "separation",
+                        format!("vehicles {j} and {k}: {s:.2} m"),
+                        format!("below {} m", limits.min_separation),
+                    ));
                 }
             }
         }
     }
     // Take-off and landing: a vertical climb and descent of the vehicles' height.
     let quad_height = p.quads().iter().map(|q| formation_height(plan, p, q.index)).fold(0.0, f64::max) - limits.ground;
-    let vertical = [plan.takeoff.is_some(), plan.land].iter().filter(|b| **b).count() as f64 * quad_height / VERTICAL_SPEED;
+    let vertical =
+        [plan.takeoff.is_some(), plan.land].iter().filter(|b| **b).count() as f64 * quad_height / VERTICAL_SPEED;
     a.duration = plan.duration + vertical;
     a.battery_use = a.duration / limits.endurance;
     let left = battery.unwrap_or(1.0);
     if a.battery_use > left - limits.battery_reserve {
         let (step, kind) = (plan.segments.last().map_or(0, |s| s.step), "mission");
-        return Err(MissionError::at(step, kind, "battery", format!("{:.0} % left", 100.0 * left), &format!("the mission needs ~{:.0} % ({:.0} s) and {:.0} % must remain", 100.0 * a.battery_use, a.duration, 100.0 * limits.battery_reserve)));
+        return Err(MissionError::at(
+            step,
+            kind,
+            "battery",
+            format!("{:.0} % left", 100.0 * left),
+            &format!(
+                "the mission needs ~{:.0} % ({:.0} s) and {:.0} % must remain",
+                100.0 * a.battery_use,
+                a.duration,
+                100.0 * limits.battery_reserve
+            ),
+        ));
     }
     Ok(a)
 }

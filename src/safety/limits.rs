@@ -64,7 +64,11 @@ impl Limits {
         for k in 0..3 {
             let (lo, hi) = (self.geofence_min[k], self.geofence_max[k]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return bad("geofence_min", format!("{:?} .. {:?}", self.geofence_min, self.geofence_max), "each min must be finite and below its max");
+                return bad(
+                    "geofence_min",
+                    format!("{:?} .. {:?}", self.geofence_min, self.geofence_max),
+                    "each min must be finite and below its max",
+                );
             }
         }
         let positive = [
@@ -85,7 +89,11 @@ impl Limits {
             }
         }
         if !self.ground.is_finite() || self.monitor_slack.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-            return bad("ground", format!("{} / slack {:?}", self.ground, self.monitor_slack), "must be finite (slack >= 0)");
+            return bad(
+                "ground",
+                format!("{} / slack {:?}", self.ground, self.monitor_slack),
+                "must be finite (slack >= 0)",
+            );
         }
         Ok(())
     }

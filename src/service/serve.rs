@@ -265,7 +265,10 @@ pub async fn serve(
             link.send(&hold).await?;
         }
     }
-    while must_hold && start.elapsed().as_secs_f64() - stop_at < SAFE_STOP && !sessions.iter().all(Session::hold_accepted) {
+    while must_hold
+        && start.elapsed().as_secs_f64() - stop_at < SAFE_STOP
+        && !sessions.iter().all(Session::hold_accepted)
+    {
         tokio::time::sleep(Duration::from_millis(10)).await;
         let t = start.elapsed().as_secs_f64();
         for (j, link) in links.iter_mut().enumerate() {
@@ -289,7 +292,12 @@ pub async fn serve(
         for e in events.events(t, fm.sessions(), &[], resets).into_iter().chain(fm.take_events()) {
             j.write(&e)?;
         }
-        j.write(&Entry::Event { t, vehicle: None, event: "stopped", detail: format!("team {mode:?}; hold requested: {must_hold}") })?;
+        j.write(&Entry::Event {
+            t,
+            vehicle: None,
+            event: "stopped",
+            detail: format!("team {mode:?}; hold requested: {must_hold}"),
+        })?;
     }
     if let Some(w) = &mut tlog {
         write_tapped(w, &mut links)?;

@@ -162,7 +162,12 @@ impl Status {
         let tracking = desired.as_ref().map(|d| TrackingStatus {
             x0: (x.x0 - d.x[0]).norm(),
             psi_q: d.q.iter().zip(&x.q).map(|(qd, q)| 1.0 - qd.dot(q)).fold(0.0, f64::max),
-            psi_R: d.quads.iter().zip(&x.R).map(|(qd, r)| 0.5 * (nalgebra::Matrix3::identity() - qd.R.transpose() * r).trace()).fold(0.0, f64::max),
+            psi_R: d
+                .quads
+                .iter()
+                .zip(&x.R)
+                .map(|(qd, r)| 0.5 * (nalgebra::Matrix3::identity() - qd.R.transpose() * r).trace())
+                .fold(0.0, f64::max),
         });
         let (mode, since, reason) = fm.mode();
         Status {

@@ -6,7 +6,7 @@ use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use super::{Active, FlightManager, TeamMode, Takeoff};
+use super::{Active, FlightManager, Takeoff, TeamMode};
 use crate::mission::{Assessment, Mission, MissionError, Plan, Step, compile, formation_x0, validate};
 
 /// A mission's state.
@@ -126,7 +126,19 @@ impl FlightManager {
             TeamCommand::Create(m) => {
                 let (plan, assessment) = self.plan_for(&m, t).map_err(CommandError::Invalid)?;
                 let id = self.missions.last().map_or(1, |r| r.id + 1);
-                let r = MissionRecord { id, mission: m, state: MissionState::Validated, reason: None, assessment, created: t, started: None, ended: None, step: None, progress: 0.0, duration: plan.duration };
+                let r = MissionRecord {
+                    id,
+                    mission: m,
+                    state: MissionState::Validated,
+                    reason: None,
+                    assessment,
+                    created: t,
+                    started: None,
+                    ended: None,
+                    step: None,
+                    progress: 0.0,
+                    duration: plan.duration,
+                };
                 self.missions.push(r);
                 self.event(t, None, "mission", format!("mission {id} created"));
                 Ok(json!(self.record(id)))
@@ -137,7 +149,9 @@ impl FlightManager {
             TeamCommand::Pause(id) => {
                 self.running(id)?;
                 if !self.pause_active(t, Some("paused by the operator")) {
-                    return conflict(format!("mission {id} cannot pause now (take-off or landing under way, or already paused)"));
+                    return conflict(format!(
+                        "mission {id} cannot pause now (take-off or landing under way, or already paused)"
+                    ));
                 }
                 Ok(json!(self.record(id)))
             }
@@ -178,7 +192,11 @@ impl FlightManager {
                     return conflict(format!("the team is {:?}: arm only when idle", self.mode));
                 }
                 for j in 0..self.sessions.len() {
-                    let arm = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 1.0, ..Default::default() };
+                    let arm = COMMAND_LONG_DATA {
+                        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                        param1: 1.0,
+                        ..Default::default()
+                    };
                     let m = self.sessions[j].send_command(t, arm);
                     self.outbox.push((j, m));
                 }
@@ -186,7 +204,11 @@ impl FlightManager {
             }
             TeamCommand::Takeoff { height } => {
                 if !(height.is_finite() && height > 0.0 && height <= 100.0) {
-                    return Err(CommandError::Parameter { field: "height", value: height.to_string(), reason: "must be within (0, 100] m" });
+                    return Err(CommandError::Parameter {
+                        field: "height",
+                        value: height.to_string(),
+                        reason: "must be within (0, 100] m",
+                    });
                 }
                 let m = Mission { name: Some("take-off".into()), steps: vec![Step::Takeoff { height }] };
                 self.plan_for(&m, t).map_err(CommandError::Invalid)?;
@@ -225,7 +247,10 @@ impl FlightManager {
     fn start(&mut self, t: f64, id: u32) -> Result<Value, CommandError> {
         let Some(r) = self.record(id) else { return Err(CommandError::NotFound(id)) };
         if r.state != MissionState::Validated {
-            return Err(CommandError::Conflict(format!("mission {id} is {:?}: only a validated mission starts", r.state)));
+            return Err(CommandError::Conflict(format!(
+                "mission {id} is {:?}: only a validated mission starts",
+                r.state
+            )));
         }
         if let Some(a) = &self.active {
             return Err(CommandError::Conflict(format!("mission {} is running", a.id)));
@@ -245,10 +270,17 @@ impl FlightManager {
                 self.core.set_reference(self.hold_trajectory(plan.start), 0.0);
                 self.engage(t, "mission start: the LQR takes the holding team");
             }
-            (None, mode) => return Err(CommandError::Conflict(format!("the team is {mode:?}: a mission without take-off starts from flight"))),
+            (None, mode) => {
+                return Err(CommandError::Conflict(format!(
+                    "the team is {mode:?}: a mission without take-off starts from flight"
+                )));
+            }
         }
         // From flight the plan starts where the team is; τ = 0 at the next tick.
-        let origin = if plan.takeoff.is_none() && self.mode == TeamMode::Flying && self.sessions.iter().all(|s| s.offboard_at().is_some()) {
+        let origin = if plan.takeoff.is_none()
+            && self.mode == TeamMode::Flying
+            && self.sessions.iter().all(|s| s.offboard_at().is_some())
+        {
             self.core.set_reference(plan.trajectory.clone(), t);
             Some(t)
         } else {
@@ -266,10 +298,15 @@ impl FlightManager {
 
     fn begin_takeoff(&mut self, t: f64, height: f64) -> Result<(), CommandError> {
         if self.mode != TeamMode::Idle || self.sessions.iter().any(|s| s.armed() == Some(true)) {
-            return Err(CommandError::Conflict(format!("the team is {:?}: take-off starts idle, on the ground, disarmed", self.mode)));
+            return Err(CommandError::Conflict(format!(
+                "the team is {:?}: take-off starts idle, on the ground, disarmed",
+                self.mode
+            )));
         }
         if let Some(j) = self.home_amsl.iter().position(Option::is_none) {
-            return Err(CommandError::Conflict(format!("vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown")));
+            return Err(CommandError::Conflict(format!(
+                "vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown"
+            )));
         }
         self.takeoff = Some(Takeoff { z: self.limits.ground + height, reached_since: None });
         self.last_request.iter_mut().for_each(|r| *r = None);
@@ -285,7 +322,13 @@ impl FlightManager {
                 let mut xy = [0.0, 0.0];
                 for (j, pos) in self.core.measured_positions().iter().enumerate() {
                     let Some((_, x)) = pos else {
-                        return Err(MissionError::at(0, "takeoff", "vehicles", j, "no position heard from this vehicle yet"));
+                        return Err(MissionError::at(
+                            0,
+                            "takeoff",
+                            "vehicles",
+                            j,
+                            "no position heard from this vehicle yet",
+                        ));
                     };
                     xy[0] += x.x / p.n_q() as f64;
                     xy[1] += x.y / p.n_q() as f64;
@@ -366,4 +409,3 @@ impl FlightManager {
         &self.missions
     }
 }
-

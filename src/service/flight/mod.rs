@@ -122,7 +122,14 @@ impl FlightManager {
     /// A manager for the scenario's team (`core`), vehicles `sysids` of autopilot
     /// `profile`, the formation `shape`, within `limits`. `engage`: take the team on the LQR
     /// at once, holding the scenario's formation (vehicles already flying).
-    pub fn new(core: ControlCore, sysids: Vec<u8>, profile: Profile, shape: Equilibrium, limits: Limits, engage: bool) -> Self {
+    pub fn new(
+        core: ControlCore,
+        sysids: Vec<u8>,
+        profile: Profile,
+        shape: Equilibrium,
+        limits: Limits,
+        engage: bool,
+    ) -> Self {
         let n = sysids.len();
         Self {
             core,
@@ -182,7 +189,12 @@ impl FlightManager {
             TeamMode::Flying => self.fly_tick(t, &mut out),
             TeamMode::Holding => {
                 let name = self.profile.hold_name();
-                self.repeat(t, &mut out, |s| s.hold_accepted() || s.mode_name().as_deref() == Some(name), |s, t| s.request_hold(t));
+                self.repeat(
+                    t,
+                    &mut out,
+                    |s| s.hold_accepted() || s.mode_name().as_deref() == Some(name),
+                    |s, t| s.request_hold(t),
+                );
                 let lost = self.lost.iter().any(|l| *l);
                 if lost && self.reason.starts_with("link") && t - self.mode_since > self.limits.land_after_link_loss {
                     self.begin_landing(t, &format!("link not back within {} s", self.limits.land_after_link_loss));
@@ -190,17 +202,32 @@ impl FlightManager {
             }
             TeamMode::Landing => {
                 let name = self.profile.land_name();
-                self.repeat(t, &mut out, |s| s.armed() == Some(false) || s.hold_accepted() || s.mode_name().as_deref() == Some(name), |s, t| s.request_land(t));
+                self.repeat(
+                    t,
+                    &mut out,
+                    |s| s.armed() == Some(false) || s.hold_accepted() || s.mode_name().as_deref() == Some(name),
+                    |s, t| s.request_land(t),
+                );
                 if self.sessions.iter().all(|s| s.armed() == Some(false)) {
                     self.finish_mission(t, MissionState::Completed, "landed");
                     self.set_mode(t, TeamMode::Idle, "landed: every vehicle disarmed");
                 }
             }
             TeamMode::Estopped => {
-                self.repeat(t, &mut out, |s| s.armed() == Some(false), |s, t| {
-                    let kill = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 0.0, param2: 21196.0, ..Default::default() };
-                    s.send_command(t, kill)
-                });
+                self.repeat(
+                    t,
+                    &mut out,
+                    |s| s.armed() == Some(false),
+                    |s, t| {
+                        let kill = COMMAND_LONG_DATA {
+                            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                            param1: 0.0,
+                            param2: 21196.0,
+                            ..Default::default()
+                        };
+                        s.send_command(t, kill)
+                    },
+                );
             }
             TeamMode::Idle => {}
         }
@@ -241,18 +268,35 @@ impl FlightManager {
             let below = self.core.measured_positions()[j].is_none_or(|(_, x)| x.z < to.z - TAKEOFF_REACHED);
             if s.armed() != Some(true) {
                 self.last_request[j] = Some(t);
-                let arm = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, param1: 1.0, ..Default::default() };
+                let arm = COMMAND_LONG_DATA {
+                    command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    param1: 1.0,
+                    ..Default::default()
+                };
                 out.push((j, s.send_command(t, arm)));
-            } else if below && s.mode_name().as_deref() != Some("AUTO.TAKEOFF") && !s.pending(MavCmd::MAV_CMD_NAV_TAKEOFF) {
+            } else if below
+                && s.mode_name().as_deref() != Some("AUTO.TAKEOFF")
+                && !s.pending(MavCmd::MAV_CMD_NAV_TAKEOFF)
+            {
                 if let Some(home) = self.home_amsl[j] {
                     self.last_request[j] = Some(t);
-                    let cmd = COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_NAV_TAKEOFF, param4: f32::NAN, param7: (home + to.z) as f32, ..Default::default() };
+                    let cmd = COMMAND_LONG_DATA {
+                        command: MavCmd::MAV_CMD_NAV_TAKEOFF,
+                        param4: f32::NAN,
+                        param7: (home + to.z) as f32,
+                        ..Default::default()
+                    };
                     out.push((j, s.send_command(t, cmd)));
                 }
             }
         }
         // Reached: every vehicle within TAKEOFF_REACHED of the height; left: one beyond twice that.
-        let off = |k: f64| self.core.measured_positions().iter().any(|m| m.is_none_or(|(_, x)| (x.z - to.z).abs() >= k * TAKEOFF_REACHED));
+        let off = |k: f64| {
+            self.core
+                .measured_positions()
+                .iter()
+                .any(|m| m.is_none_or(|(_, x)| (x.z - to.z).abs() >= k * TAKEOFF_REACHED))
+        };
         let (reached, left) = (!off(1.0), off(2.0));
         if left {
             to.reached_since = None;

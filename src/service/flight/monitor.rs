@@ -67,7 +67,14 @@ impl FlightManager {
         if settled {
             let points = self.core.filter().belief().x.positions(&p);
             if let Some((k, v)) = points.iter().enumerate().find(|(_, v)| !self.limits.inside(v, fence_slack)) {
-                breach = Some(("geofence", None, format!("point {k} estimated at [{:.2}, {:.2}, {:.2}] m, outside the geofence by more than {fence_slack} m", v.x, v.y, v.z)));
+                breach = Some((
+                    "geofence",
+                    None,
+                    format!(
+                        "point {k} estimated at [{:.2}, {:.2}, {:.2}] m, outside the geofence by more than {fence_slack} m",
+                        v.x, v.y, v.z
+                    ),
+                ));
             }
         }
         // Tilt and separation from the vehicles' own measurements.
@@ -75,16 +82,22 @@ impl FlightManager {
             let Some(r) = r else { continue };
             let tilt = (r * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees();
             if breach.is_none() && tilt > self.limits.max_tilt_deg + tilt_slack {
-                breach = Some(("tilt", Some(j), format!("tilt {tilt:.1}° > {} + {tilt_slack}°", self.limits.max_tilt_deg)));
+                breach =
+                    Some(("tilt", Some(j), format!("tilt {tilt:.1}° > {} + {tilt_slack}°", self.limits.max_tilt_deg)));
             }
         }
-        let quads: Vec<Option<Vector3<f64>>> = self.core.measured_positions().iter().map(|m| m.map(|(_, x)| x)).collect();
+        let quads: Vec<Option<Vector3<f64>>> =
+            self.core.measured_positions().iter().map(|m| m.map(|(_, x)| x)).collect();
         for j in 0..quads.len() {
             for k in j + 1..quads.len() {
                 let (Some(a), Some(b)) = (quads[j], quads[k]) else { continue };
                 let d = (a - b).norm();
                 if breach.is_none() && d < self.limits.min_separation {
-                    breach = Some(("separation", Some(j), format!("vehicles {j} and {k} {d:.2} m apart < {} m", self.limits.min_separation)));
+                    breach = Some((
+                        "separation",
+                        Some(j),
+                        format!("vehicles {j} and {k} {d:.2} m apart < {} m", self.limits.min_separation),
+                    ));
                 }
             }
         }
@@ -92,7 +105,11 @@ impl FlightManager {
         let saturated = self.last_setpoints.iter().position(|m| matches!(m, mavlink::dialects::common::MavMessage::SET_ATTITUDE_TARGET(s) if f64::from(s.thrust) > ceiling));
         match (saturated, self.saturated_since) {
             (Some(j), Some(since)) if t - since >= SATURATION_TIME && breach.is_none() => {
-                breach = Some(("thrust", Some(j), format!("thrust above {:.0} % of the maximum for {SATURATION_TIME} s", 100.0 * ceiling)));
+                breach = Some((
+                    "thrust",
+                    Some(j),
+                    format!("thrust above {:.0} % of the maximum for {SATURATION_TIME} s", 100.0 * ceiling),
+                ));
             }
             (Some(_), None) => self.saturated_since = Some(t),
             (None, _) => self.saturated_since = None,

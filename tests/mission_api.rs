@@ -1,0 +1,220 @@
+//! Missions over the API, end to end, against `skyhose serve` with its emulated fleet flying
+//! from the start (tests/data/air-site.toml): auth, malformed and oversize bodies, invalid
+//! missions, the OpenAPI document, the live stream; examples/mission.sh then
+//! examples/mission.py fly missions to completion (hold, move, track the paper's trajectory,
+//! land); the run is read back from the journal and from the .tlog with pymavlink. Safety:
+//! a link cut mid-flight puts the team on hold within 0.5 s and lands it; an emergency stop
+//! disarms every vehicle.
+
+mod common;
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+const TOKEN: &str = "test-token-0123456789";
+
+/// One HTTP/1.1 request: (status, body).
+fn request(addr: &str, method: &str, path: &str, token: Option<&str>, body: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let auth = token.map(|t| format!("Authorization: Bearer {t}\r\n")).unwrap_or_default();
+    write!(s, "{method} {path} HTTP/1.1\r\nHost: {addr}\r\n{auth}Content-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}", body.len()).unwrap();
+    let mut raw = String::new();
+    let _ = s.read_to_string(&mut raw);
+    let code = raw.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (code, raw.split("\r\n\r\n").nth(1).unwrap_or("").to_string())
+}
+
+fn json(body: &str) -> serde_json::Value {
+    serde_json::from_str(body).unwrap_or_else(|e| panic!("{e}: {body}"))
+}
+
+/// Starts serve on the air site; returns the child and the API address.
+fn serve(extra: &[&str], base: u16) -> (Child, String) {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/air-site.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skyhose"))
+        .args(["serve", "--config", config, "--gcs-port-base", &base.to_string()])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let addr = loop {
+        let line = lines.next().expect("serve printed its API address").unwrap();
+        if let Some(rest) = line.strip_prefix("API on http://") {
+            break rest.trim_end_matches("/api/v1/status").to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("skyhose-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn events(journal: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(journal).unwrap().lines().map(json).filter(|e| e["kind"] == "event").collect()
+}
+
+fn first(events: &[serde_json::Value], event: &str, detail: &str) -> Option<f64> {
+    events
+        .iter()
+        .find(|e| e["event"] == event && e["detail"].as_str().unwrap_or("").contains(detail))
+        .and_then(|e| e["t"].as_f64())
+}
+
+#[test]
+fn missions_fly_end_to_end_over_the_api_and_the_run_reads_back() {
+    let Some(py) = common::python() else { return };
+    let dir = temp_dir("mission-api");
+    let (journal, tlog) = (dir.join("run.jsonl"), dir.join("run.tlog"));
+    let base = 42000 + (std::process::id() % 500) as u16 * 2;
+    let (mut child, addr) =
+        serve(&["--duration", "75", "--journal", journal.to_str().unwrap(), "--tlog", tlog.to_str().unwrap()], base);
+    let demo = r#"{"steps": [{"kind": "hold", "duration": 1}]}"#;
+    // Commands need the token; bodies must be JSON of the right shape and not too big.
+    let (code, body) = request(&addr, "POST", "/api/v1/missions", None, demo);
+    assert_eq!((code, json(&body)["code"].as_str()), (401, Some("unauthorized")), "{body}");
+    let (code, _) = request(&addr, "POST", "/api/v1/missions", Some("wrong-token-000000000"), demo);
+    assert_eq!(code, 401);
+    let (code, body) = request(&addr, "POST", "/api/v1/missions/validate", Some(TOKEN), "{\"steps\": [");
+    assert_eq!((code, json(&body)["code"].as_str()), (400, Some("bad_request")), "{body}");
+    assert!(json(&body)["message"].as_str().unwrap().contains("EOF"), "{body}");
+    let (code, body) =
+        request(&addr, "POST", "/api/v1/missions/validate", Some(TOKEN), r#"{"steps": [{"kind": "hover"}]}"#);
+    assert!(code == 400 && body.contains("hover"), "{code} {body}");
+    let huge = format!("{{\"name\": \"{}\", \"steps\": []}}", "x".repeat(100_000));
+    let (code, body) = request(&addr, "POST", "/api/v1/missions", Some(TOKEN), &huge);
+    assert_eq!((code, json(&body)["code"].as_str()), (413, Some("payload_too_large")), "{body}");
+    // An invalid mission is refused, naming the step and the reason.
+    let up = r#"{"steps": [{"kind": "move", "formation": {"offset": [0, 0, 30]}, "duration": 200}]}"#;
+    let (code, body) = request(&addr, "POST", "/api/v1/missions", Some(TOKEN), up);
+    let e = json(&body);
+    assert_eq!((code, e["code"].as_str()), (422, Some("mission_invalid")), "{body}");
+    assert!(e["message"].as_str().unwrap().starts_with("step 0 (move): geofence = point"), "{body}");
+    assert_eq!(e["details"]["field"], "geofence");
+    // The OpenAPI document comes from the code and lists the endpoints.
+    let (code, body) = request(&addr, "GET", "/api/v1/openapi.json", None, "");
+    let doc = json(&body);
+    assert_eq!(code, 200);
+    for path in [
+        "/api/v1/status",
+        "/api/v1/missions",
+        "/api/v1/missions/{id}/{action}",
+        "/api/v1/commands/{command}",
+        "/api/v1/stream",
+    ] {
+        assert!(doc["paths"][path].is_object(), "{path} missing from the OpenAPI document");
+    }
+    assert!(
+        doc["components"]["schemas"]["Step"].is_object() && doc["components"]["securitySchemes"]["bearer"].is_object()
+    );
+    // The live stream: status events at 20 Hz or more.
+    let mut s = TcpStream::connect(&addr).unwrap();
+    write!(s, "GET /api/v1/stream HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    let (start, mut raw, mut buf) = (std::time::Instant::now(), Vec::new(), [0u8; 65536]);
+    while start.elapsed() < Duration::from_secs(2) {
+        if let Ok(n) = s.read(&mut buf) {
+            raw.extend_from_slice(&buf[..n]);
+        }
+    }
+    let n_events = String::from_utf8_lossy(&raw).matches("event: status").count();
+    eprintln!("stream: {n_events} status events in 2 s");
+    assert!(n_events >= 40, "{n_events} events in 2 s");
+    drop(s);
+    // examples/mission.sh (curl) flies a short mission; examples/mission.py the demo, landing.
+    let url = format!("http://{addr}");
+    let sh = Command::new("sh")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mission.sh"))
+        .env("URL", &url)
+        .env("TOKEN", TOKEN)
+        .env("MISSION", concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/short-mission.json"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&sh.stdout);
+    eprintln!("mission.sh:\n{out}");
+    assert!(sh.status.success() && out.contains("completed"), "{out}");
+    let run = Command::new(&py)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mission.py"))
+        .args(["--url", &url, "--token", TOKEN, "--no-takeoff", "--timeout", "60"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&run.stdout);
+    eprintln!("mission.py:\n{out}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(run.status.success() && out.contains("mission 2 completed (landed)"), "{out}");
+    let worst: f64 =
+        out.rsplit("after the first step: ").next().unwrap().trim_end_matches(" m\n").trim().parse().unwrap();
+    assert!(worst < 0.1, "tracking error {worst} m during move and track");
+    let (_, body) = request(&addr, "GET", "/api/v1/missions", None, "");
+    let list = json(&body);
+    assert_eq!(
+        list.as_array().unwrap().iter().map(|m| m["state"].as_str().unwrap()).collect::<Vec<_>>(),
+        ["completed", "completed"]
+    );
+    let _ = request(&addr, "GET", "/api/v1/status", None, "");
+    let _ = child.kill();
+    let _ = child.wait();
+    // The run read back: the journal's mission events, the tlog through pymavlink.
+    let ev = events(&journal);
+    for (what, detail) in [
+        ("mission", "mission 2 started"),
+        ("team_mode", "Landing"),
+        ("mission", "mission 2 Completed"),
+        ("team_mode", "Idle"),
+    ] {
+        assert!(first(&ev, what, detail).is_some(), "journal lacks {what} {detail}");
+    }
+    let read =
+        Command::new(&py).arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/tlog.py")).arg(&tlog).output().unwrap();
+    let summary = String::from_utf8_lossy(&read.stdout);
+    eprintln!("tlog via pymavlink: {summary}");
+    let doc = json(&summary);
+    assert!(doc["counts"]["255:SET_ATTITUDE_TARGET"].as_u64().unwrap() > 2000, "{summary}");
+    assert!(doc["counts"]["1:COMMAND_ACK"].as_u64().unwrap() >= 2 && doc["monotonic"] == true, "{summary}");
+}
+
+#[test]
+fn a_link_cut_holds_the_team_within_half_a_second_then_lands_and_estop_disarms() {
+    let dir = temp_dir("mission-safety");
+    let journal = dir.join("cut.jsonl");
+    let base = 43000 + (std::process::id() % 500) as u16 * 2;
+    let (mut child, _addr) =
+        serve(&["--duration", "14", "--emulate-cut", "1:6", "--journal", journal.to_str().unwrap()], base);
+    let _ = child.wait();
+    let ev = events(&journal);
+    let lost = first(&ev, "link_lost", "").expect("the cut was seen");
+    let hold = first(&ev, "team_mode", "Holding: link lost: vehicle 1").expect("the team held");
+    let land = first(&ev, "team_mode", "Landing: link not back").expect("then landed");
+    eprintln!("cut at ~6 s: link lost at {lost:.3} s, team hold at {hold:.3} s, landing at {land:.3} s");
+    assert!(lost > 6.0 && lost - 6.0 < 0.5 && hold - lost < 0.05, "{lost} {hold}");
+    assert!((land - hold - 2.0).abs() < 0.1, "lands after land_after_link_loss = 2 s: {land} vs {hold}");
+    let held = ev.iter().any(|e| {
+        e["event"] == "command"
+            && e["vehicle"] == 0
+            && e["t"].as_f64().unwrap() >= hold
+            && e["detail"].as_str().unwrap().contains("DO_SET_MODE")
+            && e["detail"].as_str().unwrap().contains("ACCEPTED")
+    });
+    assert!(held, "vehicle 0 accepted the hold");
+
+    // Emergency stop: every vehicle force-disarmed.
+    let (mut child, addr) = serve(&["--duration", "8"], base + 10);
+    std::thread::sleep(Duration::from_secs(4));
+    let (code, body) = request(&addr, "POST", "/api/v1/commands/estop", Some(TOKEN), "");
+    assert_eq!(code, 200, "{body}");
+    std::thread::sleep(Duration::from_millis(1500));
+    let (_, body) = request(&addr, "GET", "/api/v1/status", None, "");
+    let st = json(&body);
+    assert_eq!(st["team"]["mode"], "estopped");
+    for v in st["vehicles"].as_array().unwrap() {
+        assert_eq!(v["armed"], false, "{v}");
+    }
+    let _ = child.wait();
+}
