@@ -55,7 +55,7 @@ impl Limits {
     /// The defaults without a site: a geofence of ±1 km and the ground 1 km down (a run from
     /// flags only, where the scenario's frame says nothing of the ground).
     pub fn unbounded() -> Self {
-        Self { geofence_min: [-1e3; 3], geofence_max: [1e3; 3], ground: -1e3, ..Self::default() }
+        Self { geofence_min: [-1e3; 3], geofence_max: [1e3; 3], ground: -1e3, min_separation: 0.1, ..Self::default() }
     }
 
     /// Whether the limits themselves make sense; the error names the field and its value.
