@@ -32,6 +32,8 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
         status: None,
         tlog: None,
         journal: None,
+        // No site: the scenario's formation hangs below z = 0.
+        limits: skyhose::safety::Limits::unbounded(),
         ..Default::default()
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
