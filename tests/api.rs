@@ -2,9 +2,10 @@
 //! fleet): the status document follows the live fleet (vehicles, modes, the hose estimate);
 //! unknown paths are JSON errors.
 
-use std::io::{BufRead, BufReader, Read, Write};
+mod common;
+
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 /// A plain HTTP/1.1 GET: (status code, body).
@@ -24,20 +25,9 @@ fn the_status_document_follows_the_emulated_fleet() {
     // The shipped default (what `skyhose serve` runs without arguments), on free ports.
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml");
     let base = 40000 + (std::process::id() % 1000) as u16 * 2;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_skyhose"))
-        .args(["serve", "--config", config, "--duration", "6", "--api", "127.0.0.1:0"])
-        .args(["--gcs-port-base", &base.to_string()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let addr = loop {
-        let line = lines.next().expect("serve printed its API address").unwrap();
-        if let Some(rest) = line.strip_prefix("API on http://") {
-            break rest.trim_end_matches("/api/v1/status").to_string();
-        }
-    };
+    let base = base.to_string();
+    let (mut child, addr) =
+        common::spawn_serve(&["--config", config, "--duration", "6", "--api", "127.0.0.1:0", "--gcs-port-base", &base]);
     let (code, body) = get(&addr, "/api/v1/health");
     assert_eq!(code, 200, "{body}");
     std::thread::sleep(Duration::from_millis(3500));

@@ -8,9 +8,9 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::Duration;
 
 const TOKEN: &str = "test-token-0123456789";
@@ -34,22 +34,10 @@ fn json(body: &str) -> serde_json::Value {
 /// Starts serve on the air site; returns the child and the API address.
 fn serve(extra: &[&str], base: u16) -> (Child, String) {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/air-site.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_skyhose"))
-        .args(["serve", "--config", config, "--gcs-port-base", &base.to_string()])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let addr = loop {
-        let line = lines.next().expect("serve printed its API address").unwrap();
-        if let Some(rest) = line.strip_prefix("API on http://") {
-            break rest.trim_end_matches("/api/v1/status").to_string();
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
-    (child, addr)
+    let base = base.to_string();
+    let mut args = vec!["--config", config, "--gcs-port-base", &base];
+    args.extend_from_slice(extra);
+    common::spawn_serve(&args)
 }
 
 fn temp_dir(name: &str) -> std::path::PathBuf {

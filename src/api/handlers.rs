@@ -60,6 +60,16 @@ fn body<T: serde::de::DeserializeOwned>(bytes: Result<Bytes, BytesRejection>) ->
         .map_err(|e| ApiError::new(400, "bad_request", format!("body is not the JSON expected: {e}")))
 }
 
+/// The mission in an authorised request's body.
+fn authorized_mission(
+    headers: &HeaderMap,
+    s: &ApiState,
+    bytes: Result<Bytes, BytesRejection>,
+) -> Result<Mission, ApiError> {
+    authorize(headers, s)?;
+    body(bytes)
+}
+
 fn command_error(e: CommandError) -> ApiError {
     match &e {
         CommandError::Invalid(m) => {
@@ -161,9 +171,7 @@ pub async fn validate_mission(
     headers: HeaderMap,
     bytes: Result<Bytes, BytesRejection>,
 ) -> Answer {
-    authorize(&headers, &s)?;
-    let m: Mission = body(bytes)?;
-    send(&s, TeamCommand::Validate(m)).await
+    send(&s, TeamCommand::Validate(authorized_mission(&headers, &s, bytes)?)).await
 }
 
 /// Validates and stores a mission.
@@ -173,9 +181,7 @@ pub async fn create_mission(
     headers: HeaderMap,
     bytes: Result<Bytes, BytesRejection>,
 ) -> Answer {
-    authorize(&headers, &s)?;
-    let m: Mission = body(bytes)?;
-    send(&s, TeamCommand::Create(m)).await
+    send(&s, TeamCommand::Create(authorized_mission(&headers, &s, bytes)?)).await
 }
 
 /// Starts, pauses, resumes or aborts a mission.

@@ -17,6 +17,16 @@ fn get3(v: &DVector<f64>, at: usize) -> Vector3<f64> {
     v.fixed_rows::<3>(at).into()
 }
 
+/// The paper's link error Ψ_q = 1 − q_dᵀ q (0 aligned, 2 opposite).
+pub fn psi_q(q_d: &Vector3<f64>, q: &Vector3<f64>) -> f64 {
+    1.0 - q_d.dot(q)
+}
+
+/// The paper's attitude error Ψ_R = ½ tr(I − R_dᵀ R).
+pub fn psi_R(R_d: &nalgebra::Matrix3<f64>, R: &nalgebra::Matrix3<f64>) -> f64 {
+    0.5 * (nalgebra::Matrix3::identity() - R_d.transpose() * R).trace()
+}
+
 /// δx of `s` about `d` (definitions in [`Layout`]).
 pub fn error_state(p: &SystemParams, s: &State, d: &FlatSample) -> DVector<f64> {
     error_from(p, s, &d.state())

@@ -12,7 +12,7 @@ mod operating;
 pub mod reduced;
 
 pub use analytic::{Linearization, constraint_rate_check, linearize};
-pub use error::{error_from, error_state, retract, retract_from};
+pub use error::{error_from, error_state, psi_R, psi_q, retract, retract_from};
 pub use layout::Layout;
 pub use numeric::numeric_jacobian;
 pub use operating::operating_point;

@@ -4,7 +4,7 @@
 //! Pure orchestration of `config`, `control`, `sim` and `flatness`: no I/O, no clock.
 #![allow(non_snake_case)]
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use thiserror::Error;
 
 use crate::config::Scenario;
@@ -114,11 +114,11 @@ impl Recorder<'_> {
         r.x0_error.push((s.x0 - d.x[0]).norm());
         for (j, q) in p.quads().iter().enumerate() {
             r.quad_error[j].push((x[q.index] - d.x[q.index]).norm());
-            r.psi_R[j].push(0.5 * (Matrix3::identity() - d.quads[j].R.transpose() * s.R[j]).trace());
+            r.psi_R[j].push(crate::linearize::psi_R(&d.quads[j].R, &s.R[j]));
             r.thrust[j].push(u.f[j]);
         }
         for i in 0..p.n() {
-            r.psi_q[i].push(1.0 - d.q[i].dot(&s.q[i]));
+            r.psi_q[i].push(crate::linearize::psi_q(&d.q[i], &s.q[i]));
         }
         let angles: Vec<f64> =
             s.q.iter().zip(&estimate.q).map(|(a, b)| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()).collect();

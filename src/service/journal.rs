@@ -90,23 +90,15 @@ impl Journal {
 #[derive(Debug, Clone, Default)]
 pub struct EventTracker {
     offboard: Vec<bool>,
-    lost: Vec<bool>,
     outcomes: Vec<usize>,
     resets: usize,
 }
 
 impl EventTracker {
     /// The events since the last call, at ground time `t`.
-    pub fn events(
-        &mut self,
-        t: f64,
-        sessions: &[super::session::Session],
-        link_lost: &[Option<f64>],
-        filter_resets: usize,
-    ) -> Vec<Entry> {
+    pub fn events(&mut self, t: f64, sessions: &[super::session::Session], filter_resets: usize) -> Vec<Entry> {
         let n = sessions.len();
         self.offboard.resize(n, false);
-        self.lost.resize(n, false);
         self.outcomes.resize(n, 0);
         let mut out = Vec::new();
         let mut event = |vehicle: Option<usize>, event: &'static str, detail: String| {
@@ -118,11 +110,6 @@ impl EventTracker {
                 let what = if offboard { "offboard" } else { "left_offboard" };
                 event(Some(j), what, s.mode_name().unwrap_or_default());
                 self.offboard[j] = offboard;
-            }
-            let lost = link_lost.get(j).is_some_and(Option::is_some);
-            if lost && !self.lost[j] {
-                event(Some(j), "link_lost", format!("nothing heard for {} s", crate::link::health::SILENT_AFTER));
-                self.lost[j] = true;
             }
             for (at, command, outcome) in &s.outcomes()[self.outcomes[j]..] {
                 event(Some(j), "command", format!("{command:?} at {at:.3} s: {outcome:?}"));

@@ -225,20 +225,22 @@ pub async fn serve(
         if let Some(w) = &mut tlog {
             write_tapped(w, &mut links)?;
         }
+        // The desired state now, sampled once for the journal and the status.
+        let desired = if journal.is_some() || cfg.status.is_some() { fm.core().desired(t) } else { None };
         if let Some(j) = &mut journal {
             let resets = fm.core().filter().health(t).resets;
-            for e in events.events(t, fm.sessions(), &[], resets).into_iter().chain(fm.take_events()) {
+            for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
                 j.write(&e)?;
             }
             let x0 = fm.core().filter().belief().x.x0;
-            let x0_desired = fm.core().desired_x0(t).map(|d| [d.x, d.y, d.z]);
+            let x0_desired = desired.as_ref().map(|d| [d.x[0].x, d.x[0].y, d.x[0].z]);
             j.write(&Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands: sent_commands })?;
         } else {
             fm.take_events();
         }
         if let Some(tx) = &cfg.status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
-            let mut st = Status::of(t, report.ticks, &fm, &health);
+            let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
             st.deadline_misses = report.deadline_misses;
             tx.send_replace(st);
         }
@@ -289,7 +291,7 @@ pub async fn serve(
     if let Some(j) = &mut journal {
         let t = start.elapsed().as_secs_f64();
         let resets = fm.core().filter().health(t).resets;
-        for e in events.events(t, fm.sessions(), &[], resets).into_iter().chain(fm.take_events()) {
+        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
             j.write(&e)?;
         }
         j.write(&Entry::Event {

@@ -122,8 +122,15 @@ fn v3(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
 }
 
 impl Status {
-    /// The status at ground time `t`, from the flight manager and the links' health.
-    pub fn of(t: f64, ticks: usize, fm: &FlightManager, links: &[(u8, HealthReport)]) -> Self {
+    /// The status at ground time `t`, from the flight manager, the links' health and the
+    /// desired state at `t`.
+    pub fn of(
+        t: f64,
+        ticks: usize,
+        fm: &FlightManager,
+        links: &[(u8, HealthReport)],
+        desired: Option<&crate::flatness::FlatSample>,
+    ) -> Self {
         let core = fm.core();
         let p = core.system();
         let x = &core.filter().belief().x;
@@ -151,16 +158,16 @@ impl Status {
             })
             .collect();
         let health = core.filter().health(t);
-        let desired = core.desired(t);
+        let x0_error = desired.map_or(f64::NAN, |d| (x.x0 - d.x[0]).norm());
         let estimate = EstimateStatus {
             points: points.iter().map(v3).collect(),
-            x0_error: desired.as_ref().map_or(f64::NAN, |d| (x.x0 - d.x[0]).norm()),
+            x0_error,
             resets: health.resets,
             rejected: health.rejected,
             mean_nis: health.mean_nis,
         };
-        let tracking = desired.as_ref().map(|d| TrackingStatus {
-            x0: (x.x0 - d.x[0]).norm(),
+        let tracking = desired.map(|d| TrackingStatus {
+            x0: x0_error,
             psi_q: d.q.iter().zip(&x.q).map(|(qd, q)| 1.0 - qd.dot(q)).fold(0.0, f64::max),
             psi_R: d
                 .quads

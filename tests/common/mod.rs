@@ -119,3 +119,26 @@ pub fn python() -> Option<String> {
         }
     }
 }
+
+/// Starts `skyhose serve ARGS` (stderr dropped) and returns it with its API address (the
+/// host:port it prints as "API on http://…"); its later output is drained.
+#[allow(dead_code)]
+pub fn spawn_serve(args: &[&str]) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_skyhose"))
+        .arg("serve")
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let addr = loop {
+        let line = lines.next().expect("serve printed its API address").unwrap();
+        if let Some(rest) = line.strip_prefix("API on http://") {
+            break rest.trim_end_matches("/api/v1/status").to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}

@@ -54,7 +54,6 @@ impl FlightManager {
 
     /// Checks the estimate and the commands while flying.
     pub(super) fn monitor(&mut self, t: f64) {
-        let p = self.core.system().clone();
         let health = self.core.filter().health(t);
         let fresh_resets = health.resets > self.resets_seen;
         self.resets_seen = health.resets;
@@ -65,7 +64,7 @@ impl FlightManager {
         let [fence_slack, tilt_slack] = self.limits.monitor_slack;
         let mut breach: Option<(&'static str, Option<usize>, String)> = None;
         if settled {
-            let points = self.core.filter().belief().x.positions(&p);
+            let points = self.core.filter().belief().x.positions(self.core.system());
             if let Some((k, v)) = points.iter().enumerate().find(|(_, v)| !self.limits.inside(v, fence_slack)) {
                 breach = Some((
                     "geofence",
