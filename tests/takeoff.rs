@@ -64,7 +64,8 @@ fn the_team_takes_off_with_the_hose_on_the_ground_hangs_it_and_lands_it() {
     }
     assert!(matches!(fleet.autopilots()[0].mode(), Mode::Takeoff { .. }));
     let mut lifted_off = None;
-    for k in 0..8000 {
+    // At the take-off speed (0.3 m/s), 2.5 m take ~8.3 s.
+    for k in 0..14000 {
         assert!(fleet.step(1e-3));
         let _ = fleet.telemetry();
         if lifted_off.is_none() && ground.contacts(p, fleet.state()) == 0 {
@@ -76,11 +77,11 @@ fn the_team_takes_off_with_the_hose_on_the_ground_hangs_it_and_lands_it() {
     let drift = p.quads().iter().zip(&start).map(|(q, s)| (x[q.index] - s).xy().norm()).fold(0.0, f64::max);
     let lowest = x.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
     eprintln!(
-        "take-off: hose free of the ground at {lifted_off:?} s; after 8 s vehicles at {heights:?} m, \
+        "take-off: hose free of the ground at {lifted_off:?} s; after 14 s vehicles at {heights:?} m, \
          horizontal drift {drift:.3} m, lowest hose point {lowest:.2} m, modes {:?}",
         fleet.autopilots().iter().map(|a| a.mode()).collect::<Vec<_>>()
     );
-    assert!(lifted_off.is_some_and(|t| t < 5.0));
+    assert!(lifted_off.is_some_and(|t| t < 10.0));
     assert!(heights.iter().all(|z| (z - 2.5).abs() < 0.1), "{heights:?}");
     assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Hold));
     assert!(drift < 0.3 && lowest > 0.5, "{drift} {lowest}");

@@ -47,8 +47,11 @@ pub enum Mode {
     },
 }
 
-/// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED).
-pub const TAKEOFF_SPEED: f64 = 1.0;
+/// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED, set low on a hose team: measured in
+/// virtual time on setpoint-2quad, a 1 m/s climb leaves the hose swinging 10–20° off its
+/// hanging shape at 0.3–1 m/s and the filter resetting every second; 0.3 m/s leaves 5–10°
+/// and no reset; tests/takeoff_mission.rs).
+pub const TAKEOFF_SPEED: f64 = 0.3;
 /// Descent rate when landing \[m/s\] (PX4 MPC_LAND_SPEED).
 pub const LAND_SPEED: f64 = 0.5;
 /// Landed once not descending for this long while landing \[s\].

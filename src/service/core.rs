@@ -253,6 +253,12 @@ impl ControlCore {
         (&self.trajectory, self.origin)
     }
 
+    /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
+    /// their own).
+    pub fn update_estimate(&mut self, t: f64) {
+        self.filter.estimate(t);
+    }
+
     /// Starts the filter over at ground time `t` from `state` (after a take-off: the
     /// quasi-static estimate of the hanging hose).
     pub fn reset_estimate(&mut self, t: f64, state: crate::model::State) {

@@ -9,6 +9,7 @@ pub mod serve;
 pub mod session;
 pub mod status;
 pub mod virtual_flight;
+pub mod virtual_mission;
 
 pub use core::{ControlCore, CoreError};
 pub use serve::{ServeConfig, ServeError, ServeReport, VehicleEndpoint, serve};

@@ -38,6 +38,9 @@ pub const TAKEOFF_REACHED: f64 = 0.15;
 /// After reaching the height, the hose is left this long to hang still before the LQR
 /// takes the team \[s\].
 pub const TAKEOFF_SETTLE: f64 = 5.0;
+/// A take-off whose estimate has not settled this long after reaching its height ends in a
+/// team hold \[s\].
+pub const TAKEOFF_TIMEOUT: f64 = 30.0;
 /// Between repeated arm, take-off, hold, land or disarm requests not yet shown by the
 /// vehicle's heartbeat \[s\].
 pub const REQUEST_RETRY: f64 = 1.0;
@@ -116,6 +119,8 @@ pub struct FlightManager {
     estimate_since: f64,
     /// Whether the estimate was trusted at the last check.
     estimate_settled: bool,
+    /// Whether the filter runs during a take-off (from when the height is reached).
+    estimating: bool,
 }
 
 impl FlightManager {
@@ -158,6 +163,7 @@ impl FlightManager {
             outbox: Vec::new(),
             estimate_since: 0.0,
             estimate_settled: false,
+            estimating: false,
         }
     }
 
@@ -305,23 +311,38 @@ impl FlightManager {
             self.event(t, None, "takeoff", format!("every vehicle within {TAKEOFF_REACHED} m of {:.2} m", to.z));
         }
         self.takeoff = Some(to);
-        if to.reached_since.is_some_and(|r| t - r >= TAKEOFF_SETTLE) {
-            // The hose hangs free and still: start the estimate over from the hanging shape
-            // the vehicles' positions imply, and take the team on the LQR holding it.
-            match self.core.quasi_static_from_measured() {
-                Some(x) => {
-                    let x0 = x.x0;
-                    self.core.reset_estimate(t, x);
-                    self.estimate_since = t;
-                    let hold = match &self.active {
-                        Some(a) => a.plan.start,
-                        None => x0,
-                    };
-                    self.core.set_reference(self.hold_trajectory(hold), 0.0);
-                    self.engage(t, "take-off complete: the hose hangs free");
-                }
-                None => self.team_hold(t, "take-off: no hanging shape fits the vehicles' positions"),
-            }
+        let Some(reached) = to.reached_since else { return };
+        if !self.estimating {
+            // The hose hangs free: start the estimate over from the hanging shape the
+            // vehicles' positions imply, and let it follow the (still swinging) hose while
+            // the vehicles hold on their own.
+            let Some(x) = self.core.quasi_static_from_measured() else {
+                self.team_hold(t, "take-off: no hanging shape fits the vehicles' positions");
+                return;
+            };
+            self.core.reset_estimate(t, x);
+            self.estimate_since = t;
+            self.resets_seen = 0;
+            self.estimating = true;
+            return;
+        }
+        self.core.update_estimate(t);
+        let resets = self.core.filter().health(t).resets;
+        if resets > self.resets_seen {
+            // Settling starts over with every filter reset.
+            self.resets_seen = resets;
+            self.estimate_since = t;
+        }
+        let settled = t - reached >= TAKEOFF_SETTLE && t - self.estimate_since >= TAKEOFF_SETTLE;
+        if settled {
+            let x0 = self.core.filter().belief().x.x0;
+            let hold = self.active.as_ref().map_or(x0, |a| a.plan.start);
+            self.core.set_reference(self.hold_trajectory(hold), 0.0);
+            self.estimating = false;
+            self.engage(t, "take-off complete: the hose hangs free and the estimate has settled");
+        } else if t - reached > TAKEOFF_TIMEOUT {
+            self.estimating = false;
+            self.team_hold(t, &format!("take-off: the hose estimate did not settle within {TAKEOFF_TIMEOUT} s"));
         }
     }
 
