@@ -22,13 +22,15 @@ fn a_mission_takes_off_from_the_ground_flies_and_lands() {
     let mut fm = FlightManager::new(core, vec![1, 2], Default::default(), eq.clone(), Limits::default(), false);
     let mission: Mission = serde_json::from_str(
         r#"{"steps": [{"kind": "takeoff", "height": 2.5}, {"kind": "hold", "duration": 3},
-            {"kind": "move", "formation": {"offset": [1, 0, 0]}, "duration": 8}, {"kind": "land"}]}"#,
+            {"kind": "move", "formation": {"offset": [1, 0, 0]}, "duration": 8},
+            {"kind": "track", "trajectory": {"kind": "paper", "scale": 0.25, "speed": 0.5}, "duration": 16, "ramp": 4},
+            {"kind": "land"}]}"#,
     )
     .unwrap();
     let (mut started, mut last_print) = (false, -1.0);
     let mut engaged: Option<(f64, usize)> = None;
     let (mut worst, mut worst_swing, mut resets_flying) = (0.0f64, 0.0f64, 0);
-    fly_manager(&mut fleet, &mut fm, 1, 50.0, 1e-3, 10, |t, fm, fleet| {
+    fly_manager(&mut fleet, &mut fm, 1, 70.0, 1e-3, 10, |t, fm, fleet| {
         if !started && t > 1.0 {
             fm.command(t, TeamCommand::Create(mission.clone())).unwrap();
             fm.command(t, TeamCommand::Start(1)).unwrap();

@@ -358,7 +358,7 @@ impl FlightManager {
     }
 
     /// Holds the formation where the reference is now.
-    fn freeze(&mut self, t: f64) {
+    pub(super) fn freeze(&mut self, t: f64) {
         let x0 = self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0);
         self.core.set_reference(self.hold_trajectory(x0), 0.0);
     }

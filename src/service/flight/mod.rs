@@ -410,6 +410,8 @@ impl FlightManager {
         for s in &mut self.sessions {
             s.engage();
         }
+        // The hand-over (own hold → OFFBOARD) jolts the filter: not a divergence.
+        self.estimate_since = t + crate::service::session::PREROLL;
         self.set_mode(t, TeamMode::Flying, why);
     }
 

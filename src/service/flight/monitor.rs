@@ -127,15 +127,18 @@ impl FlightManager {
     }
 
     /// The estimator diverged (it was settled, and reset itself onto the quasi-static
-    /// estimate): hold the formation there on the LQR, the mission paused.
+    /// estimate): the LQR holds the formation where the reference is, flying on the
+    /// re-anchored estimate, the mission paused.
     pub(super) fn divergence_hold(&mut self, t: f64, resets: usize) {
         let detail = format!("filter reset ({resets} so far): holding on the quasi-static estimate");
         tracing::warn!(t, "safety: {detail}");
         self.event(t, None, "safety", format!("divergence: {detail}"));
         self.breach = Some(Breach { t, kind: "divergence", vehicle: None, detail });
         self.estimate_since = t;
-        let x0 = self.core.filter().belief().x.x0;
-        self.pause_active(t, Some("estimator diverged"));
-        self.core.set_reference(self.hold_trajectory(x0), 0.0);
+        // Hold where the reference is (a jump to the re-anchored estimate's x_0 would be a
+        // step the LQR answers with a transient of its own).
+        if !self.pause_active(t, Some("estimator diverged")) {
+            self.freeze(t);
+        }
     }
 }
