@@ -66,6 +66,8 @@ enum Command {
     /// Fly the scenario's formation: listen for each vehicle's telemetry on UDP, estimate the
     /// hose, stream cascaded-LQR attitude + thrust setpoints, switch the vehicles to OFFBOARD.
     Serve(cli::serve::ServeArgs),
+    /// Serve a recorded run's journal to the API (and the dashboard) as if live.
+    Replay(cli::replay::ReplayArgs),
     /// Print benchmark figures.
     Bench {
         #[command(subcommand)]
@@ -139,6 +141,7 @@ fn main() -> ExitCode {
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
         Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
         Command::Serve(args) => cli::serve::run(args),
+        Command::Replay(args) => cli::replay::run(args),
         Command::Bench { which } => match which {
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {

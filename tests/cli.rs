@@ -262,3 +262,16 @@ fn serve_takes_a_vehicles_file_and_names_the_bad_field_of_one() {
     assert!(!ok && err.contains("2 vehicles listed"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn replay_refuses_a_journal_line_that_is_not_json_naming_the_line() {
+    let path = std::env::temp_dir().join(format!("skyhose-bad-journal-{}.jsonl", std::process::id()));
+    std::fs::write(&path, "{\"kind\":\"tick\",\"t\":0.0}\n{not json\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skyhose")).arg("replay").arg(&path).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("line 2: not a journal entry"), "{err}");
+    std::fs::write(&path, "{\"kind\":\"tick\",\"t\":0.0}\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skyhose")).arg("replay").arg(&path).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no status snapshots"));
+    let _ = std::fs::remove_file(&path);
+}

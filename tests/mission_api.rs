@@ -177,6 +177,32 @@ fn the_demo_flies_hold_move_track_land_and_the_run_reads_back() {
     }
     let ticks = std::fs::read_to_string(&journal).unwrap().lines().filter(|l| l.contains("\"kind\":\"tick\"")).count();
     assert!(ticks > 3000, "{ticks} ticks journaled");
+    // `skyhose replay` serves the recorded run to the API as if live (20× here), read-only.
+    let (mut replay, raddr) = common::spawn_api(&[
+        "replay",
+        journal.to_str().unwrap(),
+        "--api",
+        "127.0.0.1:0",
+        "--speed",
+        "20",
+        "--linger",
+        "3",
+    ]);
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..30 {
+        let (code, body) = request(&raddr, "GET", "/api/v1/status", None, "");
+        assert_eq!(code, 200, "{body}");
+        seen.insert(json(&body)["team"]["mode"].as_str().unwrap_or("").to_string());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    eprintln!("replayed team modes: {seen:?}");
+    assert!(seen.contains("flying") && seen.contains("landing"), "{seen:?}");
+    let (code, body) = request(&raddr, "POST", "/api/v1/commands/land", Some(TOKEN), "");
+    assert_eq!((code, json(&body)["code"].as_str()), (503, Some("unavailable")), "{body}");
+    let (code, _) = request(&raddr, "GET", "/api/v1/tracking", None, "");
+    assert_eq!(code, 200);
+    let _ = replay.kill();
+    let _ = replay.wait();
     let read =
         Command::new(&py).arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/tlog.py")).arg(&tlog).output().unwrap();
     let summary = String::from_utf8_lossy(&read.stdout);

@@ -34,11 +34,18 @@ pub struct TakeoffBody {
 
 type Answer = Result<Json<Value>, ApiError>;
 
+fn read_only() -> ApiError {
+    ApiError::new(503, "unavailable", "read-only: this service replays a log")
+}
+
 fn unauthorized(message: &str) -> ApiError {
     ApiError::new(401, "unauthorized", message)
 }
 
 fn authorize(headers: &HeaderMap, s: &ApiState) -> Result<(), ApiError> {
+    if s.commands.is_none() {
+        return Err(read_only());
+    }
     let Some(value) = headers.get(axum::http::header::AUTHORIZATION) else {
         return Err(unauthorized("commands need the header Authorization: Bearer <token> (printed at start)"));
     };
@@ -83,7 +90,7 @@ fn command_error(e: CommandError) -> ApiError {
 
 async fn send(s: &ApiState, command: TeamCommand) -> Answer {
     let Some(tx) = &s.commands else {
-        return Err(ApiError::new(503, "unavailable", "read-only: this service replays a log"));
+        return Err(read_only());
     };
     let (reply, answer) = tokio::sync::oneshot::channel();
     tx.try_send(ApiRequest { command, reply })
@@ -106,44 +113,43 @@ pub async fn health() -> Json<HealthDoc> {
     Json(HealthDoc { ok: true, version: env!("CARGO_PKG_VERSION") })
 }
 
+/// One part of the status document, 404 while it is null.
+fn part(s: &ApiState, key: &str, missing: &str) -> Answer {
+    let doc = s.status.borrow().json();
+    match doc.get(key) {
+        Some(v) if !v.is_null() => Ok(Json(v.clone())),
+        _ => Err(ApiError::new(404, "not_found", missing)),
+    }
+}
+
 /// The whole status: fleet, estimate, team mode, mission, tracking.
 #[utoipa::path(get, path = "/api/v1/status", responses((status = 200, body = Status)))]
-pub async fn status(State(s): State<ApiState>) -> Json<Status> {
-    Json(s.status.borrow().clone())
+pub async fn status(State(s): State<ApiState>) -> Json<Value> {
+    Json(s.status.borrow().json())
 }
 
 /// Every vehicle's link, mode and estimated pose.
 #[utoipa::path(get, path = "/api/v1/vehicles", responses((status = 200, body = Vec<VehicleStatus>)))]
-pub async fn vehicles(State(s): State<ApiState>) -> Json<Vec<VehicleStatus>> {
-    Json(s.status.borrow().vehicles.clone())
+pub async fn vehicles(State(s): State<ApiState>) -> Answer {
+    part(&s, "vehicles", "no vehicles")
 }
 
 /// The hose-state estimate.
 #[utoipa::path(get, path = "/api/v1/estimate", responses((status = 200, body = EstimateStatus), (status = 404, body = ApiError)))]
-pub async fn estimate(State(s): State<ApiState>) -> Result<Json<EstimateStatus>, ApiError> {
-    s.status
-        .borrow()
-        .estimate
-        .clone()
-        .map(Json)
-        .ok_or_else(|| ApiError::new(404, "not_found", "no estimate yet: no vehicle connected"))
+pub async fn estimate(State(s): State<ApiState>) -> Answer {
+    part(&s, "estimate", "no estimate yet: no vehicle connected")
 }
 
 /// The desired hose points now.
 #[utoipa::path(get, path = "/api/v1/desired", responses((status = 200, body = Vec<[f64; 3]>), (status = 404, body = ApiError)))]
-pub async fn desired(State(s): State<ApiState>) -> Result<Json<Vec<[f64; 3]>>, ApiError> {
-    s.status.borrow().desired.clone().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no desired state yet"))
+pub async fn desired(State(s): State<ApiState>) -> Answer {
+    part(&s, "desired", "no desired state yet")
 }
 
 /// Tracking errors ‖x_0 − x_0d‖, Ψ_q, Ψ_R.
 #[utoipa::path(get, path = "/api/v1/tracking", responses((status = 200, body = TrackingStatus), (status = 404, body = ApiError)))]
-pub async fn tracking(State(s): State<ApiState>) -> Result<Json<TrackingStatus>, ApiError> {
-    s.status
-        .borrow()
-        .tracking
-        .clone()
-        .map(Json)
-        .ok_or_else(|| ApiError::new(404, "not_found", "no tracking errors yet"))
+pub async fn tracking(State(s): State<ApiState>) -> Answer {
+    part(&s, "tracking", "no tracking errors yet")
 }
 
 /// The running configuration.

@@ -64,11 +64,36 @@ impl IntoResponse for ApiError {
     }
 }
 
+/// The status the API serves: the control task's, live, or a recorded one replayed.
+#[derive(Debug, Clone)]
+pub enum Published {
+    /// From the running service.
+    Live(Box<Status>),
+    /// From a journal (`skyhose replay`), as recorded.
+    Replayed(serde_json::Value),
+}
+
+impl Default for Published {
+    fn default() -> Self {
+        Self::Live(Box::default())
+    }
+}
+
+impl Published {
+    /// The document as JSON.
+    pub fn json(&self) -> serde_json::Value {
+        match self {
+            Self::Live(s) => serde_json::to_value(s).unwrap_or(serde_json::Value::Null),
+            Self::Replayed(v) => v.clone(),
+        }
+    }
+}
+
 /// What the handlers share.
 #[derive(Clone)]
 pub struct ApiState {
-    /// The status the control task publishes.
-    pub status: watch::Receiver<Status>,
+    /// The status published (by the control task, or a replay).
+    pub status: watch::Receiver<Published>,
     /// Where commands go (None: read-only, as in a replay).
     pub commands: Option<mpsc::Sender<ApiRequest>>,
     /// The bearer token commands need.

@@ -21,7 +21,7 @@ pub async fn stream(State(s): State<ApiState>) -> Sse<impl Stream<Item = Result<
     let rx = s.status;
     let events = futures_util::stream::unfold((interval, rx), |(mut interval, rx)| async move {
         interval.tick().await;
-        let doc = serde_json::to_string(&*rx.borrow()).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"));
+        let doc = rx.borrow().json().to_string();
         Some((Ok(Event::default().event("status").data(doc)), (interval, rx)))
     });
     Sse::new(events).keep_alive(KeepAlive::default())

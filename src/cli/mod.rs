@@ -2,5 +2,6 @@
 
 pub mod inspect;
 pub mod progress;
+pub mod replay;
 pub mod serve;
 pub mod sim;

@@ -158,7 +158,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         println!("vehicle {j}: expecting sysid {} on udp {}", v.sysid, v.listen);
     }
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
-    let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::service::status::Status::default());
+    let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::api::Published::default());
     let status = api.map(|_| std::sync::Arc::new(status_tx));
     let (command_tx, command_rx) = tokio::sync::mpsc::channel(skyhose::service::serve::COMMAND_CAPACITY);
     let token: std::sync::Arc<str> = match &c.token {

@@ -9,6 +9,9 @@ use mavlink::dialects::common::MavMessage;
 use serde::Serialize;
 
 pub use crate::logfile::FLUSH_PERIOD;
+
+/// Status snapshots per second in the journal (what `skyhose replay` serves).
+pub const STATUS_RATE: f64 = 20.0;
 use crate::logfile::LogFile;
 
 /// One vehicle's command of a tick.
@@ -58,6 +61,8 @@ pub enum Entry {
         /// Details for a person.
         detail: String,
     },
+    /// The status document, as the API served it (every 1/[`STATUS_RATE`] s).
+    Status(Box<super::status::Status>),
 }
 
 /// An open journal.

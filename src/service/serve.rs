@@ -51,7 +51,7 @@ pub struct ServeConfig {
     /// Where to write a `.tlog` of all MAVLink traffic, if anywhere.
     pub tlog: Option<std::path::PathBuf>,
     /// Where to publish the status at every tick (the API reads it), if anywhere.
-    pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<Status>>>,
+    pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<crate::api::Published>>>,
     /// Start idle (vehicles on the ground, or on their own) rather than taking the team on
     /// the LQR at once, holding the scenario's formation.
     pub idle: bool,
@@ -174,6 +174,7 @@ pub async fn serve(
     let period = Duration::from_secs_f64(1.0 / cfg.rate);
     let mut last_deadline: Option<tokio::time::Instant> = None;
     let mut commands = cfg.commands.take();
+    let status_every = ((cfg.rate / super::journal::STATUS_RATE).round() as usize).max(1);
     loop {
         let scheduled = tokio::select! {
             _ = &mut shutdown => break,
@@ -238,11 +239,18 @@ pub async fn serve(
         } else {
             fm.take_events();
         }
-        if let Some(tx) = &cfg.status {
+        // The status: published every tick, journaled at STATUS_RATE (what a replay serves).
+        let journal_status = journal.is_some() && report.ticks % status_every == 0;
+        if cfg.status.is_some() || journal_status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
             st.deadline_misses = report.deadline_misses;
-            tx.send_replace(st);
+            if let (true, Some(j)) = (journal_status, &mut journal) {
+                j.write(&Entry::Status(Box::new(st.clone())))?;
+            }
+            if let Some(tx) = &cfg.status {
+                tx.send_replace(crate::api::Published::Live(Box::new(st)));
+            }
         }
         let done = tokio::time::Instant::now();
         let work = done.saturating_duration_since(scheduled);

@@ -124,9 +124,14 @@ pub fn python() -> Option<String> {
 /// host:port it prints as "API on http://…"); its later output is drained.
 #[allow(dead_code)]
 pub fn spawn_serve(args: &[&str]) -> (std::process::Child, String) {
+    spawn_api(&[&["serve"], args].concat())
+}
+
+/// Starts `skyhose ARGS` that serves the API (serve, replay), as [`spawn_serve`].
+#[allow(dead_code)]
+pub fn spawn_api(args: &[&str]) -> (std::process::Child, String) {
     use std::io::BufRead;
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_skyhose"))
-        .arg("serve")
         .args(args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
