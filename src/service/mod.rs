@@ -5,6 +5,7 @@
 pub mod core;
 pub mod flight;
 pub mod journal;
+pub mod logger;
 pub mod serve;
 pub mod session;
 pub mod status;

@@ -8,7 +8,8 @@ use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
 use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
-use super::journal::{CommandEntry, Entry, EventTracker, Journal};
+use super::journal::{CommandEntry, Entry, EventTracker};
+use super::logger::{LogRecord, Logger};
 use super::session::Session;
 use super::status::Status;
 use crate::config::Scenario;
@@ -87,6 +88,10 @@ pub struct ServeReport {
     pub tlog_records: u64,
     /// Lines written to the journal.
     pub journal_lines: u64,
+    /// Log records dropped because the logging task fell behind.
+    pub log_dropped: u64,
+    /// The write error that stopped the logging, if one did (the flight went on).
+    pub log_error: Option<String>,
     /// Per vehicle: whether it acknowledged the hold it was asked for at the end.
     pub held: Vec<bool>,
     /// Ticks that finished after their period, or were skipped.
@@ -95,14 +100,14 @@ pub struct ServeReport {
     pub longest_tick: Duration,
 }
 
-/// Moves every link's tapped frames into the tlog, in time order.
-fn write_tapped(w: &mut crate::link::tlog::TlogWriter, links: &mut [GcsLink]) -> std::io::Result<()> {
+/// Hands every link's tapped frames to the logger for the tlog, in time order.
+fn log_tapped(logger: &mut Logger, links: &mut [GcsLink]) {
+    if !logger.tlog {
+        return;
+    }
     let mut frames: Vec<(u64, Vec<u8>)> = links.iter_mut().flat_map(GcsLink::take_tapped).collect();
     frames.sort_by_key(|(t, _)| *t);
-    for (t, f) in frames {
-        w.record(t, &f)?;
-    }
-    Ok(())
+    logger.send(LogRecord::Frames(frames));
 }
 
 /// Why serve stopped early.
@@ -152,16 +157,13 @@ pub async fn serve(
         links.push(GcsLink::bind(v.listen, v.sysid).await?);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
-    let mut tlog = match &cfg.tlog {
-        Some(path) => {
-            for l in &mut links {
-                l.tap();
-            }
-            Some(crate::link::tlog::TlogWriter::create(path)?)
+    // Logging runs in its own task; the files are created (or refused) here, before flying.
+    let mut logger = Logger::spawn(cfg.tlog.as_deref(), cfg.journal.as_deref())?;
+    if logger.tlog {
+        for l in &mut links {
+            l.tap();
         }
-        None => None,
-    };
-    let mut journal = cfg.journal.as_deref().map(Journal::create).transpose()?;
+    }
     let mut events = EventTracker::default();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
@@ -223,30 +225,28 @@ pub async fn serve(
             }
             links[*j].send(msg).await?;
         }
-        if let Some(w) = &mut tlog {
-            write_tapped(w, &mut links)?;
-        }
+        log_tapped(&mut logger, &mut links);
         // The desired state now, sampled once for the journal and the status.
-        let desired = if journal.is_some() || cfg.status.is_some() { fm.core().desired(t) } else { None };
-        if let Some(j) = &mut journal {
+        let desired = if logger.journal || cfg.status.is_some() { fm.core().desired(t) } else { None };
+        if logger.journal {
             let resets = fm.core().filter().health(t).resets;
             for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
-                j.write(&e)?;
+                logger.entry(e);
             }
             let x0 = fm.core().filter().belief().x.x0;
             let x0_desired = desired.as_ref().map(|d| [d.x[0].x, d.x[0].y, d.x[0].z]);
-            j.write(&Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands: sent_commands })?;
+            logger.entry(Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands: sent_commands });
         } else {
             fm.take_events();
         }
         // The status: published every tick, journaled at STATUS_RATE (what a replay serves).
-        let journal_status = journal.is_some() && report.ticks % status_every == 0;
+        let journal_status = logger.journal && report.ticks % status_every == 0;
         if cfg.status.is_some() || journal_status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
             st.deadline_misses = report.deadline_misses;
-            if let (true, Some(j)) = (journal_status, &mut journal) {
-                j.write(&Entry::Status(Box::new(st.clone())))?;
+            if journal_status {
+                logger.entry(Entry::Status(Box::new(st.clone())));
             }
             if let Some(tx) = &cfg.status {
                 tx.send_replace(crate::api::Published::Live(Box::new(st)));
@@ -296,28 +296,27 @@ pub async fn serve(
             tracing::warn!(vehicle = j, "did not acknowledge the hold request: its own failsafe takes over");
         }
     }
-    if let Some(j) = &mut journal {
+    if logger.journal {
         let t = start.elapsed().as_secs_f64();
         let resets = fm.core().filter().health(t).resets;
         for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
-            j.write(&e)?;
+            logger.entry(e);
         }
-        j.write(&Entry::Event {
-            t,
-            vehicle: None,
-            event: "stopped",
-            detail: format!("team {mode:?}; hold requested: {must_hold}"),
-        })?;
+        let detail = format!("team {mode:?}; hold requested: {must_hold}");
+        logger.entry(Entry::Event { t, vehicle: None, event: "stopped", detail });
     }
-    if let Some(w) = &mut tlog {
-        write_tapped(w, &mut links)?;
-        w.flush()?;
-        report.tlog_records = w.records();
+    log_tapped(&mut logger, &mut links);
+    let logged = logger.finish().await;
+    if let Some(e) = &logged.error {
+        tracing::error!("logging stopped: {e}");
     }
-    if let Some(j) = &mut journal {
-        j.flush()?;
-        report.journal_lines = j.lines();
+    if logged.dropped > 0 {
+        tracing::warn!(dropped = logged.dropped, "log records dropped: the logging task fell behind");
     }
+    report.tlog_records = logged.tlog_records;
+    report.journal_lines = logged.journal_lines;
+    report.log_dropped = logged.dropped;
+    report.log_error = logged.error;
     let sessions = fm.sessions();
     report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
     report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();
