@@ -250,3 +250,49 @@ fn a_link_cut_holds_the_team_within_half_a_second_then_lands_and_estop_disarms()
     }
     let _ = child.wait();
 }
+
+#[test]
+fn sigint_mid_mission_leaves_the_team_holding_and_both_logs_complete() {
+    let dir = temp_dir("mission-sigint");
+    let (journal, tlog) = (dir.join("m.jsonl"), dir.join("m.tlog"));
+    let base = 45000 + (std::process::id() % 500) as u16 * 2;
+    let (child, addr) = serve(&["--journal", journal.to_str().unwrap(), "--tlog", tlog.to_str().unwrap()], base);
+    let long = r#"{"steps": [{"kind": "hold", "duration": 1}, {"kind": "move", "formation": {"offset": [0.5, 0, 0]}, "duration": 20}, {"kind": "land"}]}"#;
+    std::thread::sleep(Duration::from_secs(2));
+    let (code, body) = request(&addr, "POST", "/api/v1/missions", Some(TOKEN), long);
+    assert_eq!(code, 200, "{body}");
+    let (code, body) = request(&addr, "POST", "/api/v1/missions/1/start", Some(TOKEN), "");
+    assert_eq!(code, 200, "{body}");
+    std::thread::sleep(Duration::from_secs(4));
+    let (_, body) = request(&addr, "GET", "/api/v1/status", None, "");
+    assert_eq!(json(&body)["mission"]["state"], "running", "{body}");
+    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    // The journal is whole (every line parses) and ends with the hold the stop asked for.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(json).collect();
+    let stopped = lines.iter().position(|l| l["event"] == "stopped").expect("the stop is journaled");
+    assert!(lines[stopped]["detail"].as_str().unwrap().contains("Flying; hold requested: true"), "{}", lines[stopped]);
+    let stop_t = lines[stopped]["t"].as_f64().unwrap();
+    for j in 0..2 {
+        let held = lines.iter().any(|l| {
+            l["event"] == "command"
+                && l["vehicle"] == j
+                && l["t"].as_f64().unwrap() >= stop_t - 2.0
+                && l["detail"].as_str().unwrap().contains("DO_SET_MODE")
+        });
+        assert!(held, "vehicle {j} acknowledged the hold");
+    }
+    assert!(lines.iter().filter(|l| l["kind"] == "status").count() > 60, "status snapshots at 20 Hz");
+    // The tlog: whole records to the end.
+    let bytes = std::fs::read(&tlog).unwrap();
+    let mut at = 0;
+    while at < bytes.len() {
+        assert!(at + 8 + 12 <= bytes.len() && bytes[at + 8] == 0xFD, "record at {at}");
+        let len = bytes[at + 9] as usize;
+        let signed = bytes[at + 10] & 1 == 1;
+        at += 8 + 10 + len + 2 + if signed { 13 } else { 0 };
+    }
+    assert_eq!(at, bytes.len(), "no torn record");
+}
