@@ -9,7 +9,8 @@
 //! the link is not back within `land_after_link_loss`; the estimate out of the geofence,
 //! tilted past the limit, vehicles too close, or the thrust saturated → team hold; the
 //! estimator diverging → the filter restarts from the quasi-static estimate and the team
-//! holds its formation on the LQR (the mission paused); commands not finite for
+//! holds its formation on the LQR (the mission paused), and after three divergences within
+//! 10 s every vehicle holds on its own; commands not finite for
 //! [`NONFINITE_HOLD`] ticks → team hold; emergency stop → every vehicle force-disarmed.
 
 mod missions;
@@ -121,6 +122,8 @@ pub struct FlightManager {
     estimate_settled: bool,
     /// Whether the filter runs during a take-off (from when the height is reached).
     estimating: bool,
+    /// When the recent divergences happened.
+    divergences: Vec<f64>,
 }
 
 impl FlightManager {
@@ -164,6 +167,7 @@ impl FlightManager {
             estimate_since: 0.0,
             estimate_settled: false,
             estimating: false,
+            divergences: Vec::new(),
         }
     }
 

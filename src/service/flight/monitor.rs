@@ -14,6 +14,12 @@ pub const SATURATION_TIME: f64 = 0.5;
 /// divergence \[s\].
 pub const DIVERGENCE_GRACE: f64 = 2.0;
 
+/// This many divergences within [`DIVERGENCE_WINDOW`] end the LQR hold in a team hold (the
+/// vehicles' own position hold): the estimate cannot be flown on.
+pub const DIVERGENCE_LIMIT: usize = 3;
+/// See [`DIVERGENCE_LIMIT`] \[s\].
+pub const DIVERGENCE_WINDOW: f64 = 10.0;
+
 /// A safety limit crossed.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Breach {
@@ -121,7 +127,9 @@ impl FlightManager {
             self.team_hold(t, &format!("{kind}: {detail}"));
             return;
         }
-        if fresh_resets && was_settled {
+        // A reset of a settled filter is a divergence; so is every further one soon after.
+        let recent = self.divergences.last().is_some_and(|&d| t - d < DIVERGENCE_WINDOW);
+        if fresh_resets && (was_settled || recent) {
             self.divergence_hold(t, health.resets);
         }
     }
@@ -135,6 +143,15 @@ impl FlightManager {
         self.event(t, None, "safety", format!("divergence: {detail}"));
         self.breach = Some(Breach { t, kind: "divergence", vehicle: None, detail });
         self.estimate_since = t;
+        self.divergences.retain(|&d| t - d < DIVERGENCE_WINDOW);
+        self.divergences.push(t);
+        if self.divergences.len() >= DIVERGENCE_LIMIT {
+            self.team_hold(
+                t,
+                &format!("divergence: the filter diverged {DIVERGENCE_LIMIT} times within {DIVERGENCE_WINDOW} s"),
+            );
+            return;
+        }
         // Hold where the reference is (a jump to the re-anchored estimate's x_0 would be a
         // step the LQR answers with a transient of its own).
         if !self.pause_active(t, Some("estimator diverged")) {

@@ -1,0 +1,57 @@
+//! The flight manager's responses to a bad estimate, in virtual time against the emulated
+//! fleet: a vehicle's position jumping 2 m (a faulty position source) makes the filter
+//! diverge; the team first holds its formation on the LQR (mission paused), and once the
+//! filter has diverged three times within 10 s every vehicle holds on its own.
+
+mod common;
+
+use mavlink::dialects::common::MavMessage;
+use nalgebra::Vector3;
+use skyhose::emulator::Fleet;
+use skyhose::link::codec::Telemetry;
+use skyhose::mission::Mission;
+use skyhose::safety::Limits;
+use skyhose::service::flight::{FlightManager, MissionState, TeamCommand, TeamMode};
+use skyhose::service::virtual_mission::fly_manager;
+
+#[test]
+fn a_diverging_estimate_pauses_the_mission_then_puts_the_team_on_its_own_hold() {
+    let sc = common::scenario("setpoint-2quad");
+    let p = sc.system.clone();
+    let mut fleet = Fleet::new(&p, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
+    fleet.set_sensors(sc.telemetry.clone());
+    let core = skyhose::service::ControlCore::new(&sc).unwrap();
+    let eq = sc.equilibrium.clone().unwrap();
+    let mut fm = FlightManager::new(core, vec![1, 2], Default::default(), eq, Limits::unbounded(), true);
+    let mission: Mission = serde_json::from_str(r#"{"steps": [{"kind": "hold", "duration": 60}]}"#).unwrap();
+    let (mut started, mut paused_at, mut held_at) = (false, None, None);
+    fly_manager(&mut fleet, &mut fm, 1, 40.0, 1e-3, 10, |t, fm, fleet| {
+        if !started && t > 6.0 {
+            fm.command(t, TeamCommand::Create(mission.clone())).unwrap();
+            fm.command(t, TeamCommand::Start(1)).unwrap();
+            started = true;
+        }
+        // From 10 s on, vehicle 0's position source reads 2 m high, at 50 Hz.
+        if t >= 10.0 && ((t * 100.0).round() as i64) % 2 == 0 {
+            let x = fleet.state().positions(&p)[p.quads()[0].index] + Vector3::new(0.0, 0.0, 2.0);
+            let bad = Telemetry::LocalPosition { t, position: x, velocity: Vector3::zeros() };
+            fm.heard(0, t, &MavMessage::HEARTBEAT(Default::default()), &bad);
+        }
+        let state = fm.missions().first().map(|r| r.state);
+        if paused_at.is_none() && state == Some(MissionState::Paused) {
+            paused_at = Some(t);
+        }
+        if held_at.is_none() && fm.mode().0 == TeamMode::Holding {
+            held_at = Some(t);
+        }
+    });
+    let (mode, _, why) = fm.mode();
+    let breach = fm.breach().cloned();
+    eprintln!("paused at {paused_at:?}, team hold at {held_at:?} ({why}); breach {breach:?}");
+    assert!(paused_at.is_some_and(|t| t > 10.0), "the first divergence pauses the mission");
+    assert_eq!(mode, TeamMode::Holding);
+    assert!(why.starts_with("divergence: the filter diverged 3 times"), "{why}");
+    assert!(held_at.unwrap() > paused_at.unwrap());
+    assert_eq!(fm.missions()[0].state, MissionState::Aborted);
+    assert!(fleet.autopilots().iter().all(|a| a.mode() == skyhose::emulator::Mode::Hold));
+}
