@@ -48,7 +48,10 @@ async fn garbage_foreign_and_v1_frames_are_counted_and_ignored() {
     vehicle.send_to(&good, to).await.unwrap();
     tokio::time::sleep(Duration::from_millis(50)).await;
     let heard = link.poll(0.2);
-    assert!(matches!(heard.as_slice(), [(_, Telemetry::Attitude { .. })]), "{heard:?}");
+    assert!(matches!(heard.as_slice(), [(_, _, Telemetry::Attitude { .. })]), "{heard:?}");
+    // Stamped when it arrived (~50 ms before the poll at 0.2), not when polled.
+    let arrival = heard[0].0;
+    assert!(arrival < 0.2 - 0.03 && arrival > 0.0, "arrival {arrival}");
     assert!(link.connected());
     assert!(!link.health.report(0.2).silent);
     assert!(link.health.report(0.2 + SILENT_AFTER + 0.01).silent, "silent after {SILENT_AFTER} s");

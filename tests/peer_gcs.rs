@@ -27,7 +27,7 @@ async fn a_pymavlink_vehicle_hears_our_heartbeat_and_setpoints() {
     let R = skyhose::math::so3::exp(&Vector3::new(0.0, 0.0, 0.4));
     while start.elapsed() < Duration::from_millis(2300) {
         let t = start.elapsed().as_secs_f64();
-        for (_, tel) in link.poll(t) {
+        for (_, _, tel) in link.poll(t) {
             if let Telemetry::Heartbeat { custom_mode, armed } = tel {
                 assert_eq!((skyhose::link::profile::px4_main_mode(custom_mode), armed), (3, true));
                 heard += 1;

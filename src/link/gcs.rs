@@ -1,9 +1,14 @@
 //! The ground station's end of one vehicle link on UDP: listens on a port (PX4 SITL style:
 //! the vehicle sends to it), learns the vehicle's address from what it hears, sends as
-//! sysid 255 / component 190, decodes telemetry and keeps link health. Thin: decoding is
+//! sysid 255 / component 190, decodes telemetry and keeps link health. Its own task receives
+//! the datagrams as they arrive, stamps them and queues them ([`DATAGRAM_CAPACITY`]) for the
+//! control task, so arrival times do not wait for the control tick. Thin: decoding is
 //! `codec`, health is `health`.
 
 use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
@@ -18,6 +23,16 @@ pub const GCS_SYSID: u8 = 255;
 pub const GCS_COMPID: u8 = 190;
 /// Largest datagram read.
 const MAX_DATAGRAM: usize = 2048;
+/// Datagrams that may wait for the control task, per link (~5 s of a vehicle's telemetry).
+pub const DATAGRAM_CAPACITY: usize = 1024;
+
+/// A datagram as it arrived.
+struct Datagram {
+    at: Instant,
+    unix_us: u64,
+    from: SocketAddr,
+    bytes: Vec<u8>,
+}
 
 /// The HEARTBEAT a ground station sends (MAV_TYPE_GCS, no autopilot), at 1 Hz.
 pub fn gcs_heartbeat() -> MavMessage {
@@ -34,7 +49,11 @@ pub fn gcs_heartbeat() -> MavMessage {
 
 /// One vehicle link.
 pub struct GcsLink {
-    socket: UdpSocket,
+    socket: Arc<UdpSocket>,
+    inbound: tokio::sync::mpsc::Receiver<Datagram>,
+    receiver: tokio::task::JoinHandle<()>,
+    /// Datagrams the receiving task dropped (the queue was full).
+    overflow: Arc<AtomicU64>,
     vehicle: Option<SocketAddr>,
     expected_sysid: u8,
     sequence: u8,
@@ -47,8 +66,32 @@ pub struct GcsLink {
 impl GcsLink {
     /// Listens on `addr` for the vehicle with system id `expected_sysid`.
     pub async fn bind(addr: SocketAddr, expected_sysid: u8) -> std::io::Result<Self> {
+        let socket = Arc::new(UdpSocket::bind(addr).await?);
+        let (tx, inbound) = tokio::sync::mpsc::channel(DATAGRAM_CAPACITY);
+        let overflow = Arc::new(AtomicU64::new(0));
+        let receiver = tokio::spawn({
+            let (socket, overflow) = (socket.clone(), overflow.clone());
+            async move {
+                let mut buf = [0u8; MAX_DATAGRAM];
+                // Ends with the link: dropped, it aborts this task.
+                while let Ok((len, from)) = socket.recv_from(&mut buf).await {
+                    let d = Datagram {
+                        at: Instant::now(),
+                        unix_us: super::tlog::unix_us(),
+                        from,
+                        bytes: buf[..len].to_vec(),
+                    };
+                    if let Err(tokio::sync::mpsc::error::TrySendError::Full(_)) = tx.try_send(d) {
+                        overflow.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+        });
         Ok(Self {
-            socket: UdpSocket::bind(addr).await?,
+            socket,
+            inbound,
+            receiver,
+            overflow,
             vehicle: None,
             expected_sysid,
             sequence: 0,
@@ -90,16 +133,18 @@ impl GcsLink {
         Ok(true)
     }
 
-    /// Everything that has arrived, decoded (non-blocking). Frames from other system ids are
-    /// counted in `health.foreign` and dropped; undecodable datagrams in `health.rejected`.
-    pub fn poll(&mut self, t: f64) -> Vec<(MavMessage, Telemetry)> {
+    /// Everything that has arrived, decoded (non-blocking), with its arrival on the ground
+    /// clock (`t` being now). Frames from other system ids are counted in `health.foreign`
+    /// and dropped; undecodable datagrams in `health.rejected`.
+    pub fn poll(&mut self, t: f64) -> Vec<(f64, MavMessage, Telemetry)> {
         let mut out = Vec::new();
-        let mut buf = [0u8; MAX_DATAGRAM];
-        while let Ok((len, from)) = self.socket.try_recv_from(&mut buf) {
+        let now = Instant::now();
+        while let Ok(d) = self.inbound.try_recv() {
+            let arrival = t - now.saturating_duration_since(d.at).as_secs_f64();
             if let Some(tap) = &mut self.tap {
-                tap.push((super::tlog::unix_us(), buf[..len].to_vec()));
+                tap.push((d.unix_us, d.bytes.clone()));
             }
-            let mut reader = MavlinkReader::new(&buf[..len]);
+            let mut reader = MavlinkReader::new(&d.bytes[..]);
             let mut any = false;
             while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
                 any = true;
@@ -107,10 +152,10 @@ impl GcsLink {
                     self.health.foreign += 1;
                     continue;
                 }
-                self.vehicle = Some(from);
-                self.health.heard(t, h.sequence);
+                self.vehicle = Some(d.from);
+                self.health.heard(arrival, h.sequence);
                 match decode(&msg) {
-                    Ok(tel) => out.push((msg, tel)),
+                    Ok(tel) => out.push((arrival, msg, tel)),
                     Err(_) => self.health.rejected += 1,
                 }
             }
@@ -119,5 +164,16 @@ impl GcsLink {
             }
         }
         out
+    }
+
+    /// Datagrams dropped because the control task fell behind.
+    pub fn overflow(&self) -> u64 {
+        self.overflow.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for GcsLink {
+    fn drop(&mut self) {
+        self.receiver.abort();
     }
 }

@@ -100,14 +100,24 @@ pub struct ServeReport {
     pub longest_tick: Duration,
 }
 
-/// Hands every link's tapped frames to the logger for the tlog, in time order.
-fn log_tapped(logger: &mut Logger, links: &mut [GcsLink]) {
+/// Frames wait this long before the tlog, so that a datagram stamped on arrival but polled a
+/// tick later still lands in time order \[µs\].
+pub const TLOG_REORDER: u64 = 200_000;
+
+/// Hands the tapped frames older than [`TLOG_REORDER`] (all, when `all`) to the logger for
+/// the tlog, in time order; the younger ones wait in `pending`.
+fn log_tapped(logger: &mut Logger, links: &mut [GcsLink], pending: &mut Vec<(u64, Vec<u8>)>, all: bool) {
     if !logger.tlog {
         return;
     }
-    let mut frames: Vec<(u64, Vec<u8>)> = links.iter_mut().flat_map(GcsLink::take_tapped).collect();
-    frames.sort_by_key(|(t, _)| *t);
-    logger.send(LogRecord::Frames(frames));
+    pending.extend(links.iter_mut().flat_map(GcsLink::take_tapped));
+    pending.sort_by_key(|(t, _)| *t);
+    let cut = if all { u64::MAX } else { crate::link::tlog::unix_us().saturating_sub(TLOG_REORDER) };
+    let ready = pending.partition_point(|(t, _)| *t < cut);
+    if ready > 0 {
+        let rest = pending.split_off(ready);
+        logger.send(LogRecord::Frames(std::mem::replace(pending, rest)));
+    }
 }
 
 /// Why serve stopped early.
@@ -164,6 +174,7 @@ pub async fn serve(
             l.tap();
         }
     }
+    let mut tapped: Vec<(u64, Vec<u8>)> = Vec::new();
     let mut events = EventTracker::default();
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
@@ -193,8 +204,8 @@ pub async fn serve(
             break;
         }
         for (j, link) in links.iter_mut().enumerate() {
-            for (msg, tel) in link.poll(t) {
-                fm.heard(j, t, &msg, &tel);
+            for (arrival, msg, tel) in link.poll(t) {
+                fm.heard(j, arrival, &msg, &tel);
                 report.offboard_at[j] = report.offboard_at[j].or(fm.sessions()[j].offboard_at());
                 report.telemetry += 1;
             }
@@ -225,7 +236,7 @@ pub async fn serve(
             }
             links[*j].send(msg).await?;
         }
-        log_tapped(&mut logger, &mut links);
+        log_tapped(&mut logger, &mut links, &mut tapped, false);
         // The desired state now, sampled once for the journal and the status.
         let desired = if logger.journal || cfg.status.is_some() { fm.core().desired(t) } else { None };
         if logger.journal {
@@ -282,8 +293,8 @@ pub async fn serve(
         tokio::time::sleep(Duration::from_millis(10)).await;
         let t = start.elapsed().as_secs_f64();
         for (j, link) in links.iter_mut().enumerate() {
-            for (msg, tel) in link.poll(t) {
-                sessions[j].heard(t, &msg, &tel);
+            for (arrival, msg, tel) in link.poll(t) {
+                sessions[j].heard(arrival, &msg, &tel);
             }
             for msg in sessions[j].outgoing(t) {
                 link.send(&msg).await?;
@@ -305,7 +316,7 @@ pub async fn serve(
         let detail = format!("team {mode:?}; hold requested: {must_hold}");
         logger.entry(Entry::Event { t, vehicle: None, event: "stopped", detail });
     }
-    log_tapped(&mut logger, &mut links);
+    log_tapped(&mut logger, &mut links, &mut tapped, true);
     let logged = logger.finish().await;
     if let Some(e) = &logged.error {
         tracing::error!("logging stopped: {e}");
