@@ -55,3 +55,42 @@ fn a_diverging_estimate_pauses_the_mission_then_puts_the_team_on_its_own_hold() 
     assert_eq!(fm.missions()[0].state, MissionState::Aborted);
     assert!(fleet.autopilots().iter().all(|a| a.mode() == skyhose::emulator::Mode::Hold));
 }
+
+/// Flies the air-start team for `seconds` under `limits`; returns the breach that ended in a
+/// team hold, if one did.
+fn breach_under(limits: Limits, seconds: f64) -> Option<skyhose::service::flight::Breach> {
+    let sc = common::scenario("setpoint-2quad");
+    let p = sc.system.clone();
+    let mut fleet = Fleet::new(&p, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
+    fleet.set_sensors(sc.telemetry.clone());
+    let core = skyhose::service::ControlCore::new(&sc).unwrap();
+    let mut fm =
+        FlightManager::new(core, vec![1, 2], Default::default(), sc.equilibrium.clone().unwrap(), limits, true);
+    fly_manager(&mut fleet, &mut fm, 1, seconds, 1e-3, 10, |_, _, _| {});
+    let (mode, _, why) = fm.mode();
+    eprintln!("{mode:?}: {why}");
+    (mode == TeamMode::Holding).then(|| fm.breach().cloned()).flatten()
+}
+
+#[test]
+fn geofence_tilt_separation_and_thrust_limits_put_the_team_on_hold() {
+    // The formation as flown: x_0 at the origin, the hose hanging to z ≈ −0.5 m, the
+    // vehicles 0.6 m apart; the first seconds swing it (the perturbed initial state).
+    let base = Limits::unbounded();
+    let fence = Limits {
+        geofence_min: [-1.0, -1.0, -0.3],
+        geofence_max: [1.6, 1.0, 1.0],
+        monitor_slack: [0.0, 10.0],
+        ..base.clone()
+    };
+    let b = breach_under(fence, 6.0).expect("the hose hangs below the fence's floor");
+    assert_eq!(b.kind, "geofence", "{b:?}");
+    let tilt = Limits { max_tilt_deg: 1.0, monitor_slack: [0.5, 0.0], ..base.clone() };
+    assert_eq!(breach_under(tilt, 6.0).map(|b| b.kind), Some("tilt"));
+    let apart = Limits { min_separation: 1.0, ..base.clone() };
+    assert_eq!(breach_under(apart, 3.0).map(|b| b.kind), Some("separation"));
+    let thrust = Limits { thrust_margin: 0.6, ..base.clone() };
+    assert_eq!(breach_under(thrust, 6.0).map(|b| b.kind), Some("thrust"));
+    // Within the defaults (no site), none of them.
+    assert_eq!(breach_under(base, 6.0), None);
+}

@@ -49,5 +49,11 @@ fn serve_puts_ardupilot_vehicles_in_guided_nogps_and_streams_setpoints() {
         // service's estimate drifts and its commands may reach the limits, never beyond).
         assert!(range[0] >= 0.0 && range[1] <= 1.0 && range[1] > 0.0, "normalised thrust {range:?}");
     }
-    assert!(stdout.contains("GUIDED_NOGPS"), "serve reports the mode it read back: {stdout}");
+    // Serve reports the mode it read back: GUIDED_NOGPS, or LOITER once the estimate of
+    // vehicles that do not move has diverged three times and the team was put on hold (the
+    // fake vehicles then report the mode asked for: 5, LOITER).
+    let held =
+        seen.as_array().unwrap().iter().all(|v| v["mode_requests"].as_array().unwrap().iter().any(|r| r[1] == 5.0));
+    let read_back = if held { "mode Some(\"LOITER\")" } else { "mode Some(\"GUIDED_NOGPS\")" };
+    assert!(stdout.contains(read_back), "serve reports the mode it read back ({read_back}): {stdout}");
 }
