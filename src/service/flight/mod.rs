@@ -124,6 +124,8 @@ pub struct FlightManager {
     estimating: bool,
     /// When the recent divergences happened.
     divergences: Vec<f64>,
+    /// Whether every vehicle was in OFFBOARD at the last flying tick.
+    all_offboard: bool,
 }
 
 impl FlightManager {
@@ -168,6 +170,7 @@ impl FlightManager {
             estimate_settled: false,
             estimating: false,
             divergences: Vec::new(),
+            all_offboard: false,
         }
     }
 
@@ -378,6 +381,11 @@ impl FlightManager {
             return;
         }
         let all_offboard = self.sessions.iter().all(|s| s.offboard_at().is_some());
+        if all_offboard && !self.all_offboard {
+            // The hand-over (own hold → OFFBOARD) jolts the filter: not a divergence.
+            self.estimate_since = t;
+        }
+        self.all_offboard = all_offboard;
         let Some(a) = &mut self.active else { return };
         if a.origin.is_none() && all_offboard {
             a.origin = Some(t);
@@ -414,8 +422,6 @@ impl FlightManager {
         for s in &mut self.sessions {
             s.engage();
         }
-        // The hand-over (own hold → OFFBOARD) jolts the filter: not a divergence.
-        self.estimate_since = t + crate::service::session::PREROLL;
         self.set_mode(t, TeamMode::Flying, why);
     }
 
