@@ -126,6 +126,8 @@ pub struct FlightManager {
     divergences: Vec<f64>,
     /// Whether every vehicle was in OFFBOARD at the last flying tick.
     all_offboard: bool,
+    /// Whether the team holds because a link was lost (it lands if the link stays lost).
+    link_hold: bool,
 }
 
 impl FlightManager {
@@ -171,6 +173,7 @@ impl FlightManager {
             estimating: false,
             divergences: Vec::new(),
             all_offboard: false,
+            link_hold: false,
         }
     }
 
@@ -209,7 +212,7 @@ impl FlightManager {
                     |s, t| s.request_hold(t),
                 );
                 let lost = self.lost.iter().any(|l| *l);
-                if lost && self.reason.starts_with("link") && t - self.mode_since > self.limits.land_after_link_loss {
+                if lost && self.link_hold && t - self.mode_since > self.limits.land_after_link_loss {
                     self.begin_landing(t, &format!("link not back within {} s", self.limits.land_after_link_loss));
                 }
             }
@@ -432,6 +435,7 @@ impl FlightManager {
         }
         self.finish_mission(t, MissionState::Aborted, why);
         self.last_request.iter_mut().for_each(|r| *r = None);
+        self.link_hold = false;
         self.set_mode(t, TeamMode::Holding, why);
     }
 

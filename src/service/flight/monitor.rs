@@ -43,11 +43,15 @@ impl FlightManager {
                 self.breach = Some(Breach { t, kind: "link_lost", vehicle: Some(j), detail });
                 let why = format!("link lost: vehicle {j}");
                 match self.mode {
-                    TeamMode::Flying | TeamMode::TakingOff => self.team_hold(t, &why),
+                    TeamMode::Flying | TeamMode::TakingOff => {
+                        self.team_hold(t, &why);
+                        self.link_hold = true;
+                    }
                     TeamMode::Holding => {
                         // The land timer starts now.
                         self.mode_since = t;
                         self.reason = why;
+                        self.link_hold = true;
                     }
                     _ => {}
                 }
