@@ -16,8 +16,14 @@ fn free_port() -> SocketAddr {
     s.local_addr().unwrap()
 }
 
+/// One flight at a time: two real-time serve + emulator pairs on a 2-core machine disturb
+/// each other's timing (a clean-clone CI run, the two side by side: 2.7 cm; alone, 0.7 and
+/// 1.1 cm).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Runs serve (at `rate`) against the emulated fleet of `name` for `seconds`.
 fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (ServeReport, udp::UdpStats, Fleet) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let sc = common::scenario(name);
     let listen: Vec<SocketAddr> = (0..sc.system.n_q()).map(|_| free_port()).collect();
     let mut fleet = Fleet::new(&sc.plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
