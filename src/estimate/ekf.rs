@@ -141,10 +141,21 @@ pub fn initial_covariance(p: &SystemParams, sigma: &[f64; 6]) -> DMatrix<f64> {
 /// column norms: the error state mixes metres, radians and rates, and balancing lowers the
 /// norm that decides the number of squarings. ‖X‖₁ ≤ ½ per factor keeps the truncation below
 /// 3e-7, far below the process noise this is used with.
+///
+/// A matrix with a non-finite entry, or whose balanced norm needs more than
+/// [`MAX_SQUARINGS`] squarings, has no usable exponential here: the answer is all NaN (the
+/// caller's finiteness check turns it into a reset), never an endless computation.
 pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
     let n = M.nrows();
+    let unusable = || DMatrix::from_element(n, M.ncols(), f64::NAN);
+    if !is_finite(M) {
+        return unusable();
+    }
     let (B, d) = balance(M);
     let norm = B.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    if !norm.is_finite() || norm > 0.5 * 2f64.powi(MAX_SQUARINGS) {
+        return unusable();
+    }
     let s = if norm > 0.5 { (norm / 0.5).log2().ceil() as i32 } else { 0 };
     let X = B / 2f64.powi(s);
     // Paterson–Stockmeyer: Σ_{k≤6} X^k/k! = I + X + X²/2 + X³/6 + X³ (X/24 + X²/120 + X³/720),
@@ -169,9 +180,15 @@ pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
     E
 }
 
-/// Balances `M` by powers of two: returns (D⁻¹ M D, diag D).
+/// The most squarings [`expm`] does: ‖M‖₁ up to 2⁴⁰ ≈ 10¹²; an error-state matrix that
+/// large over one step is a diverged linearisation, not a model.
+pub const MAX_SQUARINGS: i32 = 40;
+
+/// Balances `M` by powers of two: returns (D⁻¹ M D, diag D). Each factor stays within
+/// 2^±[`MAX_BALANCE_EXPONENT`] per sweep.
 fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     const SWEEPS: usize = 5;
+    const MAX_BALANCE_EXPONENT: usize = 64;
     let n = M.nrows();
     let mut B = M.clone();
     let mut d = vec![1.0; n];
@@ -195,12 +212,15 @@ fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
             }
             let mut f = 1.0;
             let (mut cc, mut rr) = (c, r);
-            while cc < rr / 2.0 {
+            let mut steps = 0;
+            while cc < rr / 2.0 && steps < MAX_BALANCE_EXPONENT {
+                steps += 1;
                 cc *= 2.0;
                 rr /= 2.0;
                 f *= 2.0;
             }
-            while cc > rr * 2.0 {
+            while cc > rr * 2.0 && steps < MAX_BALANCE_EXPONENT {
+                steps += 1;
                 cc /= 2.0;
                 rr *= 2.0;
                 f /= 2.0;
@@ -245,6 +265,25 @@ mod tests {
         let ours = expm(&M);
         let theirs = M.clone().exp();
         assert!((&ours - &theirs).norm() <= 1e-6 * theirs.norm(), "{}", (&ours - &theirs).norm() / theirs.norm());
+    }
+
+    /// A diverged linearisation once hung the service's control task inside `expm` (an
+    /// infinite norm asked for 2³¹ squarings): such a matrix must come back NaN, at once.
+    #[test]
+    fn expm_of_an_unusable_matrix_is_nan_not_a_hang() {
+        let mut M = DMatrix::<f64>::identity(6, 6);
+        M[(2, 3)] = f64::INFINITY;
+        assert!(expm(&M).iter().all(|v| v.is_nan()));
+        M[(2, 3)] = f64::NAN;
+        assert!(expm(&M).iter().all(|v| v.is_nan()));
+        let huge = DMatrix::<f64>::from_fn(6, 6, |r, c| if r == c { 0.0 } else { 1e300 });
+        assert!(expm(&huge).iter().all(|v| v.is_nan()));
+        // Badly unbalanced but modest once balanced: still the right answer.
+        let mut skew = DMatrix::<f64>::zeros(4, 4);
+        skew[(0, 1)] = 1e8;
+        skew[(1, 0)] = 1e-8;
+        let (ours, theirs) = (expm(&skew), skew.clone().exp());
+        assert!((&ours - &theirs).norm() <= 1e-6 * theirs.norm(), "{ours} against {theirs}");
     }
 }
 
