@@ -27,6 +27,19 @@ def demo(takeoff):
     return {"name": "demo", "steps": steps}
 
 
+def read(url):
+    """GET url as JSON; None (and the error printed) if the service did not answer 200."""
+    try:
+        r = requests.get(url, timeout=10)
+    except requests.RequestException as e:
+        print("GET %s: %s" % (url, e))
+        return None
+    if r.status_code != 200:
+        print("GET %s: %d %s" % (url, r.status_code, r.text))
+        return None
+    return r.json()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--url", default="http://127.0.0.1:8080")
@@ -55,8 +68,10 @@ def main():
     last = None
     worst = 0.0
     while time.time() < end:
-        rec = requests.get(api + "/missions/%d" % m["id"], timeout=10).json()
-        st = requests.get(api + "/status", timeout=10).json()
+        rec, st = read(api + "/missions/%d" % m["id"]), read(api + "/status")
+        if rec is None or st is None:
+            time.sleep(0.5)
+            continue
         err = (st.get("tracking") or {}).get("x0")
         # Tracking is judged from the second flown step on (the first absorbs the hand-over).
         first = 1 if mission["steps"][0]["kind"] == "takeoff" else 0

@@ -1,9 +1,9 @@
 //! Missions over the API against real `skyhose serve` processes. With the emulated team
 //! flying from the start (tests/data/air-site.toml): auth, malformed and oversize bodies,
 //! invalid missions, the OpenAPI document, the live stream, examples/mission.sh flying a
-//! mission; examples/mission.py flies the demo (hold, move, track, land) and the run is read
-//! back from the journal and, with pymavlink, the .tlog; a link cut holds the team within
-//! 0.5 s and lands it; estop disarms.
+//! mission; a link cut holds the team within 0.5 s and lands it; estop disarms. From the
+//! ground (configs/default.toml), examples/mission.py flies the demo (take-off, hold, move,
+//! track, land) and the run is read back from the journal and, with pymavlink, the .tlog.
 
 mod common;
 
@@ -133,23 +133,36 @@ fn the_api_guards_its_commands_describes_itself_streams_and_flies_a_curl_mission
 }
 
 #[test]
-fn the_demo_flies_hold_move_track_land_and_the_run_reads_back() {
-    // examples/mission.py's demo without its take-off (the team flying from the start):
-    // hold, move 1 m, track the paper's trajectory scaled to a quarter (and slowed to
-    // half), land. (From the ground, the same demo over UDP completed in 2 of 5 runs; the
-    // others ended in the defined divergence hold: tests/takeoff_mission.rs flies the
-    // take-off in virtual time.)
+fn the_demo_takes_off_flies_hold_move_track_lands_and_the_run_reads_back() {
+    // examples/mission.py's demo from configs/default.toml, the README's run: the team on
+    // the ground, take off to 2.5 m, hold, move 1 m, track the paper's trajectory scaled to
+    // a quarter (and slowed to half), land.
     let Some(py) = common::python() else { return };
     let dir = temp_dir("mission-demo");
     let (journal, tlog) = (dir.join("demo.jsonl"), dir.join("demo.tlog"));
-    let base = 44000 + (std::process::id() % 500) as u16 * 2;
-    let (mut child, addr) =
-        serve(&["--duration", "90", "--journal", journal.to_str().unwrap(), "--tlog", tlog.to_str().unwrap()], base);
+    let base = (44000 + (std::process::id() % 500) as u16 * 2).to_string();
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml");
+    let (mut child, addr) = common::spawn_serve(&[
+        "--config",
+        config,
+        "--api",
+        "127.0.0.1:0",
+        "--token",
+        TOKEN,
+        "--gcs-port-base",
+        &base,
+        "--duration",
+        "120",
+        "--journal",
+        journal.to_str().unwrap(),
+        "--tlog",
+        tlog.to_str().unwrap(),
+    ]);
     std::thread::sleep(Duration::from_secs(2));
     let url = format!("http://{addr}");
     let run = Command::new(&py)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mission.py"))
-        .args(["--url", &url, "--token", TOKEN, "--no-takeoff", "--timeout", "80"])
+        .args(["--url", &url, "--token", TOKEN, "--timeout", "110"])
         .output()
         .unwrap();
     let out = String::from_utf8_lossy(&run.stdout);
@@ -157,7 +170,7 @@ fn the_demo_flies_hold_move_track_land_and_the_run_reads_back() {
     assert!(run.status.success() && out.contains("mission 1 completed (landed)"), "{out}");
     let worst: f64 =
         out.rsplit("after the first step: ").next().unwrap().trim_end_matches(" m\n").trim().parse().unwrap();
-    // Measured 0.077–0.131 m (the lag through the 1 m move; the estimate, not the truth).
+    // Measured 0.084–0.097 m (the lag through the 1 m move; the estimate, not the truth).
     assert!(worst < 0.2, "estimated |x0 - x0d| {worst} m during move and track");
     let (_, body) = request(&addr, "GET", "/api/v1/status", None, "");
     let st = json(&body);
@@ -169,6 +182,8 @@ fn the_demo_flies_hold_move_track_land_and_the_run_reads_back() {
     let ev = events(&journal);
     for (what, detail) in [
         ("mission", "mission 1 started"),
+        ("takeoff", "every vehicle within"),
+        ("team_mode", "Flying: take-off complete"),
         ("team_mode", "Landing"),
         ("mission", "mission 1 Completed"),
         ("team_mode", "Idle"),

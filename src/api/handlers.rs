@@ -240,3 +240,44 @@ pub async fn team_command(
     };
     send(&s, c).await
 }
+
+fn not_a_replay() -> ApiError {
+    ApiError::new(404, "not_found", "not a replay: this service is live (replay endpoints serve `skyhose replay`)")
+}
+
+/// Where a replay is (404 on a live service).
+#[utoipa::path(get, path = "/api/v1/replay", responses((status = 200, body = super::replay::ReplayInfo), (status = 404, body = ApiError)))]
+pub async fn replay_info(State(s): State<ApiState>) -> Result<Json<super::replay::ReplayInfo>, ApiError> {
+    let r = s.replay.as_ref().ok_or_else(not_a_replay)?;
+    Ok(Json(r.info(std::time::Instant::now())))
+}
+
+/// Moves a replay to a recorded time (the dashboard's time slider).
+#[utoipa::path(post, path = "/api/v1/replay/seek", request_body = super::replay::Seek, responses((status = 200, body = super::replay::ReplayInfo), (status = 400, body = ApiError), (status = 404, body = ApiError)))]
+pub async fn replay_seek(
+    State(s): State<ApiState>,
+    bytes: Result<Bytes, BytesRejection>,
+) -> Result<Json<super::replay::ReplayInfo>, ApiError> {
+    let r = s.replay.as_ref().ok_or_else(not_a_replay)?;
+    let seek: super::replay::Seek = body(bytes)?;
+    let now = std::time::Instant::now();
+    r.seek(seek.t, now).map_err(|e| ApiError::new(400, "invalid_parameter", format!("seek: {e}")))?;
+    Ok(Json(r.info(now)))
+}
+
+/// Plays (`play`) or pauses (`pause`) a replay.
+#[utoipa::path(post, path = "/api/v1/replay/{action}", params(("action" = String, Path, description = "play or pause")), responses((status = 200, body = super::replay::ReplayInfo), (status = 404, body = ApiError)))]
+pub async fn replay_action(
+    State(s): State<ApiState>,
+    Path(action): Path<String>,
+) -> Result<Json<super::replay::ReplayInfo>, ApiError> {
+    let r = s.replay.as_ref().ok_or_else(not_a_replay)?;
+    let playing = match action.as_str() {
+        "play" => true,
+        "pause" => false,
+        other => return Err(ApiError::new(404, "not_found", format!("no replay action {other:?} (play, pause)"))),
+    };
+    let now = std::time::Instant::now();
+    r.set_playing(playing, now);
+    Ok(Json(r.info(now)))
+}

@@ -8,7 +8,9 @@
 
 mod handlers;
 pub mod openapi;
+pub mod replay;
 mod stream;
+mod web;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -100,6 +102,8 @@ pub struct ApiState {
     pub token: Arc<str>,
     /// The running configuration, as JSON.
     pub config: Arc<serde_json::Value>,
+    /// The recording being replayed (`skyhose replay`; None when live).
+    pub replay: Option<Arc<replay::Replay>>,
 }
 
 /// The API's router.
@@ -120,9 +124,10 @@ pub fn router(state: ApiState) -> Router {
         .route("/api/v1/missions/{id}", get(get_mission))
         .route("/api/v1/missions/{id}/{action}", post(mission_action))
         .route("/api/v1/commands/{command}", post(team_command))
-        .fallback(
-            |uri: axum::http::Uri| async move { ApiError::new(404, "not_found", format!("no such endpoint: {uri}")) },
-        )
+        .route("/api/v1/replay", get(replay_info))
+        .route("/api/v1/replay/seek", post(replay_seek))
+        .route("/api/v1/replay/{action}", post(replay_action))
+        .fallback(web::asset)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .with_state(state)
 }

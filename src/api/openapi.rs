@@ -25,6 +25,9 @@ use super::handlers;
         handlers::create_mission,
         handlers::mission_action,
         handlers::team_command,
+        handlers::replay_info,
+        handlers::replay_seek,
+        handlers::replay_action,
         super::stream::stream
     ),
     components(schemas(
@@ -41,6 +44,8 @@ use super::handlers;
         crate::service::flight::MissionState,
         crate::service::flight::Breach,
         crate::service::flight::TeamMode,
+        super::replay::ReplayInfo,
+        super::replay::Seek,
     ))
 )]
 struct Doc;

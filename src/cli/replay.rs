@@ -6,10 +6,14 @@ use std::io::BufRead;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use skyhose::api::replay::Replay;
 use skyhose::api::{ApiState, Published};
+
+/// How often the replay looks at its cursor (the dashboard streams at 25 Hz).
+const PUBLISH_PERIOD: Duration = Duration::from_millis(10);
 
 /// `skyhose replay` arguments.
 #[derive(clap::Args, Debug)]
@@ -27,11 +31,14 @@ pub struct ReplayArgs {
     linger: Option<f64>,
 }
 
-/// The status snapshots of a journal: (recorded time, document). Lines that are not JSON
-/// are refused, naming the line.
+/// The status snapshots of a journal: (recorded time, document), each carrying the journal's
+/// latest events up to it (as a live status does). Lines that are not JSON are refused,
+/// naming the line.
 pub fn snapshots(path: &std::path::Path) -> Result<Vec<(f64, serde_json::Value)>> {
+    use skyhose::service::status::RECENT_EVENTS;
     let file = std::fs::File::open(path).with_context(|| format!("replay {}", path.display()))?;
     let mut out = Vec::new();
+    let mut recent = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
     for (k, line) in std::io::BufReader::new(file).lines().enumerate() {
         let line = line.with_context(|| format!("{}: line {}", path.display(), k + 1))?;
         if line.trim().is_empty() {
@@ -39,10 +46,18 @@ pub fn snapshots(path: &std::path::Path) -> Result<Vec<(f64, serde_json::Value)>
         }
         let mut v: serde_json::Value = serde_json::from_str(&line)
             .with_context(|| format!("{}: line {}: not a journal entry", path.display(), k + 1))?;
-        if v["kind"] == "status" {
+        let kind = v["kind"].as_str().unwrap_or("").to_string();
+        let Some(o) = v.as_object_mut() else { continue };
+        o.remove("kind");
+        if kind == "event" {
+            if recent.len() == RECENT_EVENTS {
+                recent.pop_front();
+            }
+            recent.push_back(v);
+        } else if kind == "status" {
             let t = v["t"].as_f64().with_context(|| format!("{}: line {}: status without t", path.display(), k + 1))?;
-            if let Some(o) = v.as_object_mut() {
-                o.remove("kind");
+            if !recent.is_empty() {
+                v["events"] = serde_json::Value::Array(recent.iter().cloned().collect());
             }
             out.push((t, v));
         }
@@ -67,26 +82,49 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     );
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(async move {
-        let (tx, rx) = tokio::sync::watch::channel(Published::Replayed(frames[0].1.clone()));
+        let end = frames.last().unwrap().0;
+        let first = frames[0].1.clone();
+        let replay = Arc::new(Replay::new(frames, args.speed, Instant::now()));
+        let (tx, rx) = tokio::sync::watch::channel(Published::Replayed(first));
         let (listener, bound) = skyhose::api::bind(args.api).await.with_context(|| format!("--api {}", args.api))?;
         println!("API on http://{bound}/api/v1/status");
+        println!("dashboard on http://{bound}/");
         let config = serde_json::json!({"replay": args.log, "speed": args.speed});
-        let state = ApiState { status: rx, commands: None, token: Arc::from(""), config: Arc::new(config) };
+        let state = ApiState {
+            status: rx,
+            commands: None,
+            token: Arc::from(""),
+            config: Arc::new(config),
+            replay: Some(replay.clone()),
+        };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let api = tokio::spawn(skyhose::api::run(listener, state, async {
             let _ = stop_rx.await;
         }));
+        // Publishes the snapshot under the cursor (the slider may move it any time); after
+        // the end has been reached, lingers as asked.
         let play = async {
-            let start = tokio::time::Instant::now();
-            let t0 = frames[0].0;
-            for (t, doc) in &frames {
-                tokio::time::sleep_until(start + Duration::from_secs_f64(((t - t0) / args.speed).max(0.0))).await;
-                tx.send_replace(Published::Replayed(doc.clone()));
-            }
-            println!("replay ended at t = {:.2} s", frames.last().unwrap().0);
-            match args.linger {
-                Some(s) => tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))).await,
-                None => std::future::pending::<()>().await,
+            let mut shown = usize::MAX;
+            let mut ended: Option<Instant> = None;
+            let mut tick = tokio::time::interval(PUBLISH_PERIOD);
+            loop {
+                tick.tick().await;
+                let now = Instant::now();
+                let t = replay.position(now);
+                let k = replay.index_at(t);
+                if k != shown {
+                    shown = k;
+                    tx.send_replace(Published::Replayed(replay.frame(k).clone()));
+                }
+                if t >= end && ended.is_none() {
+                    println!("replay ended at t = {end:.2} s");
+                    ended = Some(now);
+                }
+                if let (Some(at), Some(s)) = (ended, args.linger) {
+                    if now.duration_since(at).as_secs_f64() >= s.max(0.0) {
+                        break;
+                    }
+                }
             }
         };
         tokio::select! {

@@ -193,6 +193,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
                 let (listener, bound) =
                     skyhose::api::bind(addr).await.with_context(|| format!("--api {addr}: cannot listen"))?;
                 println!("API on http://{bound}/api/v1/status");
+                println!("dashboard on http://{bound}/");
                 if c.token.is_none() {
                     println!("API token (commands need Authorization: Bearer <token>): {token}");
                 }
@@ -201,6 +202,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
                     commands: Some(command_tx),
                     token: token.clone(),
                     config: std::sync::Arc::new(running),
+                    replay: None,
                 };
                 Some(tokio::spawn(skyhose::api::run(listener, state, async {
                     let _ = api_stop_rx.await;

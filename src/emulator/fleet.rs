@@ -17,7 +17,7 @@ use crate::math::{rng::Rng, so3};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
 };
-use crate::sim::{Ground, Rkmk4, lying_on_ground};
+use crate::sim::{DEFAULT_HOSE_DAMPING, Ground, HoseDamping, Rkmk4, lying_on_ground};
 
 /// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
 /// AMSL \[m\].
@@ -43,6 +43,8 @@ pub struct Fleet {
     ground: Option<Ground>,
     /// Contact forces of the ground on the points (scratch).
     contact: Vec<Vector3<f64>>,
+    /// The hose's internal damping (none: the paper's undamped chain).
+    damping: Option<HoseDamping>,
 }
 
 impl Fleet {
@@ -75,6 +77,7 @@ impl Fleet {
             uplink: VecDeque::new(),
             ground: None,
             contact: Vec::new(),
+            damping: Some(HoseDamping { rate: DEFAULT_HOSE_DAMPING }),
             p: p.clone(),
             state: initial,
             t: 0.0,
@@ -97,6 +100,12 @@ impl Fleet {
     /// Puts `ground` under the team (contact and friction on every point).
     pub fn set_ground(&mut self, ground: Ground) {
         self.ground = Some(ground);
+    }
+
+    /// The hose's internal damping (default [`DEFAULT_HOSE_DAMPING`]; `None`: undamped, as
+    /// the paper's model).
+    pub fn set_hose_damping(&mut self, damping: Option<HoseDamping>) {
+        self.damping = damping;
     }
 
     /// The ground, if any.
@@ -207,6 +216,9 @@ impl Fleet {
         match &self.ground {
             Some(g) => g.forces(&self.p, &self.state, &mut self.contact),
             None => self.contact.clear(),
+        }
+        if let Some(d) = &self.damping {
+            d.add_forces(&self.p, &self.state, &mut self.contact);
         }
         let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &self.contact, dt) == Solve::Solved;
         if ok {

@@ -293,7 +293,13 @@ impl ControlCore {
         &self.attitudes
     }
 
-    /// The maximum thrust of each vehicle \[N\].
+    /// The inputs in force: per vehicle the thrust it reports applying (else the commanded
+    /// one) and the commanded moments.
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+
+    /// Per vehicle: thrust at full throttle \[N\].
     pub fn max_thrust(&self) -> &[f64] {
         &self.max_thrust
     }

@@ -11,7 +11,7 @@ use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
 use super::session::Session;
-use super::status::Status;
+use super::status::{EventStatus, RECENT_EVENTS, Status};
 use crate::config::Scenario;
 pub use crate::config::vehicles::VehicleEndpoint;
 use crate::link::commands::CommandOutcome;
@@ -176,6 +176,7 @@ pub async fn serve(
     }
     let mut tapped: Vec<(u64, Vec<u8>)> = Vec::new();
     let mut events = EventTracker::default();
+    let mut recent: std::collections::VecDeque<EventStatus> = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
     if let Some(note) = cfg.profile.requirement() {
         tracing::warn!("{note}");
     }
@@ -239,16 +240,27 @@ pub async fn serve(
         log_tapped(&mut logger, &mut links, &mut tapped, false);
         // The desired state now, sampled once for the journal and the status.
         let desired = if logger.journal || cfg.status.is_some() { fm.core().desired(t) } else { None };
-        if logger.journal {
-            let resets = fm.core().filter().health(t).resets;
-            for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
+        let resets = fm.core().filter().health(t).resets;
+        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
+            if let Entry::Event { t, vehicle, event, detail } = &e {
+                if recent.len() == RECENT_EVENTS {
+                    recent.pop_front();
+                }
+                recent.push_back(EventStatus {
+                    t: *t,
+                    vehicle: *vehicle,
+                    event: event.to_string(),
+                    detail: detail.clone(),
+                });
+            }
+            if logger.journal {
                 logger.entry(e);
             }
+        }
+        if logger.journal {
             let x0 = fm.core().filter().belief().x.x0;
             let x0_desired = desired.as_ref().map(|d| [d.x[0].x, d.x[0].y, d.x[0].z]);
             logger.entry(Entry::Tick { t, x0: [x0.x, x0.y, x0.z], x0_desired, commands: sent_commands });
-        } else {
-            fm.take_events();
         }
         // The status: published every tick, journaled at STATUS_RATE (what a replay serves).
         let journal_status = logger.journal && report.ticks % status_every == 0;
@@ -260,6 +272,7 @@ pub async fn serve(
                 logger.entry(Entry::Status(Box::new(st.clone())));
             }
             if let Some(tx) = &cfg.status {
+                st.events = recent.iter().cloned().collect();
                 tx.send_replace(crate::api::Published::Live(Box::new(st)));
             }
         }

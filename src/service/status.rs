@@ -6,6 +6,7 @@
 use serde::Serialize;
 
 use super::flight::{Breach, FlightManager, MissionRecord, TeamMode};
+use crate::linearize::error::{psi_R, psi_q};
 use crate::link::health::HealthReport;
 
 /// One vehicle as the ground station sees it.
@@ -33,6 +34,13 @@ pub struct VehicleStatus {
     pub attitude: [f64; 4],
     /// Battery fraction left, as reported (None before a SYS_STATUS).
     pub battery: Option<f64>,
+    /// The thrust it applies (reported) or is commanded \[N\].
+    pub thrust: f64,
+    /// Its thrust at full throttle \[N\].
+    pub max_thrust: f64,
+    /// The thrust the safety monitor allows before it calls saturation (the margin kept
+    /// below full throttle) \[N\].
+    pub thrust_ceiling: f64,
 }
 
 /// The team's mode.
@@ -55,6 +63,10 @@ pub struct TrackingStatus {
     pub psi_q: f64,
     /// max_j Ψ_R = ½ tr(I − R_jdᵀ R_j) over the vehicles.
     pub psi_R: f64,
+    /// Ψ_q per link, i = 1..n.
+    pub psi_q_links: Vec<f64>,
+    /// Ψ_R per vehicle.
+    pub psi_R_vehicles: Vec<f64>,
 }
 
 /// The hose estimate and the estimator's health.
@@ -70,6 +82,24 @@ pub struct EstimateStatus {
     pub rejected: usize,
     /// Mean NIS per degree of freedom over the recent updates.
     pub mean_nis: f64,
+    /// The filter's standard deviation of x_0, √(tr P_x0 / 3) \[m\].
+    pub sigma_x0: f64,
+    /// The largest over the links of the standard deviation of the link direction,
+    /// √(tr P_ζi / 2) \[rad\].
+    pub sigma_q: f64,
+}
+
+/// Something that happened (a failsafe, a mode change, a command's outcome), for a person.
+#[derive(Debug, Clone, Serialize, PartialEq, utoipa::ToSchema)]
+pub struct EventStatus {
+    /// Ground time \[s\].
+    pub t: f64,
+    /// The vehicle concerned (index), if one.
+    pub vehicle: Option<usize>,
+    /// What: `safety`, `team_mode`, `mission`, `link_lost`, `filter_reset`, `command`, ...
+    pub event: String,
+    /// Details.
+    pub detail: String,
 }
 
 /// The whole status document.
@@ -97,7 +127,14 @@ pub struct Status {
     pub desired: Option<Vec<[f64; 3]>>,
     /// Tracking errors of the estimate against the desired state.
     pub tracking: Option<TrackingStatus>,
+    /// The latest events, oldest first (at most [`RECENT_EVENTS`]; left out of the journal's
+    /// snapshots, which has the events themselves).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<EventStatus>,
 }
+
+/// How many events the status carries.
+pub const RECENT_EVENTS: usize = 32;
 
 impl Default for Status {
     fn default() -> Self {
@@ -113,6 +150,7 @@ impl Default for Status {
             breach: None,
             desired: None,
             tracking: None,
+            events: Vec::new(),
         }
     }
 }
@@ -154,6 +192,9 @@ impl Status {
                     position: v3(&points[p.quads()[j].index]),
                     attitude: [q.w, q.i, q.j, q.k],
                     battery: fm.battery().get(j).copied().flatten(),
+                    thrust: core.inputs().f[j],
+                    max_thrust: core.max_thrust()[j],
+                    thrust_ceiling: (1.0 - fm.limits().thrust_margin) * core.max_thrust()[j],
                 }
             })
             .collect();
@@ -165,16 +206,19 @@ impl Status {
             resets: health.resets,
             rejected: health.rejected,
             mean_nis: health.mean_nis,
+            sigma_x0: uncertainty(p, &core.filter().belief().P).0,
+            sigma_q: uncertainty(p, &core.filter().belief().P).1,
         };
-        let tracking = desired.map(|d| TrackingStatus {
-            x0: x0_error,
-            psi_q: d.q.iter().zip(&x.q).map(|(qd, q)| 1.0 - qd.dot(q)).fold(0.0, f64::max),
-            psi_R: d
-                .quads
-                .iter()
-                .zip(&x.R)
-                .map(|(qd, r)| 0.5 * (nalgebra::Matrix3::identity() - qd.R.transpose() * r).trace())
-                .fold(0.0, f64::max),
+        let tracking = desired.map(|d| {
+            let psi_q_links: Vec<f64> = d.q.iter().zip(&x.q).map(|(qd, q)| psi_q(qd, q)).collect();
+            let psi_R_vehicles: Vec<f64> = d.quads.iter().zip(&x.R).map(|(qd, r)| psi_R(&qd.R, r)).collect();
+            TrackingStatus {
+                x0: x0_error,
+                psi_q: psi_q_links.iter().copied().fold(0.0, f64::max),
+                psi_R: psi_R_vehicles.iter().copied().fold(0.0, f64::max),
+                psi_q_links,
+                psi_R_vehicles,
+            }
         });
         let (mode, since, reason) = fm.mode();
         Status {
@@ -189,6 +233,17 @@ impl Status {
             breach: fm.breach().cloned(),
             desired: desired.map(|d| d.x.iter().map(v3).collect()),
             tracking: tracking.filter(|k| k.x0.is_finite()),
+            events: Vec::new(),
         }
     }
+}
+
+/// (σ of x_0 \[m\], largest σ of a link direction \[rad\]) from the filter's error-state
+/// covariance (NaN where the layout has no base).
+fn uncertainty(p: &crate::model::SystemParams, P: &nalgebra::DMatrix<f64>) -> (f64, f64) {
+    let z = crate::linearize::ZLayout::of(&crate::linearize::Layout::of(p));
+    let block = |at: usize, len: usize| (at..at + len).map(|k| P[(k, k)]).sum::<f64>() / len as f64;
+    let x0 = if z.has_base() { block(z.dx0(), 3).max(0.0).sqrt() } else { f64::NAN };
+    let q = (1..=p.n()).map(|i| block(z.zeta(i), 2).max(0.0).sqrt()).fold(0.0, f64::max);
+    (x0, q)
 }

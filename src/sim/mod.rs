@@ -3,12 +3,14 @@
 //! Depends on `model` and `flatness`; must not touch I/O, clocks or threads (time is an
 //! argument; observers receive samples and decide what to do with them).
 
+pub mod damping;
 pub mod ground;
 pub mod initial;
 pub mod integrator;
 pub mod run;
 pub mod stability;
 
+pub use damping::{DEFAULT_HOSE_DAMPING, HoseDamping};
 pub use ground::{Ground, lying_on_ground};
 pub use initial::perturb_cable;
 pub use integrator::{InputLaw, ORDER, Rkmk4};
