@@ -2,6 +2,7 @@
 # The whole test suite, with every set-up step it needs on a fresh machine:
 # - pymavlink and MAVProxy (PyPI) in a virtual environment under target/, as independent
 #   MAVLink peers (MAVProxy without its optional GUI/map dependencies: headless needs none);
+# - Debian's Chromium and playwright-core (npm) for the dashboard's browser tests;
 # - then every Rust test in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,6 +13,19 @@ if ! "$venv/bin/python" -c "import pymavlink, serial, requests" 2>/dev/null || [
   "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
 fi
 export SKYHOSE_PYTHON="$PWD/$venv/bin/python"
+# The dashboard's browser tests: Debian's Chromium (software rendering, no GPU) and
+# playwright-core from npm, pinned, under target/ (no browser download: Debian's is used).
+if ! command -v chromium >/dev/null; then
+  sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq && $sudo apt-get install -y -qq chromium >/dev/null
+fi
+web=target/web-test
+if ! cmp -s tests/web/package-lock.json "$web/package-lock.json" || [ ! -d "$web/node_modules/playwright-core" ]; then
+  mkdir -p "$web"
+  cp tests/web/package.json tests/web/package-lock.json "$web/"
+  (cd "$web" && npm ci --silent --no-audit --no-fund)
+fi
+export SKYHOSE_WEB_MODULES="$PWD/$web"
 export SKYHOSE_REQUIRE_PEERS=1
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT

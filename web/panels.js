@@ -1,0 +1,106 @@
+// The fleet panel (per vehicle link health, mode, armed, battery, thrust margin), the team
+// badge, the events list and the failsafe alerts.
+
+const el = (tag, attrs = {}, text = '') => {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (text) e.textContent = text;
+  return e;
+};
+
+const pct = (x) => (x == null || !Number.isFinite(x) ? '—' : `${(100 * x).toFixed(0)} %`);
+
+// Events that are failsafes (or their consequences) raise an alert.
+const FAILSAFE = new Set(['safety', 'link_lost', 'filter_reset', 'withheld', 'estop']);
+
+export class FleetPanel {
+  constructor(tbody, estimator) {
+    this.tbody = tbody;
+    this.estimator = estimator;
+  }
+
+  update(st) {
+    const rows = (st.vehicles || []).map((v) => {
+      const tr = el('tr', { 'data-sysid': v.sysid });
+      const margin = v.max_thrust > 0 ? (v.thrust_ceiling - v.thrust) / v.max_thrust : null;
+      const cells = [
+        [String(v.sysid), ''],
+        [`${v.rate.toFixed(0)} Hz`, v.silent ? 'bad' : v.rate < 20 ? 'warn' : 'ok'],
+        [v.since_heard < 0 ? 'never' : `${v.since_heard.toFixed(2)} s`, v.silent ? 'bad' : ''],
+        [pct(v.loss), v.loss > 0.1 ? 'bad' : v.loss > 0.01 ? 'warn' : ''],
+        [v.mode || '—', v.offboard ? 'ok' : ''],
+        [v.armed == null ? '—' : v.armed ? 'armed' : 'disarmed', v.armed ? 'warn' : ''],
+        [pct(v.battery), v.battery != null && v.battery < 0.25 ? 'bad' : ''],
+        [pct(margin), margin != null && margin < 0.05 ? 'bad' : margin != null && margin < 0.15 ? 'warn' : ''],
+      ];
+      for (const [text, cls] of cells) tr.appendChild(el('td', cls ? { class: cls } : {}, text));
+      return tr;
+    });
+    this.tbody.replaceChildren(...rows);
+    const e = st.estimate;
+    if (e) {
+      const s = Number.isFinite(e.sigma_x0) ? `σ(x₀) ${(100 * e.sigma_x0).toFixed(1)} cm` : '';
+      this.estimator.textContent = `estimator: NIS/dof ${e.mean_nis.toFixed(2)}, ${e.resets} resets, ${e.rejected} measurements refused ${s ? '· ' + s : ''}`;
+    }
+  }
+}
+
+export class TeamBadge {
+  constructor(badge, reason, clock) {
+    Object.assign(this, { badge, reason, clock });
+  }
+
+  update(st) {
+    const m = (st.team && st.team.mode) || 'unknown';
+    this.badge.dataset.mode = m;
+    this.badge.textContent = m.replace('_', ' ');
+    this.reason.textContent = (st.team && st.team.reason) || '';
+    this.reason.title = this.reason.textContent;
+    this.clock.textContent = `t = ${st.t.toFixed(2)} s`;
+  }
+}
+
+export class EventLog {
+  constructor(list, alerts) {
+    this.list = list;
+    this.alerts = alerts;
+    this.seen = new Set();
+    this.lastMode = null;
+  }
+
+  key(e) {
+    return `${e.t}|${e.event}|${e.vehicle}|${e.detail}`;
+  }
+
+  alert(text, level = 'bad') {
+    const a = el('div', { class: `alert ${level === 'warn' ? 'warn' : ''}` });
+    a.appendChild(el('strong', {}, level === 'warn' ? 'warning' : 'FAILSAFE'));
+    a.appendChild(el('span', {}, text));
+    const close = el('button', { 'aria-label': 'dismiss' }, '×');
+    close.onclick = () => a.remove();
+    a.appendChild(close);
+    this.alerts.prepend(a);
+    while (this.alerts.children.length > 4) this.alerts.lastChild.remove();
+  }
+
+  update(st) {
+    for (const e of st.events || []) {
+      const k = this.key(e);
+      if (this.seen.has(k)) continue;
+      this.seen.add(k);
+      const who = e.vehicle == null ? '' : ` vehicle ${e.vehicle}:`;
+      const li = el('li', { class: FAILSAFE.has(e.event) ? 'safety' : '' });
+      li.appendChild(el('span', { class: 'when' }, `${e.t.toFixed(2)} s`));
+      li.appendChild(el('span', { class: 'tag' }, e.event));
+      li.appendChild(document.createTextNode(`${who} ${e.detail}`));
+      this.list.prepend(li);
+      while (this.list.children.length > 200) this.list.lastChild.remove();
+      if (FAILSAFE.has(e.event) && this.lastMode !== null) this.alert(`${e.t.toFixed(2)} s ·${who} ${e.detail}`);
+    }
+    const mode = st.team && st.team.mode;
+    if (mode === 'estopped' && this.lastMode !== null && this.lastMode !== 'estopped') {
+      this.alert(`emergency stop: ${st.team.reason}`);
+    }
+    this.lastMode = mode || this.lastMode;
+  }
+}

@@ -14,6 +14,8 @@ use crate::link::health::HealthReport;
 pub struct VehicleStatus {
     /// MAVLink system id.
     pub sysid: u8,
+    /// The hose point it carries (0..n).
+    pub index: usize,
     /// Mode, per its last heartbeat (None before one).
     pub mode: Option<String>,
     /// Armed, per its last heartbeat.
@@ -182,6 +184,7 @@ impl Status {
                 let q = nalgebra::UnitQuaternion::from_matrix(&x.R[j]);
                 VehicleStatus {
                     sysid: *sysid,
+                    index: p.quads()[j].index,
                     mode: s.mode_name(),
                     armed: s.armed(),
                     offboard: s.offboard_at().is_some(),

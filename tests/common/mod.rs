@@ -120,6 +120,20 @@ pub fn python() -> Option<String> {
     }
 }
 
+/// The playwright-core install that scripts/test.sh makes (SKYHOSE_WEB_MODULES, beside
+/// Debian's Chromium); None skips a browser test unless SKYHOSE_REQUIRE_PEERS is set.
+#[allow(dead_code)]
+pub fn web_modules() -> Option<String> {
+    match std::env::var("SKYHOSE_WEB_MODULES") {
+        Ok(p) => Some(p),
+        Err(_) if std::env::var("SKYHOSE_REQUIRE_PEERS").is_ok() => panic!("SKYHOSE_WEB_MODULES is not set"),
+        Err(_) => {
+            eprintln!("skipping: SKYHOSE_WEB_MODULES (playwright-core) is not set; ./scripts/test.sh sets it");
+            None
+        }
+    }
+}
+
 /// Starts `skyhose serve ARGS` (stderr dropped) and returns it with its API address (the
 /// host:port it prints as "API on http://…"); its later output is drained.
 #[allow(dead_code)]
@@ -146,4 +160,16 @@ pub fn spawn_api(args: &[&str]) -> (std::process::Child, String) {
     };
     std::thread::spawn(move || for _ in lines {});
     (child, addr)
+}
+
+/// The body of `GET path` on `addr` (HTTP/1.1, connection closed).
+#[allow(dead_code)]
+pub fn http_get(addr: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(10))).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").unwrap();
+    let mut raw = String::new();
+    let _ = s.read_to_string(&mut raw);
+    raw.split("\r\n\r\n").nth(1).unwrap_or("").to_string()
 }
