@@ -106,7 +106,7 @@ try {
   figures.progress = { p0, p1: await page.evaluate(() => document.getElementById('mission-progress').value), text: await page.textContent('#mission-state') };
   check(/running/.test(figures.progress.text), `the mission runs (${figures.progress.text})`);
   check(await page.evaluate(() => sessionStorage.getItem('skyhose-token')) === token, 'the token is kept for the session');
-  await page.screenshot({ path: join(out, 'dashboard-mission.png') });
+  await page.screenshot({ path: join(out, 'dashboard-mission.png'), fullPage: true });
 
   // The emergency stop: the team's failsafe state on the page.
   await page.click('#estop');
