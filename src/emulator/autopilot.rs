@@ -192,6 +192,14 @@ impl Autopilot {
         a
     }
 
+    /// The same vehicle after a reboot: its airframe and battery, everything else fresh
+    /// (disarmed, motors stopped, holding where it is).
+    pub fn rebooted(&self, position: Vector3<f64>) -> Self {
+        let mut a = Self::new(self.sysid, self.airframe.clone(), position);
+        a.battery = self.battery.clone();
+        a
+    }
+
     /// Replaces the attitude loop's tuning (a vehicle tuned otherwise than the ground assumes).
     pub fn set_attitude_servo(&mut self, servo: AttitudeServo) {
         self.airframe.attitude = servo;

@@ -9,6 +9,7 @@ use mavlink::dialects::common::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 
 use super::autopilot::{Airframe, Autopilot, DEFAULT_MOTOR_TAU, VehicleState, ack};
+use super::faults::{Faults, VehicleClock};
 use super::status::{attitude_target_echo, battery_status, global_position, sys_status};
 use super::streams::{Schedule, Stream};
 use crate::estimate::telemetry::TelemetryConfig;
@@ -45,6 +46,12 @@ pub struct Fleet {
     contact: Vec<Vector3<f64>>,
     /// The hose's internal damping (none: the paper's undamped chain).
     damping: Option<HoseDamping>,
+    /// Injected faults (none by default).
+    faults: Faults,
+    /// Per reboot of `faults`: whether it has happened.
+    rebooted: Vec<bool>,
+    /// Draws the latency jitter.
+    jitter_rng: Rng,
 }
 
 impl Fleet {
@@ -78,6 +85,9 @@ impl Fleet {
             ground: None,
             contact: Vec::new(),
             damping: Some(HoseDamping { rate: DEFAULT_HOSE_DAMPING }),
+            faults: Faults::default(),
+            rebooted: Vec::new(),
+            jitter_rng: Rng::new(0x5eed_f417),
             p: p.clone(),
             state: initial,
             t: 0.0,
@@ -106,6 +116,17 @@ impl Fleet {
     /// the paper's model).
     pub fn set_hose_damping(&mut self, damping: Option<HoseDamping>) {
         self.damping = damping;
+    }
+
+    /// Injects `faults` (replacing any before).
+    pub fn set_faults(&mut self, faults: Faults) {
+        self.rebooted = vec![false; faults.reboots.len()];
+        self.faults = faults;
+    }
+
+    /// The faults injected.
+    pub fn faults(&self) -> &Faults {
+        &self.faults
     }
 
     /// The ground, if any.
@@ -152,6 +173,19 @@ impl Fleet {
         self.sensors.as_ref().map_or(0.0, |(cfg, _)| cfg.latency)
     }
 
+    /// One message's latency: the configured one plus its jitter.
+    fn draw_latency(&mut self) -> f64 {
+        let jitter = if self.faults.jitter > 0.0 { self.faults.jitter * self.jitter_rng.uniform() } else { 0.0 };
+        self.latency() + jitter
+    }
+
+    /// Queues a message due at `due`, keeping the queue in time order (jitter lets a later
+    /// message overtake an earlier one).
+    fn queue_downlink(&mut self, due: f64, j: usize, msg: MavMessage) {
+        let at = self.in_flight.partition_point(|(d, _, _)| *d <= due);
+        self.in_flight.insert(at, (due, j, msg));
+    }
+
     /// A message for vehicle `j` from `from`. Without latency it is handled now and its
     /// replies returned; with latency it reaches the vehicle that much later and its replies
     /// come back, as late again, among the [`Self::telemetry`].
@@ -159,9 +193,14 @@ impl Fleet {
         if j >= self.autopilots.len() {
             return vec![];
         }
-        let latency = self.latency();
+        if self.faults.down(j, self.t) {
+            return vec![];
+        }
+        let latency = self.draw_latency();
         if latency > 0.0 {
-            self.uplink.push_back((self.t + latency, j, from, msg.clone()));
+            let due = self.t + latency;
+            let at = self.uplink.partition_point(|(d, ..)| *d <= due);
+            self.uplink.insert(at, (due, j, from, msg.clone()));
             return vec![];
         }
         self.handle(j, from, msg)
@@ -186,17 +225,48 @@ impl Fleet {
             }
         }
         let s = self.vehicle(j);
-        self.autopilots[j].handle(self.t, from, msg, &s)
+        let mut replies = self.autopilots[j].handle(self.t, from, msg, &s);
+        // TIMESYNC answers carry the vehicle's own clock.
+        for r in &mut replies {
+            if let MavMessage::TIMESYNC(ts) = r {
+                ts.tc1 = (self.faults.clock(j, self.t) * 1e9) as i64;
+            }
+        }
+        replies
     }
 
     /// Hands the vehicles the messages whose latency has passed; queues their replies.
     fn deliver_uplink(&mut self) {
-        let latency = self.latency();
         while self.uplink.front().is_some_and(|(due, ..)| *due <= self.t + 1e-9) {
             let (_, j, from, msg) = self.uplink.pop_front().expect("checked");
-            for reply in self.handle(j, from, &msg) {
-                self.in_flight.push_back((self.t + latency, j, reply));
+            if self.faults.down(j, self.t) {
+                continue;
             }
+            for reply in self.handle(j, from, &msg) {
+                let due = self.t + self.draw_latency();
+                self.queue_downlink(due, j, reply);
+            }
+        }
+    }
+
+    /// Starts the reboots due by now: the vehicle's autopilot fresh (disarmed, motors
+    /// stopped), its clock from zero, its streams at their defaults.
+    fn start_reboots(&mut self) {
+        for (k, r) in self.faults.reboots.clone().iter().enumerate() {
+            if self.rebooted[k] || self.t < r.at || r.vehicle >= self.autopilots.len() {
+                continue;
+            }
+            self.rebooted[k] = true;
+            let position = self.vehicle(r.vehicle).x;
+            self.autopilots[r.vehicle] = self.autopilots[r.vehicle].rebooted(position);
+            self.schedules[r.vehicle] = Schedule::default();
+            let n = self.autopilots.len();
+            if self.faults.clocks.len() < n {
+                self.faults.clocks.resize(n, VehicleClock::default());
+            }
+            self.faults.clocks[r.vehicle] = VehicleClock { boot: r.at, ..self.faults.clocks[r.vehicle] };
+            self.in_flight.retain(|(_, j, _)| *j != r.vehicle);
+            self.uplink.retain(|(_, j, ..)| *j != r.vehicle);
         }
     }
 
@@ -204,13 +274,14 @@ impl Fleet {
     /// the autopilots do not know it, as on real vehicles). Returns false if the plant
     /// became singular (the state is then left as it was).
     pub fn step(&mut self, dt: f64) -> bool {
+        self.start_reboots();
         self.deliver_uplink();
         for j in 0..self.autopilots.len() {
             let s = self.vehicle(j);
             self.autopilots[j].tick(self.t, &s);
             let (f, M) = self.autopilots[j].control(&s, self.p.g(), dt);
             self.autopilots[j].battery.draw(f, dt);
-            self.inputs.f[j] = f;
+            self.inputs.f[j] = f * self.faults.thrust_scale(j);
             self.inputs.M[j] = M;
         }
         match &self.ground {
@@ -219,6 +290,15 @@ impl Fleet {
         }
         if let Some(d) = &self.damping {
             d.add_forces(&self.p, &self.state, &mut self.contact);
+        }
+        let wind = self.faults.wind(self.t);
+        if wind != Vector3::zeros() {
+            if self.contact.len() <= self.p.n() {
+                self.contact.resize(self.p.n() + 1, Vector3::zeros());
+            }
+            for (f, m) in self.contact.iter_mut().zip(self.p.m_bar()) {
+                *f += wind * *m;
+            }
         }
         let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &self.contact, dt) == Solve::Solved;
         if ok {
@@ -234,6 +314,10 @@ impl Fleet {
         let mut out = Vec::new();
         let mut accel = None;
         for j in 0..self.autopilots.len() {
+            if self.faults.down(j, t) {
+                continue;
+            }
+            let tv = self.faults.clock(j, t);
             for stream in self.schedules[j].due(t) {
                 let v = self.vehicle(j);
                 let noisy = self.sensors.as_mut().map(|(cfg, rng)| {
@@ -254,25 +338,25 @@ impl Fleet {
                 let (R, Omega) = (v.R * so3::exp(&dr), v.Omega + dw);
                 let msg = match stream {
                     Stream::Heartbeat => self.autopilots[j].heartbeat(),
-                    Stream::Attitude => attitude_quaternion(t, &R, &Omega),
-                    Stream::LocalPosition => local_position(t, &(v.x + dx), &(v.v + dv)),
+                    Stream::Attitude => attitude_quaternion(tv, &R, &Omega),
+                    Stream::LocalPosition => local_position(tv, &(v.x + dx), &(v.v + dv)),
                     Stream::Imu => {
                         let a: &Vec<Vector3<f64>> = accel.get_or_insert_with(|| self.point_accelerations());
                         let k = self.p.quads()[j].index;
                         let f = v.R.transpose() * (a[k] + Vector3::z() * self.p.g());
-                        highres_imu(t, &(f + df), &Omega)
+                        highres_imu(tv, &(f + df), &Omega)
                     }
                     Stream::SysStatus => sys_status(&self.autopilots[j].battery),
                     Stream::Battery => battery_status(&self.autopilots[j].battery),
-                    Stream::GlobalPosition => global_position(t, &v.x, &v.v, &v.R),
+                    Stream::GlobalPosition => global_position(tv, &v.x, &v.v, &v.R),
                     Stream::AttitudeTarget => match self.autopilots[j].attitude_setpoint() {
-                        Some((R, thrust)) => attitude_target_echo(t, &R, thrust),
+                        Some((R, thrust)) => attitude_target_echo(tv, &R, thrust),
                         None => continue,
                     },
-                    Stream::Odometry => odometry(t, &(v.x + dx), &(v.v + dv), &R, &Omega),
+                    Stream::Odometry => odometry(tv, &(v.x + dx), &(v.v + dv), &R, &Omega),
                 };
-                let latency = self.latency();
-                self.in_flight.push_back((t + latency, j, msg));
+                let due = t + self.draw_latency();
+                self.queue_downlink(due, j, msg);
             }
         }
         while self.in_flight.front().is_some_and(|(due, _, _)| *due <= t + 1e-9) {

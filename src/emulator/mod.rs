@@ -3,10 +3,12 @@
 
 pub mod autopilot;
 pub mod battery;
+pub mod faults;
 pub mod fleet;
 pub mod status;
 pub mod streams;
 pub mod udp;
 
 pub use autopilot::{Airframe, Autopilot, Mode, Setpoint, VehicleState};
+pub use faults::{Faults, Gust, Reboot, VehicleClock};
 pub use fleet::Fleet;

@@ -12,6 +12,9 @@ use mavlink::dialects::common::{MavMessage, TIMESYNC_DATA};
 pub const TIMESYNC_PERIOD: f64 = 1.0;
 /// A new sample replaces the offset if its round trip is within this of the best \[s\].
 const RTT_TOLERANCE: f64 = 0.005;
+/// A stamp this far behind the latest one means the vehicle rebooted (its boot clock
+/// restarted): the mapping starts over \[s\]. Late or reordered datagrams are far closer.
+pub const REBOOT_STEP_BACK: f64 = 1.0;
 
 /// One vehicle's clock mapping.
 #[derive(Debug, Clone, Default)]
@@ -19,6 +22,10 @@ pub struct ClockSync {
     synced: Option<(f64, f64)>,
     fallback: Option<f64>,
     last_request: Option<f64>,
+    /// The latest vehicle stamp heard.
+    latest: Option<f64>,
+    /// Reboots seen (stamps that went back by more than [`REBOOT_STEP_BACK`]).
+    reboots: usize,
 }
 
 impl ClockSync {
@@ -59,9 +66,27 @@ impl ClockSync {
     }
 
     /// A telemetry stamp `stamp` (vehicle clock) that arrived at ground time `arrival`.
-    pub fn heard(&mut self, stamp: f64, arrival: f64) {
+    ///
+    /// A stamp more than [`REBOOT_STEP_BACK`] behind the latest is a reboot: the mapping
+    /// starts over from this message (returns true).
+    pub fn heard(&mut self, stamp: f64, arrival: f64) -> bool {
+        let rebooted = self.latest.is_some_and(|l| stamp < l - REBOOT_STEP_BACK);
+        if rebooted {
+            self.synced = None;
+            self.fallback = None;
+            self.last_request = None;
+            self.latest = None;
+            self.reboots += 1;
+        }
+        self.latest = Some(self.latest.map_or(stamp, |l| l.max(stamp)));
         let o = arrival - stamp;
         self.fallback = Some(self.fallback.map_or(o, |f| f.min(o)));
+        rebooted
+    }
+
+    /// Reboots seen.
+    pub fn reboots(&self) -> usize {
+        self.reboots
     }
 
     /// Ground time of vehicle time `stamp` (None before anything was heard).
@@ -108,6 +133,23 @@ mod tests {
         assert!(c.answer(now, tc1, ts1));
         assert!((c.offset().unwrap() + 100.0).abs() < 1e-6, "{:?}", c.offset());
         assert!((c.to_ground(110.0).unwrap() - 10.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_reboot_starts_the_mapping_over_and_late_datagrams_do_not() {
+        let mut c = ClockSync::default();
+        let req = c.request(1.0, 1).unwrap();
+        let (now, tc1, ts1) = answer_to(&req, 50.0, 0.01);
+        assert!(c.answer(now, tc1, ts1));
+        assert!(!c.heard(60.0, 10.01));
+        assert!(!c.heard(59.5, 10.02), "a late datagram is no reboot");
+        assert!((c.to_ground(60.0).unwrap() - 10.0).abs() < 1e-6);
+        // Rebooted at ground time 12: its clock restarts at 0.
+        assert!(c.heard(0.5, 12.51));
+        assert_eq!(c.reboots(), 1);
+        assert!(!c.synced(), "TIMESYNC must answer again");
+        assert!((c.to_ground(0.5).unwrap() - 12.51).abs() < 1e-9, "the fallback maps the new clock");
+        assert!(c.request(12.6, 1).is_some(), "a fresh request at once");
     }
 
     #[test]

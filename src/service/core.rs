@@ -142,7 +142,13 @@ impl ControlCore {
             return;
         }
         let Some(ts) = telemetry.stamp() else { return };
-        clock.heard(ts, arrival);
+        if clock.heard(ts, arrival) {
+            // A reboot: what was measured of this vehicle belongs to its previous life.
+            self.measured[j] = None;
+            self.attitudes[j] = None;
+            self.reported[j] = None;
+            self.setpoints[j] = None;
+        }
         let Some(t) = clock.to_ground(ts) else { return };
         if let Telemetry::AttitudeTarget { thrust, R, .. } = telemetry {
             // What the vehicle applies, whatever its mode (its own hold before OFFBOARD):

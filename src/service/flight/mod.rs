@@ -105,6 +105,10 @@ pub struct FlightManager {
     /// Per vehicle: when the current mode's request was last sent.
     last_request: Vec<Option<f64>>,
     /// Per vehicle: whether the link is lost now.
+    /// Per vehicle: armed at the last tick (a disarm in flight is a failsafe).
+    was_armed: Vec<bool>,
+    /// Per vehicle: reboots seen so far.
+    reboots: Vec<usize>,
     lost: Vec<bool>,
     nonfinite: usize,
     withheld: usize,
@@ -161,6 +165,8 @@ impl FlightManager {
             battery: vec![None; n],
             last_request: vec![None; n],
             lost: vec![false; n],
+            was_armed: vec![false; n],
+            reboots: vec![0; n],
             nonfinite: 0,
             withheld: 0,
             resets_seen: 0,
@@ -191,6 +197,16 @@ impl FlightManager {
             _ => {}
         }
         self.core.ingest(j, telemetry, t);
+        let reboots = self.core.clock(j).map_or(0, |c| c.reboots());
+        if reboots > self.reboots[j] {
+            self.reboots[j] = reboots;
+            self.event(
+                t,
+                Some(j),
+                "rebooted",
+                "its boot clock restarted: clock mapping and measurements start over".into(),
+            );
+        }
     }
 
     /// Everything to send at ground time `t` (vehicle index, message), given each link's
@@ -199,6 +215,7 @@ impl FlightManager {
         let mut out = self.core.timesync_requests(t, &self.sysids);
         out.append(&mut self.outbox);
         self.watch_links(t, health);
+        self.watch_disarms(t);
         self.last_setpoints.clear();
         match self.mode {
             TeamMode::TakingOff => self.takeoff_tick(t, &mut out),

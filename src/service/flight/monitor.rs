@@ -25,7 +25,7 @@ pub const DIVERGENCE_WINDOW: f64 = 10.0;
 pub struct Breach {
     /// Ground time \[s\].
     pub t: f64,
-    /// `link_lost`, `geofence`, `tilt`, `separation`, `thrust`, `divergence`.
+    /// `link_lost`, `disarmed`, `geofence`, `tilt`, `separation`, `thrust`, `divergence`.
     pub kind: &'static str,
     /// The vehicle concerned, if one.
     pub vehicle: Option<usize>,
@@ -59,6 +59,23 @@ impl FlightManager {
                 self.event(t, Some(j), "link_back", format!("heard again after {:.2} s", h.since_heard));
             }
             self.lost[j] = lost;
+        }
+    }
+
+    /// A vehicle that disarms in flight (a reboot, its own failsafe, someone's stick) no
+    /// longer carries its share of the hose: the team lands.
+    pub(super) fn watch_disarms(&mut self, t: f64) {
+        for j in 0..self.sessions.len() {
+            let armed = self.sessions[j].armed() == Some(true);
+            let was = std::mem::replace(&mut self.was_armed[j], armed);
+            let airborne = matches!(self.mode, TeamMode::Flying | TeamMode::Holding | TeamMode::TakingOff);
+            if was && !armed && airborne && self.sessions[j].armed().is_some() {
+                let detail = "disarmed in flight".to_string();
+                self.event(t, Some(j), "safety", format!("vehicle {j} {detail}: the team lands"));
+                self.breach = Some(Breach { t, kind: "disarmed", vehicle: Some(j), detail });
+                self.finish_mission(t, super::MissionState::Aborted, &format!("vehicle {j} disarmed in flight"));
+                self.begin_landing(t, &format!("vehicle {j} disarmed in flight"));
+            }
         }
     }
 
