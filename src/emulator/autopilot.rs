@@ -195,8 +195,8 @@ impl Autopilot {
     /// The same vehicle after a reboot: its airframe and battery, everything else fresh
     /// (disarmed, motors stopped, holding where it is).
     pub fn rebooted(&self, position: Vector3<f64>) -> Self {
-        let mut a = Self::new(self.sysid, self.airframe.clone(), position);
-        a.battery = self.battery.clone();
+        let mut a = Self::new(self.sysid, self.airframe, position);
+        a.battery = self.battery;
         a
     }
 
