@@ -32,6 +32,8 @@ struct Outcome {
     /// When the team left `flying`, if it did \[s\].
     failsafe_at: Option<f64>,
     breach: Option<String>,
+    /// The learnt thrust effectiveness per vehicle at the end.
+    kappa: Vec<f64>,
 }
 
 /// The fault to inject.
@@ -106,17 +108,20 @@ fn fly(fault: &Fault) -> Outcome {
         resets,
         failsafe_at,
         breach: fm.breach().map(|b| format!("{} {}", b.kind, b.detail)),
+        kappa: (0..2).map(|j| fm.core().thrust_effectiveness(j)).collect(),
     }
 }
 
 fn row(name: &str, severity: &str, o: &Outcome) -> String {
     let row = format!(
-        "| {name} | {severity} | {:?} ({}) | {:?} | {:.3} | {} | {} |",
+        "| {name} | {severity} | {:?} ({}) | {:?} | {:.3} | {} | {:.3}, {:.3} | {} |",
         o.state,
         o.reason,
         o.mode,
         o.worst,
         o.resets,
+        o.kappa[0],
+        o.kappa[1],
         o.breach.as_deref().unwrap_or("-")
     );
     eprintln!("{row}");
@@ -154,23 +159,31 @@ fn clock_skew_between_vehicles_is_absorbed_by_timesync() {
 }
 
 #[test]
-fn a_weaker_quadrotor_a_heavier_hose_and_gusts_degrade_tracking_within_bounds() {
+fn a_weaker_quadrotor_a_heavier_hose_and_gusts_stay_within_bounds() {
     for scale in [0.9, 0.8] {
         let faults = Faults { thrust_scale: vec![1.0, scale], ..Default::default() };
         let o = fly(&Fault { faults, ..Default::default() });
         row("weaker quadrotor (vehicle 1)", &format!("{:.0} % weaker", (1.0 - scale) * 100.0), &o);
-        eprintln!("thrust {scale}: {o:?}");
+        assert!(completed_within(&o, 0.08), "thrust {scale}: {o:?}");
+        assert!((o.kappa[1] - scale).abs() < 0.05, "the weak vehicle's effectiveness learnt: {o:?}");
     }
     for scale in [1.1, 1.2] {
         let o = fly(&Fault { hose_mass_scale: Some(scale), ..Default::default() });
         row("heavier hose", &format!("{:.0} % heavier", (scale - 1.0) * 100.0), &o);
-        eprintln!("hose ×{scale}: {o:?}");
+        assert!(completed_within(&o, 0.08), "hose ×{scale}: {o:?}");
     }
     for peak in [1.0, 2.0, 3.0] {
         let gust = Gust { start: START + 4.0, duration: 2.0, peak: Vector3::new(0.0, peak, 0.0) };
         let o = fly(&Fault { faults: Faults { gusts: vec![gust], ..Default::default() }, ..Default::default() });
         row("gust (north, 2 s)", &format!("{peak} m/s²"), &o);
-        eprintln!("gust {peak}: {o:?}");
+        // The LQR's horizontal stiffness: about 0.5 m per m/s² of gust. At 3 m/s² the filter
+        // may diverge: the mission pauses, the team holds on the LQR (the defined response).
+        if peak < 2.5 {
+            assert!(completed_within(&o, 0.6 * peak), "gust {peak}: {o:?}");
+        } else {
+            let paused = o.state == MissionState::Paused && o.mode == TeamMode::Flying;
+            assert!(completed_within(&o, 0.6 * peak) || paused, "gust {peak}: {o:?}");
+        }
     }
 }
 

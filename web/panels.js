@@ -32,6 +32,8 @@ export class FleetPanel {
         [v.armed == null ? '—' : v.armed ? 'armed' : 'disarmed', v.armed ? 'warn' : ''],
         [pct(v.battery), v.battery != null && v.battery < 0.25 ? 'bad' : ''],
         [pct(margin), margin != null && margin < 0.05 ? 'bad' : margin != null && margin < 0.15 ? 'warn' : ''],
+        [Number.isFinite(v.thrust_effectiveness) ? v.thrust_effectiveness.toFixed(2) : '—',
+          Math.abs((v.thrust_effectiveness ?? 1) - 1) > 0.1 ? 'warn' : ''],
       ];
       for (const [text, cls] of cells) tr.appendChild(el('td', cls ? { class: cls } : {}, text));
       return tr;

@@ -366,6 +366,10 @@ pub struct UpdateReport {
     pub nis: f64,
     /// Its degrees of freedom.
     pub dof: usize,
+    /// Per accelerometer measurement in the batch, gated or not: (quadrotor, the body-z
+    /// specific force measured − predicted \[m/s²\]): what a thrust-effectiveness estimate
+    /// learns from (the axis the thrust acts along).
+    pub thrust_residuals: Vec<(usize, f64)>,
 }
 
 /// Stacked residual, Jacobian in full coordinates δx, and noise variances of `batch` at
@@ -425,9 +429,13 @@ pub fn update(
     let mut gated = Vec::new();
     let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
     let mut rows: Vec<usize> = Vec::with_capacity(r_all.len());
+    let mut thrust_residuals = Vec::new();
     let mut at = 0;
     for m in batch {
         let d = m.dim();
+        if matches!(m.observation, super::measurement::Observation::SpecificForce(_)) {
+            thrust_residuals.push((m.quad, r_all[at + 2]));
+        }
         let S = S_all.view((at, at), (d, d)).into_owned();
         let r = r_all.rows(at, d).into_owned();
         let nis = S.cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
@@ -441,7 +449,7 @@ pub fn update(
     }
     let dof = rows.len();
     if dof == 0 {
-        return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0 });
+        return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0, thrust_residuals });
     }
     let nz = b.P.nrows();
     let prior = b.x.clone();
@@ -490,7 +498,7 @@ pub fn update(
     b.x = x;
     b.P = P;
     refresh_axes(p, b);
-    Some(UpdateReport { accepted: accepted.len(), gated, nis, dof })
+    Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals })
 }
 
 /// Batch NIS per degree of freedom above which the update is iterated.

@@ -28,6 +28,10 @@ const GATED_FRACTION_DENOMINATOR: usize = 10;
 /// within this of it \[m\].
 const REANCHOR_TOLERANCE: f64 = 0.05;
 
+/// Residuals kept for [`HoseFilter::take_thrust_residuals`] between takes (older ones are
+/// dropped when nobody takes them).
+const MAX_THRUST_RESIDUALS: usize = 1024;
+
 /// From a time on: the inputs, and per vehicle the attitude setpoint its onboard loop
 /// tracks (None: the input's moment applies).
 type Command = (f64, Inputs, Vec<Option<Matrix3<f64>>>);
@@ -71,6 +75,8 @@ pub struct HoseFilter {
     now: Belief,
     /// The starting state: the last resort of a reset.
     origin: State,
+    /// Accelerometer body-z residuals not yet taken (see [`Self::take_thrust_residuals`]).
+    thrust_residuals: Vec<(usize, f64)>,
 }
 
 impl HoseFilter {
@@ -95,6 +101,7 @@ impl HoseFilter {
             since: t0,
             rejected: 0,
             origin: b.x.clone(),
+            thrust_residuals: Vec::new(),
             now: b,
             cfg,
         }
@@ -263,6 +270,9 @@ impl HoseFilter {
     }
 
     fn account(&mut self, r: UpdateReport, group: &[Measurement]) {
+        if self.thrust_residuals.len() < MAX_THRUST_RESIDUALS {
+            self.thrust_residuals.extend(&r.thrust_residuals);
+        }
         self.rejected += r.gated.len();
         if r.dof > 0 {
             self.last_update = Some((group[0].t, r.nis, r.dof));
@@ -359,6 +369,13 @@ impl HoseFilter {
         while self.inputs.len() > 1 && self.inputs[1].0 <= oldest {
             self.inputs.pop_front();
         }
+    }
+
+    /// The accelerometer residuals along each quadrotor's thrust axis since the last call:
+    /// (quadrotor, measured − predicted body-z specific force \[m/s²\]), from every update,
+    /// gated or not (a thrust the model gets wrong is gated first of all).
+    pub fn take_thrust_residuals(&mut self) -> Vec<(usize, f64)> {
+        std::mem::take(&mut self.thrust_residuals)
     }
 
     /// Whether the filter is past its grace period (converging since the start or the last

@@ -12,9 +12,11 @@ pub mod observability;
 pub mod quasi_static;
 pub mod servo;
 pub mod telemetry;
+pub mod thrust_effectiveness;
 
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
 pub use filter::{Health, HoseFilter};
 pub use measurement::{Measurement, Observation, Rejection, SensorNoise};
 pub use quasi_static::quasi_static;
 pub use servo::AttitudeServo;
+pub use thrust_effectiveness::ThrustEffectiveness;

@@ -100,6 +100,8 @@ pub struct ControlCore {
     measured: Vec<Option<(f64, Vector3<f64>)>>,
     /// Per vehicle: its last measured attitude.
     attitudes: Vec<Option<Matrix3<f64>>>,
+    /// Per vehicle: the thrust it produces per unit the model expects.
+    effectiveness: crate::estimate::ThrustEffectiveness,
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -129,6 +131,7 @@ impl ControlCore {
             setpoints: vec![None; p.n_q()],
             measured: vec![None; p.n_q()],
             attitudes: vec![None; p.n_q()],
+            effectiveness: crate::estimate::ThrustEffectiveness::new(p.n_q()),
         })
     }
 
@@ -153,7 +156,7 @@ impl ControlCore {
         if let Telemetry::AttitudeTarget { thrust, R, .. } = telemetry {
             // What the vehicle applies, whatever its mode (its own hold before OFFBOARD):
             // the thrust, and the attitude its onboard loop tracks (the moments follow).
-            self.inputs.f[j] = thrust * self.max_thrust[j];
+            self.inputs.f[j] = thrust * self.max_thrust[j] * self.effectiveness.get(j);
             self.setpoints[j] = Some(*R);
             self.filter.set_commands(t, &self.inputs, &self.setpoints);
             self.reported[j] = Some(self.reported[j].map_or(t, |r: f64| r.max(t)));
@@ -182,6 +185,7 @@ impl ControlCore {
         // The setpoints reach the vehicles half a round trip from now: command for then.
         let lead = self.uplink_delay();
         let x = self.filter.estimate(t + lead).clone();
+        self.learn_effectiveness();
         let tr = t + lead - self.origin;
         let cmds = self.ctrl.commands(tr, &x).ok_or(CoreError::Desired(tr))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
@@ -190,7 +194,9 @@ impl ControlCore {
         let mut out = Vec::with_capacity(cmds.len());
         let mut commanded = false;
         for (j, c) in cmds.iter().enumerate() {
-            let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust: c.f / self.max_thrust[j] };
+            // The vehicle produces κ_j times what it is asked for: ask for f / κ_j.
+            let thrust = c.f / (self.max_thrust[j] * self.effectiveness.get(j));
+            let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust };
             out.push(attitude_target(&sp, sysids.get(j).copied().unwrap_or(0), (t * 1e3) as u32));
             // The estimator's input model: thrust along the body axis, as the vehicle reports
             // applying it, else as commanded; the moments are tracked onboard and unknown
@@ -263,6 +269,21 @@ impl ControlCore {
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {
         self.filter.estimate(t);
+        self.learn_effectiveness();
+    }
+
+    /// Feeds the filter's accelerometer residuals to the thrust-effectiveness estimate.
+    fn learn_effectiveness(&mut self) {
+        for (j, r) in self.filter.take_thrust_residuals() {
+            let Some(q) = self.p.quads().get(j) else { continue };
+            let nominal = self.inputs.f[j] / self.effectiveness.get(j);
+            self.effectiveness.learn(j, r, nominal, q.mass, self.p.g());
+        }
+    }
+
+    /// Per vehicle: the thrust it produces per unit the model expects (learnt).
+    pub fn thrust_effectiveness(&self, j: usize) -> f64 {
+        self.effectiveness.get(j)
     }
 
     /// Starts the filter over at ground time `t` from `state` (after a take-off: the

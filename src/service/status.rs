@@ -38,8 +38,12 @@ pub struct VehicleStatus {
     pub battery: Option<f64>,
     /// The thrust it applies (reported) or is commanded \[N\].
     pub thrust: f64,
-    /// Its thrust at full throttle \[N\].
+    /// Its thrust at full throttle, as learnt (its configured maximum × its thrust
+    /// effectiveness) \[N\].
     pub max_thrust: f64,
+    /// The thrust it produces per unit the model expects, learnt from its accelerometer
+    /// (1: as configured; 0.8: 20 % weaker).
+    pub thrust_effectiveness: f64,
     /// The thrust the safety monitor allows before it calls saturation (the margin kept
     /// below full throttle) \[N\].
     pub thrust_ceiling: f64,
@@ -196,8 +200,11 @@ impl Status {
                     attitude: [q.w, q.i, q.j, q.k],
                     battery: fm.battery().get(j).copied().flatten(),
                     thrust: core.inputs().f[j],
-                    max_thrust: core.max_thrust()[j],
-                    thrust_ceiling: (1.0 - fm.limits().thrust_margin) * core.max_thrust()[j],
+                    max_thrust: core.max_thrust()[j] * core.thrust_effectiveness(j),
+                    thrust_effectiveness: core.thrust_effectiveness(j),
+                    thrust_ceiling: (1.0 - fm.limits().thrust_margin)
+                        * core.max_thrust()[j]
+                        * core.thrust_effectiveness(j),
                 }
             })
             .collect();
