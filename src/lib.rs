@@ -33,6 +33,7 @@ pub mod emulator;
 pub mod estimate;
 pub mod export;
 pub mod flatness;
+pub mod fuzzing;
 pub mod linearize;
 pub mod link;
 pub mod logfile;

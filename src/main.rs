@@ -94,6 +94,8 @@ struct FleetArgs {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Every figure below in one run, as one table (about a minute).
+    All,
     /// Cost of one dynamics evaluation and of 10 s of simulation versus n, both formulations.
     Dynamics {
         /// Numbers of links to measure.
@@ -143,6 +145,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => cli::serve::run(args),
         Command::Replay(args) => cli::replay::run(args),
         Command::Bench { which } => match which {
+            BenchCommand::All => cli::bench_all::run(),
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {
                 print!("{}", skyhose::bench::flatness::flatness_report(&skyhose::bench::flatness::flatness_table(&n)));

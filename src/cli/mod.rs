@@ -1,5 +1,6 @@
 //! The subcommands of the `skyhose` binary (edges: files, clocks, terminals).
 
+pub mod bench_all;
 pub mod inspect;
 pub mod progress;
 pub mod replay;
