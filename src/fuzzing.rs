@@ -53,7 +53,7 @@ impl MavlinkTarget {
         let reports: Vec<_> = self.health.iter().map(|h| h.report(self.t)).collect();
         let _ = self.fm.tick(self.t, &reports);
         let desired = self.fm.core().desired(self.t);
-        let links: Vec<_> = reports.iter().enumerate().map(|(j, r)| (j as u8 + 1, r.clone())).collect();
+        let links: Vec<_> = reports.iter().enumerate().map(|(j, r)| (j as u8 + 1, *r)).collect();
         let status = Status::of(self.t, 0, &self.fm, &links, desired.as_ref());
         assert!(serde_json::to_string(&status).is_ok(), "the status document serialises");
     }

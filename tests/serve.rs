@@ -28,7 +28,8 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
     let listen: Vec<SocketAddr> = (0..sc.system.n_q()).map(|_| free_port()).collect();
     let mut fleet = Fleet::new(&sc.plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
     fleet.set_sensors(TelemetryConfig::default());
-    let emu_cfg = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut };
+    let emu_cfg =
+        udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut, signing: None };
     let vehicles = listen.iter().enumerate().map(|(j, &a)| VehicleEndpoint { listen: a, sysid: 1 + j as u8 }).collect();
     let serve_cfg = ServeConfig {
         vehicles,

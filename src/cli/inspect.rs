@@ -180,7 +180,7 @@ pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16
     for (j, g) in gcs.iter().enumerate() {
         println!("vehicle {j}: sysid {}, telemetry to udp {g} (connect with udpin:{g})", sysid_base as usize + j);
     }
-    let cfg = udp::UdpConfig { gcs, dt: sc.run.dt, duration, cut: None };
+    let cfg = udp::UdpConfig { gcs, dt: sc.run.dt, duration, cut: None, signing: None };
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the runtime")?;
     let stats = rt.block_on(async {
         let stop = async {

@@ -183,6 +183,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         idle: !c.engage,
         limits: c.limits.clone(),
         commands: api.map(|_| command_rx),
+        signing_key: c.signing_key,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
@@ -227,7 +228,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
             };
             // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
             fleet.set_sensors(sc.telemetry.clone());
-            let emu = udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut };
+            let emu =
+                udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
             tokio::spawn(udp::run(fleet, emu, async {
                 let _ = stop_rx.await;
             }))

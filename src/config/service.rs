@@ -59,6 +59,8 @@ struct FleetSection {
     sysid_base: u8,
     profile: Profile,
     start: FleetStart,
+    /// MAVLink 2 signing key, 64 hexadecimal digits.
+    signing_key: Option<String>,
 }
 
 /// Where the emulated fleet starts.
@@ -81,6 +83,7 @@ impl Default for FleetSection {
             sysid_base: 1,
             profile: Profile::Px4,
             start: FleetStart::Air,
+            signing_key: None,
         }
     }
 }
@@ -139,6 +142,10 @@ pub struct ServiceConfig {
     pub token: Option<String>,
     /// The safety limits.
     pub limits: crate::safety::Limits,
+    /// MAVLink 2 signing between the service and every vehicle (`[fleet] signing_key`):
+    /// outgoing frames signed, unsigned or badly signed telemetry ignored and counted (the
+    /// emulated fleet signs and checks with the same key).
+    pub signing_key: Option<[u8; 32]>,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -163,6 +170,7 @@ impl ServiceConfig {
             start: FleetStart::Air,
             engage: true,
             token: None,
+            signing_key: None,
             // No site known: no geofence or ground to speak of.
             limits: crate::safety::Limits::unbounded(),
         }
@@ -178,7 +186,16 @@ impl ServiceConfig {
     /// Parses service TOML whose relative paths start at `dir`.
     pub fn from_toml(text: &str, dir: &Path) -> Result<Self, ConfigError> {
         let f: ServiceFile = toml::from_str(text)?;
+        let signing_key = match &f.fleet.signing_key {
+            Some(hex) => Some(crate::link::signing::parse_key(hex).map_err(|reason| ConfigError::Invalid {
+                field: "fleet.signing_key".into(),
+                value: "(hidden)".into(),
+                reason,
+            })?),
+            None => None,
+        };
         let c = Self {
+            signing_key,
             scenario: dir.join(&f.scenario),
             emulate: f.fleet.emulate,
             vehicles: f.fleet.vehicles.map(|v| dir.join(v)),
@@ -248,5 +265,15 @@ mod tests {
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);
         assert!(e.unwrap_err().to_string().contains("emulat"));
+    }
+
+    #[test]
+    fn a_signing_key_is_read_and_a_bad_one_is_named() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+        let c = ServiceConfig::load(&dir.join("signed-site.toml")).unwrap();
+        assert_eq!(c.signing_key.as_ref(), Some(b"skyhose-test-signing-key-32bytes"));
+        let text = "scenario = \"x.toml\"\n[fleet]\nsigning_key = \"00ff\"\n";
+        let e = ServiceConfig::from_toml(text, &dir).unwrap_err().to_string();
+        assert!(e.contains("fleet.signing_key") && e.contains("4 characters") && !e.contains("00ff"), "{e}");
     }
 }

@@ -12,6 +12,7 @@ use tokio::net::UdpSocket;
 
 use super::Fleet;
 use crate::link::codec::to_frame;
+use crate::link::signing::{Refused, Signer};
 
 /// PX4 SITL's first offboard-API port.
 pub const DEFAULT_GCS_PORT_BASE: u16 = 14540;
@@ -32,6 +33,9 @@ pub struct UdpConfig {
     /// Fault: vehicle j's radio dies at simulated time t (it sends and hears nothing after;
     /// its own offboard-loss failsafe then holds and lands it).
     pub cut: Option<(usize, f64)>,
+    /// MAVLink 2 signing key: every vehicle signs what it sends and refuses (drops, counts)
+    /// unsigned or badly signed frames, as PX4 does with a key set.
+    pub signing: Option<[u8; 32]>,
 }
 
 /// Counters of what the endpoints saw.
@@ -43,6 +47,10 @@ pub struct UdpStats {
     pub received: usize,
     /// Datagrams that were not valid MAVLink 2 frames.
     pub rejected: usize,
+    /// Frames refused for want of a signature (signing on).
+    pub unsigned: usize,
+    /// Frames refused for a signature that did not hold (another key, a replay).
+    pub bad_signature: usize,
     /// When the configured link cut happened.
     pub cut_at: Option<std::time::Instant>,
 }
@@ -51,14 +59,38 @@ struct Endpoint {
     socket: UdpSocket,
     gcs: SocketAddr,
     sequence: u8,
+    signer: Option<Signer>,
 }
 
 impl Endpoint {
     async fn send(&mut self, sysid: u8, msg: &MavMessage, to: SocketAddr, stats: &mut UdpStats) {
         let header = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: self.sequence };
         self.sequence = self.sequence.wrapping_add(1);
-        if self.socket.send_to(&to_frame(header, msg), to).await.is_ok() {
+        let frame = match &self.signer {
+            Some(s) => s.frame(header, msg),
+            None => to_frame(header, msg),
+        };
+        if self.socket.send_to(&frame, to).await.is_ok() {
             stats.sent += 1;
+        }
+    }
+
+    /// The frames of a datagram this vehicle accepts (signatures checked when signing is on).
+    fn accept(&self, datagram: &[u8], stats: &mut UdpStats) -> Vec<(MavHeader, MavMessage)> {
+        match &self.signer {
+            Some(s) => {
+                let (good, refused) = s.read(datagram);
+                match refused {
+                    Some((Refused::Unsigned, k)) => stats.unsigned += k,
+                    Some((Refused::BadSignature, k)) => stats.bad_signature += k,
+                    None => {}
+                }
+                good
+            }
+            None => {
+                let mut reader = MavlinkReader::new(datagram);
+                std::iter::from_fn(|| reader.read_message::<MavMessage>(MavlinkVersion::V2).ok()).collect()
+            }
         }
     }
 }
@@ -80,8 +112,17 @@ pub async fn run(
     cfg: UdpConfig,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> std::io::Result<(UdpStats, Fleet)> {
-    let mut endpoints: Vec<Endpoint> =
-        bind(&cfg.gcs).await?.into_iter().map(|(socket, gcs)| Endpoint { socket, gcs, sequence: 0 }).collect();
+    let mut endpoints: Vec<Endpoint> = bind(&cfg.gcs)
+        .await?
+        .into_iter()
+        .enumerate()
+        .map(|(j, (socket, gcs))| Endpoint {
+            socket,
+            gcs,
+            sequence: 0,
+            signer: cfg.signing.map(|k| Signer::new(k, j as u8)),
+        })
+        .collect();
     let mut stats = UdpStats::default();
     let start = tokio::time::Instant::now();
     let mut tick = tokio::time::interval(TICK);
@@ -102,9 +143,11 @@ pub async fn run(
                 if dead(j, fleet.time()) {
                     continue;
                 }
-                let mut reader = MavlinkReader::new(&buf[..len]);
-                let mut any = false;
-                while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+                let refused_before = stats.unsigned + stats.bad_signature;
+                let frames = ep.accept(&buf[..len], &mut stats);
+                let refused = stats.unsigned + stats.bad_signature > refused_before;
+                let mut any = refused;
+                for (h, msg) in frames {
                     any = true;
                     stats.received += 1;
                     let replies = fleet.receive(j, (h.system_id as u8, h.component_id), &msg);

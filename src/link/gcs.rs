@@ -61,6 +61,8 @@ pub struct GcsLink {
     pub health: LinkHealth,
     /// Raw frames in both directions, with their Unix time \[µs\], when tapped (for a tlog).
     tap: Option<Vec<(u64, Vec<u8>)>>,
+    /// MAVLink 2 signing: outgoing frames signed, unsigned or badly signed ones refused.
+    signer: Option<super::signing::Signer>,
 }
 
 impl GcsLink {
@@ -97,7 +99,13 @@ impl GcsLink {
             sequence: 0,
             health: LinkHealth::default(),
             tap: None,
+            signer: None,
         })
+    }
+
+    /// Requires MAVLink 2 signing with `key` both ways from now on (this link's id `link_id`).
+    pub fn require_signing(&mut self, key: [u8; 32], link_id: u8) {
+        self.signer = Some(super::signing::Signer::new(key, link_id));
     }
 
     /// Keeps every raw frame sent and received (drained by [`Self::take_tapped`]).
@@ -125,7 +133,10 @@ impl GcsLink {
         let Some(to) = self.vehicle else { return Ok(false) };
         let header = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: self.sequence };
         self.sequence = self.sequence.wrapping_add(1);
-        let frame = to_frame(header, msg);
+        let frame = match &self.signer {
+            Some(s) => s.frame(header, msg),
+            None => to_frame(header, msg),
+        };
         self.socket.send_to(&frame, to).await?;
         if let Some(tap) = &mut self.tap {
             tap.push((super::tlog::unix_us(), frame));
@@ -135,7 +146,8 @@ impl GcsLink {
 
     /// Everything that has arrived, decoded (non-blocking), with its arrival on the ground
     /// clock (`t` being now). Frames from other system ids are counted in `health.foreign`
-    /// and dropped; undecodable datagrams in `health.rejected`.
+    /// and dropped; undecodable datagrams in `health.rejected`; with signing required,
+    /// unsigned and badly signed frames in `health.unsigned` and `health.bad_signature`.
     pub fn poll(&mut self, t: f64) -> Vec<(f64, MavMessage, Telemetry)> {
         let mut out = Vec::new();
         let now = Instant::now();
@@ -144,9 +156,26 @@ impl GcsLink {
             if let Some(tap) = &mut self.tap {
                 tap.push((d.unix_us, d.bytes.clone()));
             }
-            let mut reader = MavlinkReader::new(&d.bytes[..]);
+            let frames: Vec<(MavHeader, MavMessage)> = match &self.signer {
+                Some(s) => {
+                    let (good, refused) = s.read(&d.bytes);
+                    match refused {
+                        Some((super::signing::Refused::Unsigned, k)) => self.health.unsigned += k as u64,
+                        Some((super::signing::Refused::BadSignature, k)) => self.health.bad_signature += k as u64,
+                        None => {}
+                    }
+                    if refused.is_some() && good.is_empty() {
+                        continue;
+                    }
+                    good
+                }
+                None => {
+                    let mut reader = MavlinkReader::new(&d.bytes[..]);
+                    std::iter::from_fn(|| reader.read_message::<MavMessage>(MavlinkVersion::V2).ok()).collect()
+                }
+            };
             let mut any = false;
-            while let Ok((h, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+            for (h, msg) in frames {
                 any = true;
                 if h.system_id != u32::from(self.expected_sysid) {
                     self.health.foreign += 1;

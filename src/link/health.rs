@@ -20,6 +20,10 @@ pub struct LinkHealth {
     pub rejected: u64,
     /// Frames from an unexpected system id.
     pub foreign: u64,
+    /// Frames refused because signing is required and they were not signed.
+    pub unsigned: u64,
+    /// Frames refused because their signature did not hold (another key, or a replay).
+    pub bad_signature: u64,
 }
 
 /// A snapshot for status displays.
@@ -33,6 +37,22 @@ pub struct HealthReport {
     pub loss: f64,
     /// Whether the vehicle is silent.
     pub silent: bool,
+    /// Frames refused so far: from another system id, unsigned, badly signed (with signing
+    /// required), unparsable.
+    pub refused: RefusedFrames,
+}
+
+/// Frames a link refused, by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, utoipa::ToSchema)]
+pub struct RefusedFrames {
+    /// From an unexpected system id.
+    pub foreign: u64,
+    /// Not signed, with signing required.
+    pub unsigned: u64,
+    /// Signed with another key, or replayed.
+    pub bad_signature: u64,
+    /// Not a valid frame (CRC, truncated, unknown).
+    pub invalid: u64,
 }
 
 impl LinkHealth {
@@ -64,6 +84,12 @@ impl LinkHealth {
             rate: recent as f64 / RATE_WINDOW,
             loss: if total == 0 { 0.0 } else { self.lost as f64 / total as f64 },
             silent: since_heard > SILENT_AFTER,
+            refused: RefusedFrames {
+                foreign: self.foreign,
+                unsigned: self.unsigned,
+                bad_signature: self.bad_signature,
+                invalid: self.rejected,
+            },
         }
     }
 }

@@ -60,6 +60,8 @@ pub struct ServeConfig {
     pub limits: crate::safety::Limits,
     /// The API's commands ([`COMMAND_CAPACITY`]), if any.
     pub commands: Option<tokio::sync::mpsc::Receiver<ApiRequest>>,
+    /// MAVLink 2 signing key every link requires (None: unsigned).
+    pub signing_key: Option<[u8; 32]>,
 }
 
 /// What a serve run did.
@@ -164,7 +166,11 @@ pub async fn serve(
     let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {
-        links.push(GcsLink::bind(v.listen, v.sysid).await?);
+        let mut link = GcsLink::bind(v.listen, v.sysid).await?;
+        if let Some(key) = cfg.signing_key {
+            link.require_signing(key, links.len() as u8);
+        }
+        links.push(link);
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
     // Logging runs in its own task; the files are created (or refused) here, before flying.

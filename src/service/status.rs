@@ -30,6 +30,8 @@ pub struct VehicleStatus {
     pub loss: f64,
     /// Not heard for longer than the link-loss threshold.
     pub silent: bool,
+    /// Frames its link refused so far (unexpected sysid, unsigned, badly signed, invalid).
+    pub refused: crate::link::health::RefusedFrames,
     /// Estimated position \[m\].
     pub position: [f64; 3],
     /// Estimated attitude quaternion (w, x, y, z), R_ENU←FLU.
@@ -196,6 +198,7 @@ impl Status {
                     rate: h.rate,
                     loss: h.loss,
                     silent: h.silent,
+                    refused: h.refused,
                     position: v3(&points[p.quads()[j].index]),
                     attitude: [q.w, q.i, q.j, q.k],
                     battery: fm.battery().get(j).copied().flatten(),
