@@ -6,32 +6,15 @@
 // the failsafe state shown on the page. Prints one JSON line of figures; screenshots go to
 // OUT_DIR. Exits non-zero on the first failed check. playwright-core is resolved from
 // $SKYHOSE_WEB_MODULES (scripts/test.sh installs it under target/).
-import { createRequire } from 'node:module';
 import { mkdirSync } from 'node:fs';
-import { join, resolve } from 'node:path';
+import { join } from 'node:path';
+import { canvasPixels, checker, launch } from './lib.mjs';
 
 const [url, token, out] = process.argv.slice(2);
-const require = createRequire(resolve(process.env.SKYHOSE_WEB_MODULES || '.', 'index.js'));
-const { chromium } = require('playwright-core');
 mkdirSync(out, { recursive: true });
-
 const figures = {};
-function check(ok, what) {
-  if (!ok) {
-    console.error(`FAILED: ${what}`);
-    console.log(JSON.stringify({ ok: false, failed: what, ...figures }));
-    process.exit(1);
-  }
-}
-
-const browser = await chromium.launch({
-  executablePath: process.env.SKYHOSE_CHROMIUM || '/usr/bin/chromium',
-  args: [
-    '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-    '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update',
-    '--disable-sync',
-  ],
-});
+const check = checker(figures);
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1100 } });
   const errors = [];
@@ -44,21 +27,7 @@ try {
 
   // The 3-D canvas renders: pixels that are not the background, counted in the canvas itself.
   await page.waitForFunction(() => window.skyhose.frames > 5, null, { timeout: 15000 });
-  const pixels = await page.evaluate(() => {
-    const c = document.getElementById('scene');
-    const copy = document.createElement('canvas');
-    copy.width = c.width; copy.height = c.height;
-    const g = copy.getContext('2d');
-    g.drawImage(c, 0, 0);
-    const d = g.getImageData(0, 0, copy.width, copy.height).data;
-    let lit = 0, hose = 0;
-    for (let k = 0; k < d.length; k += 4) {
-      const [r, gr, b] = [d[k], d[k + 1], d[k + 2]];
-      if (Math.abs(r - 0x0b) + Math.abs(gr - 0x0e) + Math.abs(b - 0x13) > 30) lit++;
-      if (r > 180 && gr > 90 && gr < 170 && b < 110) hose++; // the hose's orange
-    }
-    return { total: d.length / 4, lit, hose };
-  });
+  const pixels = await canvasPixels(page);
   figures.canvas = pixels;
   check(pixels.lit > 0.01 * pixels.total, `the 3-D canvas shows something (${pixels.lit} of ${pixels.total} pixels lit)`);
   check(pixels.hose > 30, `the hose is drawn (${pixels.hose} orange pixels)`);

@@ -1,26 +1,15 @@
 // The dashboard on `skyhose replay`: the replay bar spans the recording, its slider seeks
 // (the page then shows the recorded state of that time), pause stops the clock, the 3-D
 // view renders. `node tests/web/replay.mjs URL OUT_DIR`; one JSON line of figures.
-import { createRequire } from 'node:module';
 import { mkdirSync } from 'node:fs';
-import { join, resolve } from 'node:path';
+import { join } from 'node:path';
+import { canvasPixels, checker, launch } from './lib.mjs';
 
 const [url, out] = process.argv.slice(2);
-const require = createRequire(resolve(process.env.SKYHOSE_WEB_MODULES || '.', 'index.js'));
-const { chromium } = require('playwright-core');
 mkdirSync(out, { recursive: true });
 const figures = {};
-function check(ok, what) {
-  if (!ok) {
-    console.log(JSON.stringify({ ok: false, failed: what, ...figures }));
-    process.exit(1);
-  }
-}
-const browser = await chromium.launch({
-  executablePath: process.env.SKYHOSE_CHROMIUM || '/usr/bin/chromium',
-  args: ['--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--disable-quic',
-    '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
+const check = checker(figures);
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1100 } });
   await page.goto(url, { waitUntil: 'load' });
@@ -51,17 +40,8 @@ try {
   check(t1 === t2, `paused (${t1} → ${t2})`);
   const mode = await page.textContent('#team-mode');
   figures.mode = mode;
-  const lit = await page.evaluate(() => {
-    const c = document.getElementById('scene');
-    const copy = document.createElement('canvas');
-    copy.width = c.width; copy.height = c.height;
-    const g = copy.getContext('2d');
-    g.drawImage(c, 0, 0);
-    const d = g.getImageData(0, 0, copy.width, copy.height).data;
-    let n = 0;
-    for (let k = 0; k < d.length; k += 4) if (Math.abs(d[k] - 0x0b) + Math.abs(d[k + 1] - 0x0e) + Math.abs(d[k + 2] - 0x13) > 30) n++;
-    return n / (d.length / 4);
-  });
+  const px = await canvasPixels(page);
+  const lit = px.lit / px.total;
   figures.lit_fraction = lit;
   check(lit > 0.01, `the 3-D view renders (${lit})`);
   await page.screenshot({ path: join(out, 'dashboard-replay.png') });
