@@ -2,6 +2,7 @@
 # The whole test suite, with every set-up step it needs on a fresh machine:
 # - pymavlink and MAVProxy (PyPI) in a virtual environment under target/, as independent
 #   MAVLink peers (MAVProxy without its optional GUI/map dependencies: headless needs none);
+# - schemathesis (PyPI) for the API's contract against its OpenAPI document;
 # - Debian's Chromium and playwright-core (npm) for the dashboard's browser tests;
 # - then every Rust test in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
@@ -13,6 +14,13 @@ if ! "$venv/bin/python" -c "import pymavlink, serial, requests" 2>/dev/null || [
   "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
 fi
 export SKYHOSE_PYTHON="$PWD/$venv/bin/python"
+# schemathesis (PyPI) against the API's OpenAPI document, in its own environment.
+schema=target/schema-venv
+if ! "$schema/bin/schemathesis" --version 2>/dev/null | grep -q "4.32.5"; then
+  python3 -m venv "$schema"
+  "$schema/bin/pip" install --quiet --disable-pip-version-check "schemathesis==4.32.5" "hypothesis==6.173.2"
+fi
+export SKYHOSE_SCHEMATHESIS="$PWD/$schema/bin/schemathesis"
 # The dashboard's browser tests: Debian's Chromium (software rendering, no GPU) and
 # playwright-core from npm, pinned, under target/ (no browser download: Debian's is used).
 if ! command -v chromium >/dev/null; then

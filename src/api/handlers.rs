@@ -165,13 +165,13 @@ pub async fn list_missions(State(s): State<ApiState>) -> Answer {
 }
 
 /// One stored mission.
-#[utoipa::path(get, path = "/api/v1/missions/{id}", params(("id" = u32, Path, description = "mission id")), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 404, body = ApiError)))]
+#[utoipa::path(get, path = "/api/v1/missions/{id}", params(("id" = u32, Path, description = "mission id")), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, description = "the id is not a positive integer", body = ApiError), (status = 404, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn get_mission(State(s): State<ApiState>, Path(id): Path<String>) -> Answer {
     send(&s, TeamCommand::Get(id_of(&id)?)).await
 }
 
 /// Validates a mission from where the team is, without storing it.
-#[utoipa::path(post, path = "/api/v1/missions/validate", request_body = Mission, security(("bearer" = [])), responses((status = 200, description = "{valid: true, assessment}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, description = "invalid: the step, field, value and reason", body = ApiError)))]
+#[utoipa::path(post, path = "/api/v1/missions/validate", request_body = Mission, security(("bearer" = [])), responses((status = 200, description = "{valid: true, assessment}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, description = "invalid: the step, field, value and reason", body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn validate_mission(
     State(s): State<ApiState>,
     headers: HeaderMap,
@@ -181,7 +181,7 @@ pub async fn validate_mission(
 }
 
 /// Validates and stores a mission.
-#[utoipa::path(post, path = "/api/v1/missions", request_body = Mission, security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, body = ApiError)))]
+#[utoipa::path(post, path = "/api/v1/missions", request_body = Mission, security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 413, body = ApiError), (status = 422, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn create_mission(
     State(s): State<ApiState>,
     headers: HeaderMap,
@@ -191,7 +191,7 @@ pub async fn create_mission(
 }
 
 /// Starts, pauses, resumes or aborts a mission.
-#[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume or abort")), security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 401, body = ApiError), (status = 404, body = ApiError), (status = 409, body = ApiError), (status = 422, body = ApiError)))]
+#[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume or abort")), security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, description = "the id is not a positive integer", body = ApiError), (status = 401, body = ApiError), (status = 404, description = "no such mission or action", body = ApiError), (status = 409, body = ApiError), (status = 422, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn mission_action(
     State(s): State<ApiState>,
     headers: HeaderMap,
@@ -216,7 +216,7 @@ pub async fn mission_action(
 }
 
 /// A team command: arm, takeoff (body {"height": m}), land, hold, estop.
-#[utoipa::path(post, path = "/api/v1/commands/{command}", params(("command" = String, Path, description = "arm, takeoff, land, hold or estop")), request_body(content = Option<TakeoffBody>, description = "takeoff only"), security(("bearer" = [])), responses((status = 200, description = "{accepted: true}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 409, body = ApiError)))]
+#[utoipa::path(post, path = "/api/v1/commands/{command}", params(("command" = String, Path, description = "arm, takeoff, land, hold or estop")), request_body(content = Option<TakeoffBody>, description = "takeoff only"), security(("bearer" = [])), responses((status = 200, description = "{accepted: true}"), (status = 400, body = ApiError), (status = 401, body = ApiError), (status = 404, description = "no such command", body = ApiError), (status = 409, body = ApiError), (status = 413, body = ApiError), (status = 422, description = "a take-off that cannot be flown from here", body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn team_command(
     State(s): State<ApiState>,
     headers: HeaderMap,

@@ -57,7 +57,8 @@ pub enum TrackTrajectory {
     },
     /// A user's x_0: per axis (x, y, z), a sum of sines.
     Sines {
-        /// Terms of x, y and z.
+        /// Terms of x, y and z (exactly three lists).
+        #[schema(min_items = 3, max_items = 3)]
         axes: [Vec<Sine>; 3],
     },
 }
@@ -75,6 +76,7 @@ pub enum Step {
     /// until the hose hangs free, then OFFBOARD and the LQR. Only as the first step.
     Takeoff {
         /// The quadrotors' height above the ground \[m\].
+        #[schema(exclusive_minimum = 0.0, maximum = 100.0)]
         height: f64,
     },
     /// Hold a formation (default: where the previous step ends; if given, it must be there).
@@ -83,6 +85,7 @@ pub enum Step {
         #[serde(default)]
         formation: Option<Formation>,
         /// \[s\].
+        #[schema(exclusive_minimum = 0.0, maximum = 3600.0)]
         duration: f64,
     },
     /// A flat transition of x_0 to a formation.
@@ -90,6 +93,7 @@ pub enum Step {
         /// Where to.
         formation: Formation,
         /// \[s\].
+        #[schema(exclusive_minimum = 0.0, maximum = 3600.0)]
         duration: f64,
     },
     /// Track a flat trajectory, offset to the current formation and faded in and out over
@@ -98,6 +102,7 @@ pub enum Step {
         /// What to track.
         trajectory: TrackTrajectory,
         /// \[s\].
+        #[schema(exclusive_minimum = 0.0, maximum = 3600.0)]
         duration: f64,
         /// Fade-in and fade-out time \[s\].
         #[serde(default)]
