@@ -96,6 +96,9 @@ struct FleetArgs {
 enum BenchCommand {
     /// Every figure below in one run, as one table (about a minute).
     All,
+    /// The service under API load during a mission: control-tick latency idle and loaded,
+    /// API throughput, live streams, memory (`--seconds 1800`: the soak).
+    Load(cli::bench_load::LoadArgs),
     /// Cost of one dynamics evaluation and of 10 s of simulation versus n, both formulations.
     Dynamics {
         /// Numbers of links to measure.
@@ -146,6 +149,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => cli::replay::run(args),
         Command::Bench { which } => match which {
             BenchCommand::All => cli::bench_all::run(),
+            BenchCommand::Load(args) => cli::bench_load::run(args),
             BenchCommand::Dynamics { n, dt } => cli::inspect::bench_dynamics(&n, dt),
             BenchCommand::Flatness { n } => {
                 print!("{}", skyhose::bench::flatness::flatness_report(&skyhose::bench::flatness::flatness_table(&n)));

@@ -1,6 +1,7 @@
 //! The subcommands of the `skyhose` binary (edges: files, clocks, terminals).
 
 pub mod bench_all;
+pub mod bench_load;
 pub mod inspect;
 pub mod progress;
 pub mod replay;

@@ -11,7 +11,7 @@ use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
 use super::session::Session;
-use super::status::{EventStatus, RECENT_EVENTS, Status};
+use super::status::{EventStatus, RECENT_EVENTS, Status, TICK_WINDOW, TickLatency};
 use crate::config::Scenario;
 pub use crate::config::vehicles::VehicleEndpoint;
 use crate::link::commands::CommandOutcome;
@@ -195,11 +195,15 @@ pub async fn serve(
     let mut last_deadline: Option<tokio::time::Instant> = None;
     let mut commands = cfg.commands.take();
     let status_every = ((cfg.rate / super::journal::STATUS_RATE).round() as usize).max(1);
+    // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
+    let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
+    let mut latency_figures = TickLatency::default();
     loop {
         let scheduled = tokio::select! {
             _ = &mut shutdown => break,
             at = interval.tick() => at,
         };
+        let woke = tokio::time::Instant::now();
         // The previous tick's work must have ended before this one was due.
         if let Some(deadline) = last_deadline.take() {
             if scheduled > deadline + period / 2 {
@@ -274,6 +278,10 @@ pub async fn serve(
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
             st.deadline_misses = report.deadline_misses;
+            if report.ticks % 10 == 0 || latency_figures.ticks == 0 {
+                latency_figures = TickLatency::of(latency.make_contiguous());
+            }
+            st.tick_latency = latency_figures;
             if journal_status {
                 logger.entry(Entry::Status(Box::new(st.clone())));
             }
@@ -284,6 +292,13 @@ pub async fn serve(
         }
         let done = tokio::time::Instant::now();
         let work = done.saturating_duration_since(scheduled);
+        if latency.len() == TICK_WINDOW {
+            latency.pop_front();
+        }
+        latency.push_back((
+            done.saturating_duration_since(woke).as_secs_f64(),
+            woke.saturating_duration_since(scheduled).as_secs_f64(),
+        ));
         report.longest_tick = report.longest_tick.max(work);
         if work > period {
             report.deadline_misses += 1;

@@ -51,6 +51,43 @@ pub struct VehicleStatus {
     pub thrust_ceiling: f64,
 }
 
+/// Control-tick latency over the last [`TICK_WINDOW`] ticks \[ms\]: the work of a tick (from
+/// its wake-up to its setpoints handed to the sockets), and how late it woke after its due
+/// time (the timer's resolution, and the machine's load).
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq, utoipa::ToSchema)]
+pub struct TickLatency {
+    /// Median work.
+    pub p50_ms: f64,
+    /// 99th percentile of the work.
+    pub p99_ms: f64,
+    /// Largest work.
+    pub max_ms: f64,
+    /// 99th percentile of the wake-up's lateness.
+    pub late_p99_ms: f64,
+    /// Ticks in the window.
+    pub ticks: usize,
+}
+
+/// Ticks the latency figures cover.
+pub const TICK_WINDOW: usize = 1000;
+
+fn quantiles(mut v: Vec<f64>, q: &[f64]) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    q.iter().map(|q| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)] * 1e3).collect()
+}
+
+impl TickLatency {
+    /// The figures of `window`: per tick (work, lateness) in seconds, any order.
+    pub fn of(window: &[(f64, f64)]) -> Self {
+        if window.is_empty() {
+            return Self::default();
+        }
+        let work = quantiles(window.iter().map(|w| w.0).collect(), &[0.5, 0.99, 1.0]);
+        let late = quantiles(window.iter().map(|w| w.1).collect(), &[0.99]);
+        Self { p50_ms: work[0], p99_ms: work[1], max_ms: work[2], late_p99_ms: late[0], ticks: window.len() }
+    }
+}
+
 /// The team's mode.
 #[derive(Debug, Clone, Serialize, PartialEq, utoipa::ToSchema)]
 pub struct TeamStatus {
@@ -121,6 +158,8 @@ pub struct Status {
     pub withheld: usize,
     /// Control ticks that overran their period or were skipped.
     pub deadline_misses: usize,
+    /// How long the recent control ticks took, from their due time to their setpoints sent.
+    pub tick_latency: TickLatency,
     /// Per vehicle.
     pub vehicles: Vec<VehicleStatus>,
     /// The estimate (None before the first tick).
@@ -151,6 +190,7 @@ impl Default for Status {
             ticks: 0,
             withheld: 0,
             deadline_misses: 0,
+            tick_latency: TickLatency::default(),
             vehicles: Vec::new(),
             estimate: None,
             team: TeamStatus { mode: TeamMode::Idle, since: 0.0, reason: "starting".into() },
@@ -239,6 +279,7 @@ impl Status {
             ticks,
             withheld: fm.withheld(),
             deadline_misses: 0,
+            tick_latency: TickLatency::default(),
             vehicles,
             estimate: Some(estimate),
             team: TeamStatus { mode, since, reason: reason.to_string() },

@@ -1,0 +1,243 @@
+//! `skyhose bench load`: the service under API load during a mission. Starts `serve` as a
+//! child process (a flying emulated team), starts a mission, measures the control tick's
+//! latency idle, then again while `--rate` API requests per second (status, vehicles,
+//! tracking, missions, over keep-alive connections) and `--streams` live-stream clients run;
+//! samples the service's resident memory throughout (`--seconds 1800` is the 30-minute soak).
+
+use std::io::BufRead;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
+use tokio::net::TcpStream;
+
+const TOKEN: &str = "bench-load-token-0123456789";
+/// Keep-alive connections the request load is spread over.
+const CONNECTIONS: usize = 8;
+const PATHS: [&str; 4] = ["/api/v1/status", "/api/v1/vehicles", "/api/v1/tracking", "/api/v1/missions"];
+
+/// `skyhose bench load` arguments.
+#[derive(clap::Args, Debug)]
+pub struct LoadArgs {
+    /// The service file to run (a team that flies from the start).
+    #[arg(long, default_value = "configs/bench-air.toml")]
+    config: std::path::PathBuf,
+    /// API requests per second during the load.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Live-stream (SSE) clients during the load.
+    #[arg(long, default_value_t = 10)]
+    streams: usize,
+    /// Seconds of load (1800: the soak).
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// Seconds of the idle reference before the load (at least 10: the tick window).
+    #[arg(long, default_value_t = 12.0)]
+    idle: f64,
+}
+
+/// One HTTP/1.1 request on a keep-alive connection: (status, body).
+async fn request(conn: &mut BufReader<TcpStream>, method: &str, path: &str, body: &str) -> Result<(u16, Vec<u8>)> {
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: bench\r\nAuthorization: Bearer {TOKEN}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    conn.get_mut().write_all(req.as_bytes()).await?;
+    let mut line = String::new();
+    conn.read_line(&mut line).await?;
+    let status = line.split_whitespace().nth(1).and_then(|s| s.parse().ok()).context("no status line")?;
+    let mut length = 0usize;
+    loop {
+        line.clear();
+        conn.read_line(&mut line).await?;
+        if line == "\r\n" || line.is_empty() {
+            break;
+        }
+        if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+            length = v.trim().parse().unwrap_or(0);
+        }
+    }
+    let mut buf = vec![0u8; length];
+    conn.read_exact(&mut buf).await?;
+    Ok((status, buf))
+}
+
+async fn connect(addr: &str) -> Result<BufReader<TcpStream>> {
+    Ok(BufReader::new(TcpStream::connect(addr).await.with_context(|| format!("connect {addr}"))?))
+}
+
+async fn status(addr: &str) -> Result<serde_json::Value> {
+    let mut c = connect(addr).await?;
+    let (_, body) = request(&mut c, "GET", "/api/v1/status", "").await?;
+    Ok(serde_json::from_slice(&body)?)
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
+}
+
+/// Runs the benchmark and prints its table.
+pub fn run(args: LoadArgs) -> Result<()> {
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.seconds > 0.0 && args.idle >= 10.0) {
+        bail!("--rate and --seconds must be positive and --idle at least 10 s");
+    }
+    let exe = std::env::current_exe()?;
+    let mut child = std::process::Command::new(exe)
+        .args(["serve", "--config"])
+        .arg(&args.config)
+        .args(["--api", "127.0.0.1:0", "--token", TOKEN])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()?;
+    let pid = child.id();
+    let mut lines = std::io::BufReader::new(child.stdout.take().context("serve's stdout")?).lines();
+    let addr = loop {
+        let line = lines.next().context("serve ended before printing its API address")??;
+        if let Some(rest) = line.strip_prefix("API on http://") {
+            break rest.trim_end_matches("/api/v1/status").to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let result = rt.block_on(measure(&args, &addr, pid));
+    let _ = child.kill();
+    let _ = child.wait();
+    result
+}
+
+async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let total = args.idle + args.seconds + 10.0;
+    let mission = serde_json::json!({"name": "load", "steps": [
+        {"kind": "hold", "duration": 2},
+        {"kind": "track", "trajectory": {"kind": "sines", "axes": [[{"amplitude": 0.3, "frequency": 0.05}], [], []]}, "duration": total, "ramp": 3}
+    ]})
+    .to_string();
+    let mut c = connect(addr).await?;
+    let (code, body) = request(&mut c, "POST", "/api/v1/missions", &mission).await?;
+    let id = serde_json::from_slice::<serde_json::Value>(&body)?["id"].as_u64().context("mission created")?;
+    if code >= 300 {
+        bail!("mission refused: {}", String::from_utf8_lossy(&body));
+    }
+    request(&mut c, "POST", &format!("/api/v1/missions/{id}/start"), "").await?;
+    let rss0 = rss_kib(pid);
+    tokio::time::sleep(Duration::from_secs_f64(args.idle)).await;
+    let idle = status(addr).await?;
+    // The load: SSE clients and paced requests.
+    let stop = Instant::now() + Duration::from_secs_f64(args.seconds);
+    let mut streams = Vec::new();
+    for _ in 0..args.streams {
+        let addr = addr.to_string();
+        streams.push(tokio::spawn(async move {
+            let mut c = connect(&addr).await?;
+            c.get_mut().write_all(b"GET /api/v1/stream HTTP/1.1\r\nHost: bench\r\n\r\n").await?;
+            let (mut events, mut line) = (0usize, String::new());
+            while Instant::now() < stop {
+                line.clear();
+                if tokio::time::timeout(Duration::from_secs(2), c.read_line(&mut line)).await.is_err() {
+                    break;
+                }
+                if line.starts_with("event: status") {
+                    events += 1;
+                }
+            }
+            anyhow::Ok(events)
+        }));
+    }
+    let mut workers = Vec::new();
+    let per = Duration::from_secs_f64(CONNECTIONS as f64 / args.rate);
+    for k in 0..CONNECTIONS {
+        let addr = addr.to_string();
+        workers.push(tokio::spawn(async move {
+            let mut c = connect(&addr).await?;
+            let mut tick = tokio::time::interval(per);
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+            let (mut lat, mut errors, mut n) = (Vec::new(), 0usize, k);
+            while Instant::now() < stop {
+                tick.tick().await;
+                let t0 = Instant::now();
+                match request(&mut c, "GET", PATHS[n % PATHS.len()], "").await {
+                    Ok((200, _)) => lat.push(t0.elapsed().as_secs_f64()),
+                    _ => errors += 1,
+                }
+                n += 1;
+            }
+            anyhow::Ok((lat, errors))
+        }));
+    }
+    let mut rss = vec![rss0.unwrap_or(0)];
+    while Instant::now() < stop {
+        tokio::time::sleep(Duration::from_secs(5).min(stop.saturating_duration_since(Instant::now()))).await;
+        rss.extend(rss_kib(pid));
+    }
+    let loaded = status(addr).await?;
+    let (mut lat, mut errors) = (Vec::new(), 0);
+    for w in workers {
+        let (l, e) = w.await??;
+        lat.extend(l);
+        errors += e;
+    }
+    let events: Vec<usize> = {
+        let mut v = Vec::new();
+        for s in streams {
+            v.push(s.await??);
+        }
+        v
+    };
+    let answered = lat.len();
+    let ms = |v: &serde_json::Value, k: &str| v["tick_latency"][k].as_f64().unwrap_or(f64::NAN);
+    let misses = |v: &serde_json::Value| v["deadline_misses"].as_u64().unwrap_or(0);
+    println!(
+        "skyhose bench load: {} during a mission; {} s idle, then {} s of load",
+        args.config.display(),
+        args.idle,
+        args.seconds
+    );
+    println!();
+    println!("| figure | idle | under load |");
+    println!("| --- | ---: | ---: |");
+    for (k, name) in [
+        ("p50_ms", "control tick work p50 [ms]"),
+        ("p99_ms", "control tick work p99 [ms]"),
+        ("max_ms", "control tick work max [ms]"),
+        ("late_p99_ms", "tick wake-up lateness p99 [ms]"),
+    ] {
+        println!("| {name} | {:.3} | {:.3} |", ms(&idle, k), ms(&loaded, k));
+    }
+    println!(
+        "| deadline misses (since start / during the load) | {} | {} |",
+        misses(&idle),
+        misses(&loaded) - misses(&idle)
+    );
+    println!("| p99 under load / idle | | {:.2} |", ms(&loaded, "p99_ms") / ms(&idle, "p99_ms"));
+    println!(
+        "| API requests answered 200 per second | | {:.0} (asked {:.0}; {errors} failed) |",
+        answered as f64 / args.seconds,
+        args.rate
+    );
+    println!(
+        "| API latency p50 / p99 [ms] | | {:.2} / {:.2} |",
+        quantile(&mut lat, 0.5) * 1e3,
+        quantile(&mut lat, 0.99) * 1e3
+    );
+    let eps: Vec<String> = events.iter().map(|e| format!("{:.1}", *e as f64 / args.seconds)).collect();
+    println!("| live-stream events per second, per client | | {} |", eps.join(", "));
+    let (first, last, max) = (rss[0], *rss.last().unwrap_or(&0), rss.iter().copied().max().unwrap_or(0));
+    println!(
+        "| service RSS [MiB]: start / end / max | {:.1} | {:.1} / {:.1} |",
+        first as f64 / 1024.0,
+        last as f64 / 1024.0,
+        max as f64 / 1024.0
+    );
+    println!("| team mode at the end | {} | {} |", idle["team"]["mode"], loaded["team"]["mode"]);
+    Ok(())
+}
