@@ -239,5 +239,9 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         max as f64 / 1024.0
     );
     println!("| team mode at the end | {} | {} |", idle["team"]["mode"], loaded["team"]["mode"]);
+    println!();
+    let every = (rss.len() / 12).max(1);
+    let samples: Vec<String> = rss.iter().step_by(every).map(|k| format!("{:.1}", *k as f64 / 1024.0)).collect();
+    println!("RSS [MiB] every {} s of the load: {}", 5 * every, samples.join(", "));
     Ok(())
 }

@@ -177,8 +177,15 @@ fn per_element(
     }
 }
 
+/// The most links a hose file may ask for (the benchmarks go to 1000; beyond this a file is
+/// a mistake, and its vectors would not fit in memory).
+pub const MAX_LINKS: usize = 100_000;
+
 fn system_spec(file: &ScenarioFile) -> Result<SystemSpec, ConfigError> {
     let h: &HoseFile = &file.hose;
+    if let Some(n) = h.links.filter(|n| *n > MAX_LINKS) {
+        return Err(invalid("hose.links", n, format!("at most {MAX_LINKS}")));
+    }
     let lengths = per_element("length", h.links, h.length, &h.lengths, 0)?;
     let n = h.links.unwrap_or(lengths.len());
     if lengths.len() != n {
