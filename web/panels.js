@@ -13,6 +13,13 @@ const pct = (x) => (x == null || !Number.isFinite(x) ? '—' : `${(100 * x).toFi
 // Events that are failsafes (or their consequences) raise an alert.
 const FAILSAFE = new Set(['safety', 'link_lost', 'filter_reset', 'withheld', 'estop']);
 
+// Frames a vehicle's link refused: the total, and a warning when any was a signing failure.
+function refused(r) {
+  if (!r) return ['—', ''];
+  const total = r.foreign + r.unsigned + r.bad_signature + r.invalid;
+  return [String(total), r.unsigned + r.bad_signature > 0 ? 'bad' : total > 0 ? 'warn' : ''];
+}
+
 export class FleetPanel {
   constructor(tbody, estimator) {
     this.tbody = tbody;
@@ -34,6 +41,7 @@ export class FleetPanel {
         [pct(margin), margin != null && margin < 0.05 ? 'bad' : margin != null && margin < 0.15 ? 'warn' : ''],
         [Number.isFinite(v.thrust_effectiveness) ? v.thrust_effectiveness.toFixed(2) : '—',
           Math.abs((v.thrust_effectiveness ?? 1) - 1) > 0.1 ? 'warn' : ''],
+        refused(v.refused),
       ];
       for (const [text, cls] of cells) tr.appendChild(el('td', cls ? { class: cls } : {}, text));
       return tr;
