@@ -2,7 +2,9 @@
 //! child process (a flying emulated team), starts a mission, measures the control tick's
 //! latency idle, then again while `--rate` API requests per second (status, vehicles,
 //! tracking, missions, over keep-alive connections) and `--streams` live-stream clients run;
-//! samples the service's resident memory throughout (`--seconds 1800` is the 30-minute soak).
+//! samples the service's resident memory throughout (`--seconds 1800` is the 30-minute soak;
+//! its mission ends after 10 minutes, the battery check refusing longer ones, and the team
+//! then holds its formation under the same load).
 
 use std::io::BufRead;
 use std::time::{Duration, Instant};
@@ -115,8 +117,21 @@ pub fn run(args: LoadArgs) -> Result<()> {
 }
 
 async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
-    tokio::time::sleep(Duration::from_secs(3)).await;
-    let total = args.idle + args.seconds + 10.0;
+    // The team must be flying (links up, the LQR engaged) before the mission.
+    let ready = Instant::now() + Duration::from_secs(60);
+    loop {
+        let flying = status(addr).await.is_ok_and(|s| s["team"]["mode"] == "flying" && s["ticks"].as_u64() > Some(100));
+        if flying {
+            break;
+        }
+        if Instant::now() > ready {
+            bail!("the team was not flying within 60 s of the start");
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    // The mission lasts the run, or 10 minutes at most: the battery check refuses longer
+    // ones (a soak goes on after it, the team holding its last formation).
+    let total = (args.idle + args.seconds + 10.0).min(600.0);
     let mission = serde_json::json!({"name": "load", "steps": [
         {"kind": "hold", "duration": 2},
         {"kind": "track", "trajectory": {"kind": "sines", "axes": [[{"amplitude": 0.3, "frequency": 0.05}], [], []]}, "duration": total, "ramp": 3}
@@ -124,10 +139,10 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     .to_string();
     let mut c = connect(addr).await?;
     let (code, body) = request(&mut c, "POST", "/api/v1/missions", &mission).await?;
-    let id = serde_json::from_slice::<serde_json::Value>(&body)?["id"].as_u64().context("mission created")?;
-    if code >= 300 {
-        bail!("mission refused: {}", String::from_utf8_lossy(&body));
-    }
+    let id = serde_json::from_slice::<serde_json::Value>(&body)?["id"].as_u64();
+    let Some(id) = id.filter(|_| code < 300) else {
+        bail!("mission refused ({code}): {}", String::from_utf8_lossy(&body));
+    };
     request(&mut c, "POST", &format!("/api/v1/missions/{id}/start"), "").await?;
     let rss0 = rss_kib(pid);
     tokio::time::sleep(Duration::from_secs_f64(args.idle)).await;
