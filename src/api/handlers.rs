@@ -9,7 +9,7 @@ use axum::http::HeaderMap;
 use serde::Serialize;
 use serde_json::Value;
 
-use super::{ApiError, ApiState, COMMAND_TIMEOUT};
+use super::{ApiError, ApiState, COMMAND_TIMEOUT, Published};
 use crate::mission::Mission;
 use crate::service::flight::{CommandError, TeamCommand};
 use crate::service::serve::ApiRequest;
@@ -115,17 +115,13 @@ pub async fn health() -> Json<HealthDoc> {
 
 /// One part of the status document, 404 while it is null.
 fn part(s: &ApiState, key: &str, missing: &str) -> Answer {
-    let doc = s.status.borrow().json();
-    match doc.get(key) {
-        Some(v) if !v.is_null() => Ok(Json(v.clone())),
-        _ => Err(ApiError::new(404, "not_found", missing)),
-    }
+    Published::latest(&s.status).part(key).map(Json).ok_or_else(|| ApiError::new(404, "not_found", missing))
 }
 
 /// The whole status: fleet, estimate, team mode, mission, tracking.
 #[utoipa::path(get, path = "/api/v1/status", responses((status = 200, body = Status)))]
-pub async fn status(State(s): State<ApiState>) -> Json<Value> {
-    Json(s.status.borrow().json())
+pub async fn status(State(s): State<ApiState>) -> impl axum::response::IntoResponse {
+    ([(axum::http::header::CONTENT_TYPE, "application/json")], Published::latest(&s.status).text())
 }
 
 /// Every vehicle's link, mode and estimated pose.

@@ -8,6 +8,7 @@
 
 mod handlers;
 pub mod openapi;
+pub mod published;
 pub mod replay;
 mod stream;
 mod web;
@@ -23,10 +24,10 @@ use axum::{Json, Router};
 use serde::Serialize;
 use tokio::sync::{mpsc, watch};
 
+pub use published::Published;
 pub use stream::STREAM_RATE;
 
 use crate::service::serve::ApiRequest;
-use crate::service::status::Status;
 
 /// The largest request body accepted \[bytes\].
 pub const BODY_LIMIT: usize = 64 * 1024;
@@ -63,31 +64,6 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         (status, Json(self)).into_response()
-    }
-}
-
-/// The status the API serves: the control task's, live, or a recorded one replayed.
-#[derive(Debug, Clone)]
-pub enum Published {
-    /// From the running service.
-    Live(Box<Status>),
-    /// From a journal (`skyhose replay`), as recorded.
-    Replayed(serde_json::Value),
-}
-
-impl Default for Published {
-    fn default() -> Self {
-        Self::Live(Box::default())
-    }
-}
-
-impl Published {
-    /// The document as JSON.
-    pub fn json(&self) -> serde_json::Value {
-        match self {
-            Self::Live(s) => serde_json::to_value(s).unwrap_or(serde_json::Value::Null),
-            Self::Replayed(v) => v.clone(),
-        }
     }
 }
 

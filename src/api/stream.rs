@@ -21,7 +21,8 @@ pub async fn stream(State(s): State<ApiState>) -> Sse<impl Stream<Item = Result<
     let rx = s.status;
     let events = futures_util::stream::unfold((interval, rx), |(mut interval, rx)| async move {
         interval.tick().await;
-        let doc = rx.borrow().json().to_string();
+        let text = super::Published::latest(&rx).text();
+        let doc = String::from_utf8_lossy(&text).into_owned();
         Some((Ok(Event::default().event("status").data(doc)), (interval, rx)))
     });
     Sse::new(events).keep_alive(KeepAlive::default())

@@ -34,8 +34,12 @@ pub struct LoadArgs {
     #[arg(long, default_value_t = 30.0)]
     seconds: f64,
     /// Seconds of the idle reference before the load (at least 10: the tick window).
-    #[arg(long, default_value_t = 12.0)]
+    #[arg(long, default_value_t = 30.0)]
     idle: f64,
+    /// Instead of API traffic, a busy loop on one core for the load's seconds: the control
+    /// experiment telling what any contention for this machine's cores does to the tick.
+    #[arg(long)]
+    cpu_hog: bool,
 }
 
 /// One HTTP/1.1 request on a keep-alive connection: (status, body).
@@ -72,6 +76,15 @@ async fn status(addr: &str) -> Result<serde_json::Value> {
     let mut c = connect(addr).await?;
     let (_, body) = request(&mut c, "GET", "/api/v1/status", "").await?;
     Ok(serde_json::from_slice(&body)?)
+}
+
+/// CPU time the hypervisor gave to others while this machine's CPUs wanted to run, all
+/// CPUs together (the `steal` column of /proc/stat) \[ms\]: a virtual machine's stalls.
+fn stolen_ms() -> f64 {
+    let ticks = std::fs::read_to_string("/proc/stat")
+        .ok()
+        .and_then(|s| s.lines().next().and_then(|l| l.split_whitespace().nth(8)).and_then(|v| v.parse::<f64>().ok()));
+    ticks.map_or(f64::NAN, |t| t * 10.0) // USER_HZ = 100
 }
 
 fn rss_kib(pid: u32) -> Option<u64> {
@@ -145,12 +158,35 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     };
     request(&mut c, "POST", &format!("/api/v1/missions/{id}/start"), "").await?;
     let rss0 = rss_kib(pid);
-    tokio::time::sleep(Duration::from_secs_f64(args.idle)).await;
-    let idle = status(addr).await?;
+    let idle_first = status(addr).await?;
+    let steal_start = stolen_ms();
+    // The tick figures are the status's, over its last TICK_WINDOW ticks (10 s at 100 Hz):
+    // one sample per window, idle then loaded.
+    let window = Duration::from_secs(10);
+    let mut idle = Vec::new();
+    let idle_end = Instant::now() + Duration::from_secs_f64(args.idle);
+    while idle.len() < (args.idle / window.as_secs_f64()).floor() as usize {
+        tokio::time::sleep(window).await;
+        idle.push(status(addr).await?);
+    }
+    tokio::time::sleep(idle_end.saturating_duration_since(Instant::now())).await;
+    let idle_last = status(addr).await?;
+    let steal_idle = stolen_ms();
     // The load: SSE clients and paced requests.
     let stop = Instant::now() + Duration::from_secs_f64(args.seconds);
+    let hog = args.cpu_hog.then(|| {
+        std::thread::spawn(move || {
+            let mut x = 0u64;
+            while Instant::now() < stop {
+                for _ in 0..10_000 {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            }
+        })
+    });
+    let (streams_wanted, rate) = if args.cpu_hog { (0, 0.0) } else { (args.streams, args.rate) };
     let mut streams = Vec::new();
-    for _ in 0..args.streams {
+    for _ in 0..streams_wanted {
         let addr = addr.to_string();
         streams.push(tokio::spawn(async move {
             let mut c = connect(&addr).await?;
@@ -170,7 +206,7 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     }
     let mut workers = Vec::new();
     let per = Duration::from_secs_f64(CONNECTIONS as f64 / args.rate);
-    for k in 0..CONNECTIONS {
+    for k in 0..if rate > 0.0 { CONNECTIONS } else { 0 } {
         let addr = addr.to_string();
         workers.push(tokio::spawn(async move {
             let mut c = connect(&addr).await?;
@@ -190,11 +226,21 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         }));
     }
     let mut rss = vec![rss0.unwrap_or(0)];
+    let mut loaded = Vec::new();
+    let mut next_window = Instant::now() + window;
     while Instant::now() < stop {
         tokio::time::sleep(Duration::from_secs(5).min(stop.saturating_duration_since(Instant::now()))).await;
         rss.extend(rss_kib(pid));
+        if Instant::now() >= next_window && Instant::now() < stop {
+            loaded.push(status(addr).await?);
+            next_window += window;
+        }
     }
-    let loaded = status(addr).await?;
+    let loaded_last = status(addr).await?;
+    let steal_loaded = stolen_ms();
+    if let Some(h) = hog {
+        let _ = h.join();
+    }
     let (mut lat, mut errors) = (Vec::new(), 0);
     for w in workers {
         let (l, e) = w.await??;
@@ -211,11 +257,25 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     let answered = lat.len();
     let ms = |v: &serde_json::Value, k: &str| v["tick_latency"][k].as_f64().unwrap_or(f64::NAN);
     let misses = |v: &serde_json::Value| v["deadline_misses"].as_u64().unwrap_or(0);
+    // Per figure over the phase's windows: the median window and the worst one.
+    let over = |v: &[serde_json::Value], k: &str| -> (f64, f64) {
+        let mut x: Vec<f64> = v.iter().map(|s| ms(s, k)).collect();
+        let worst = x.iter().copied().fold(f64::NAN, f64::max);
+        (quantile(&mut x, 0.5), worst)
+    };
     println!(
-        "skyhose bench load: {} during a mission; {} s idle, then {} s of load",
+        "skyhose bench load: {} during a mission; {} s idle, then {} s of {}",
         args.config.display(),
         args.idle,
-        args.seconds
+        args.seconds,
+        if args.cpu_hog { "a busy loop on one core (no API traffic)" } else { "API load" }
+    );
+    println!();
+    println!(
+        "Tick figures per 10-s window of {} ticks ({} idle windows, {} loaded): median window (worst window).",
+        idle_last["tick_latency"]["ticks"],
+        idle.len(),
+        loaded.len()
     );
     println!();
     println!("| figure | idle | under load |");
@@ -225,19 +285,32 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         ("p99_ms", "control tick work p99 [ms]"),
         ("max_ms", "control tick work max [ms]"),
         ("late_p99_ms", "tick wake-up lateness p99 [ms]"),
+        ("late_max_ms", "tick wake-up lateness max [ms]"),
     ] {
-        println!("| {name} | {:.3} | {:.3} |", ms(&idle, k), ms(&loaded, k));
+        let (i, iw) = over(&idle, k);
+        let (l, lw) = over(&loaded, k);
+        println!("| {name} | {i:.3} ({iw:.3}) | {l:.3} ({lw:.3}) |");
     }
+    let idle_misses = misses(&idle_last) - misses(&idle_first);
+    let load_misses = misses(&loaded_last) - misses(&idle_last);
     println!(
-        "| deadline misses (since start / during the load) | {} | {} |",
-        misses(&idle),
-        misses(&loaded) - misses(&idle)
+        "| deadline misses (per minute) | {idle_misses} ({:.2}/min) | {load_misses} ({:.2}/min) |",
+        idle_misses as f64 * 60.0 / args.idle,
+        load_misses as f64 * 60.0 / args.seconds
     );
-    println!("| p99 under load / idle | | {:.2} |", ms(&loaded, "p99_ms") / ms(&idle, "p99_ms"));
+    println!(
+        "| CPU time stolen by the hypervisor [ms] | {:.0} | {:.0} |",
+        steal_idle - steal_start,
+        steal_loaded - steal_idle
+    );
+    println!(
+        "| p99 under load / idle (median windows) | | {:.2} |",
+        over(&loaded, "p99_ms").0 / over(&idle, "p99_ms").0
+    );
     println!(
         "| API requests answered 200 per second | | {:.0} (asked {:.0}; {errors} failed) |",
         answered as f64 / args.seconds,
-        args.rate
+        rate
     );
     println!(
         "| API latency p50 / p99 [ms] | | {:.2} / {:.2} |",
@@ -253,7 +326,7 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         last as f64 / 1024.0,
         max as f64 / 1024.0
     );
-    println!("| team mode at the end | {} | {} |", idle["team"]["mode"], loaded["team"]["mode"]);
+    println!("| team mode at the end | {} | {} |", idle_last["team"]["mode"], loaded_last["team"]["mode"]);
     println!();
     let every = (rss.len() / 12).max(1);
     let samples: Vec<String> = rss.iter().step_by(every).map(|k| format!("{:.1}", *k as f64 / 1024.0)).collect();

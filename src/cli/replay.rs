@@ -85,7 +85,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
         let end = frames.last().unwrap().0;
         let first = frames[0].1.clone();
         let replay = Arc::new(Replay::new(frames, args.speed, Instant::now()));
-        let (tx, rx) = tokio::sync::watch::channel(Published::Replayed(first));
+        let (tx, rx) = tokio::sync::watch::channel(Published::replayed(first));
         let (listener, bound) = skyhose::api::bind(args.api).await.with_context(|| format!("--api {}", args.api))?;
         println!("API on http://{bound}/api/v1/status");
         println!("dashboard on http://{bound}/");
@@ -114,7 +114,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 let k = replay.index_at(t);
                 if k != shown {
                     shown = k;
-                    tx.send_replace(Published::Replayed(replay.frame(k).clone()));
+                    tx.send_replace(Published::replayed(replay.frame(k).clone()));
                 }
                 if t >= end && ended.is_none() {
                     println!("replay ended at t = {end:.2} s");

@@ -9,7 +9,8 @@ use skyhose::config::service::{DEFAULT_PATH, FleetStart, ServiceConfig};
 use skyhose::config::vehicles::{VehicleEndpoint, VehiclesFile};
 use skyhose::emulator::{Fleet as EmulatedFleet, udp};
 use skyhose::link::profile::Profile;
-use skyhose::service::{ServeConfig, serve};
+use skyhose::service::ServeConfig;
+use skyhose::service::serve::serve_on_control_thread;
 
 /// `skyhose serve`: with no arguments, what configs/default.toml says (the emulated fleet of
 /// the paper's setpoint system and the API on 127.0.0.1:8080); with `--config FILE`, that
@@ -184,6 +185,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         limits: c.limits.clone(),
         commands: api.map(|_| command_rx),
         signing_key: c.signing_key,
+        background: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
@@ -237,7 +239,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         let ctrl_c = async {
             let _ = tokio::signal::ctrl_c().await;
         };
-        let report = serve(&sc, cfg, ctrl_c).await;
+        let report = serve_on_control_thread(&sc, cfg, ctrl_c).await;
         let _ = stop_tx.send(());
         let _ = api_stop_tx.send(());
         if let Some(t) = api_task {

@@ -2,9 +2,11 @@
 //! time ([`plan`]), checked against the safety limits before it starts ([`validate`]).
 
 pub mod plan;
+pub mod request;
 pub mod spec;
 pub mod validate;
 
 pub use plan::{MissionError, Plan, Segment, compile};
+pub use request::{PlanRequest, Planned};
 pub use spec::{Formation, Mission, Sine, Step, TrackTrajectory};
 pub use validate::{Assessment, formation_x0, validate};

@@ -48,9 +48,13 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// Creates the files (an error here is the caller's) and starts the task; with neither
-    /// file, a logger that discards.
-    pub fn spawn(tlog: Option<&Path>, journal: Option<&Path>) -> std::io::Result<Self> {
+    /// Creates the files (an error here is the caller's) and starts the task, on `runtime`
+    /// (the caller's when None); with neither file, a logger that discards.
+    pub fn spawn(
+        tlog: Option<&Path>,
+        journal: Option<&Path>,
+        runtime: Option<&tokio::runtime::Handle>,
+    ) -> std::io::Result<Self> {
         let mut t = tlog.map(TlogWriter::create).transpose()?;
         let mut j = journal.map(Journal::create).transpose()?;
         let (on_tlog, on_journal) = (t.is_some(), j.is_some());
@@ -58,7 +62,7 @@ impl Logger {
             return Ok(Self { tx: None, task: None, dropped: 0, journal: false, tlog: false });
         }
         let (tx, mut rx) = mpsc::channel::<LogRecord>(LOG_CAPACITY);
-        let task = tokio::spawn(async move {
+        let work = async move {
             let mut counts = LogCounts::default();
             let mut flush = tokio::time::interval(FLUSH_PERIOD);
             let result: std::io::Result<()> = async {
@@ -98,7 +102,11 @@ impl Logger {
             counts.tlog_records = t.as_ref().map_or(0, TlogWriter::records);
             counts.journal_lines = j.as_ref().map_or(0, Journal::lines);
             counts
-        });
+        };
+        let task = match runtime {
+            Some(rt) => rt.spawn(work),
+            None => tokio::spawn(work),
+        };
         Ok(Self { tx: Some(tx), task: Some(task), dropped: 0, journal: on_journal, tlog: on_tlog })
     }
 

@@ -62,6 +62,10 @@ pub struct ServeConfig {
     pub commands: Option<tokio::sync::mpsc::Receiver<ApiRequest>>,
     /// MAVLink 2 signing key every link requires (None: unsigned).
     pub signing_key: Option<[u8; 32]>,
+    /// Where the log writer runs (None: beside the loop). The service runs the loop on a
+    /// thread of its own and its logs, API and emulator on this runtime, so that nothing but
+    /// the loop's own work and wake-ups happens on the control thread.
+    pub background: Option<tokio::runtime::Handle>,
 }
 
 /// What a serve run did.
@@ -147,6 +151,29 @@ pub enum ServeError {
     },
 }
 
+/// [`serve`] on a thread of its own ("control", with a single-threaded runtime of its own:
+/// its own timer and socket driver), the log writer on the caller's runtime. The API, the
+/// emulator and the log writer then never delay a tick's wake-up or lengthen its work by
+/// sharing the loop's runtime (`skyhose bench load` measures the difference).
+pub async fn serve_on_control_thread(
+    sc: &Scenario,
+    mut cfg: ServeConfig,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<ServeReport, ServeError> {
+    cfg.background.get_or_insert_with(tokio::runtime::Handle::current);
+    let sc = sc.clone();
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    std::thread::Builder::new().name("control".into()).spawn(move || {
+        let result = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(ServeError::from)
+            .and_then(|rt| rt.block_on(serve(&sc, cfg, shutdown)));
+        let _ = tx.send(result);
+    })?;
+    rx.await.unwrap_or_else(|_| Err(ServeError::Io(std::io::Error::other("the control thread ended without a report"))))
+}
+
 /// Runs the loop until `duration` or `shutdown`.
 pub async fn serve(
     sc: &Scenario,
@@ -174,7 +201,7 @@ pub async fn serve(
     }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
     // Logging runs in its own task; the files are created (or refused) here, before flying.
-    let mut logger = Logger::spawn(cfg.tlog.as_deref(), cfg.journal.as_deref())?;
+    let mut logger = Logger::spawn(cfg.tlog.as_deref(), cfg.journal.as_deref(), cfg.background.as_ref())?;
     if logger.tlog {
         for l in &mut links {
             l.tap();
@@ -194,6 +221,8 @@ pub async fn serve(
     let period = Duration::from_secs_f64(1.0 / cfg.rate);
     let mut last_deadline: Option<tokio::time::Instant> = None;
     let mut commands = cfg.commands.take();
+    type PlanJob = tokio::task::JoinHandle<crate::mission::Planned>;
+    let mut pending: std::collections::VecDeque<(ApiRequest, Option<PlanJob>)> = std::collections::VecDeque::new();
     let status_every = ((cfg.rate / super::journal::STATUS_RATE).round() as usize).max(1);
     // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
     let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
@@ -229,9 +258,22 @@ pub async fn serve(
         }
         if let Some(rx) = &mut commands {
             while let Ok(req) = rx.try_recv() {
-                let answer = fm.command(t, req.command);
-                let _ = req.reply.send(answer);
+                // Planning (validate, create, start) runs on the blocking pool from the team as
+                // it is now; answers go in the order asked.
+                let job = fm.planning(&req.command, t).map(|r| tokio::task::spawn_blocking(move || r.plan()));
+                pending.push_back((req, job));
             }
+        }
+        while pending.front().is_some_and(|(_, job)| job.as_ref().is_none_or(|j| j.is_finished())) {
+            let Some((req, job)) = pending.pop_front() else { break };
+            let answer = match job {
+                Some(j) => match j.await {
+                    Ok(planned) => fm.command_planned(t, req.command, Some(planned)),
+                    Err(e) => Err(CommandError::Conflict(format!("planning failed: {e}"))),
+                },
+                None => fm.command_planned(t, req.command, None),
+            };
+            let _ = req.reply.send(answer);
         }
         if !links.iter().all(GcsLink::connected) {
             continue;
@@ -287,7 +329,7 @@ pub async fn serve(
             }
             if let Some(tx) = &cfg.status {
                 st.events = recent.iter().cloned().collect();
-                tx.send_replace(crate::api::Published::Live(Box::new(st)));
+                tx.send_replace(crate::api::Published::live(st));
             }
         }
         let done = tokio::time::Instant::now();

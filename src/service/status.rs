@@ -64,6 +64,8 @@ pub struct TickLatency {
     pub max_ms: f64,
     /// 99th percentile of the wake-up's lateness.
     pub late_p99_ms: f64,
+    /// Largest lateness of a wake-up (the thread not running when its tick was due).
+    pub late_max_ms: f64,
     /// Ticks in the window.
     pub ticks: usize,
 }
@@ -83,8 +85,15 @@ impl TickLatency {
             return Self::default();
         }
         let work = quantiles(window.iter().map(|w| w.0).collect(), &[0.5, 0.99, 1.0]);
-        let late = quantiles(window.iter().map(|w| w.1).collect(), &[0.99]);
-        Self { p50_ms: work[0], p99_ms: work[1], max_ms: work[2], late_p99_ms: late[0], ticks: window.len() }
+        let late = quantiles(window.iter().map(|w| w.1).collect(), &[0.99, 1.0]);
+        Self {
+            p50_ms: work[0],
+            p99_ms: work[1],
+            max_ms: work[2],
+            late_p99_ms: late[0],
+            late_max_ms: late[1],
+            ticks: window.len(),
+        }
     }
 }
 

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
 use super::{Active, FlightManager, Takeoff, TeamMode};
-use crate::mission::{Assessment, Mission, MissionError, Plan, Step, compile, formation_x0, validate};
+use crate::mission::{Assessment, Mission, MissionError, Plan, PlanRequest, Planned, Step, formation_x0};
 
 /// A mission's state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
@@ -117,14 +117,37 @@ pub enum CommandError {
 impl FlightManager {
     /// Runs a command at ground time `t`; the answer is a JSON document.
     pub fn command(&mut self, t: f64, c: TeamCommand) -> Result<Value, CommandError> {
+        let planned = self.planning(&c, t).map(|r| r.plan());
+        self.command_planned(t, c, planned)
+    }
+
+    /// What planning the command needs (validate, create and start plan a mission), taken
+    /// from the team now: [`PlanRequest::plan`] may then run elsewhere, its result handed to
+    /// [`FlightManager::command_planned`].
+    pub fn planning(&self, c: &TeamCommand, t: f64) -> Option<PlanRequest> {
+        match c {
+            TeamCommand::Validate(m) | TeamCommand::Create(m) => Some(self.plan_request(m, t)),
+            TeamCommand::Start(id) => {
+                let r = self.record(*id).filter(|r| r.state == MissionState::Validated && self.active.is_none())?;
+                Some(self.plan_request(&r.mission, t))
+            }
+            _ => None,
+        }
+    }
+
+    /// Runs a command at ground time `t` with its planning done (`planned`, from the request
+    /// [`FlightManager::planning`] gave; None: planned here if it needs it).
+    pub fn command_planned(&mut self, t: f64, c: TeamCommand, planned: Option<Planned>) -> Result<Value, CommandError> {
         let conflict = |m: String| Err(CommandError::Conflict(m));
+        let mut planned = planned;
+        let mut plan_of = |fm: &Self, m: &Mission| planned.take().unwrap_or_else(|| fm.plan_for(m, t));
         match c {
             TeamCommand::Validate(m) => {
-                let (_, a) = self.plan_for(&m, t).map_err(CommandError::Invalid)?;
+                let (_, a) = plan_of(self, &m).map_err(CommandError::Invalid)?;
                 Ok(json!({ "valid": true, "assessment": a }))
             }
             TeamCommand::Create(m) => {
-                let (plan, assessment) = self.plan_for(&m, t).map_err(CommandError::Invalid)?;
+                let (plan, assessment) = plan_of(self, &m).map_err(CommandError::Invalid)?;
                 let id = self.missions.last().map_or(1, |r| r.id + 1);
                 let r = MissionRecord {
                     id,
@@ -145,7 +168,7 @@ impl FlightManager {
             }
             TeamCommand::List => Ok(json!(self.missions)),
             TeamCommand::Get(id) => self.record(id).map(|r| json!(r)).ok_or(CommandError::NotFound(id)),
-            TeamCommand::Start(id) => self.start(t, id),
+            TeamCommand::Start(id) => self.start(t, id, planned),
             TeamCommand::Pause(id) => {
                 self.running(id)?;
                 if !self.pause_active(t, Some("paused by the operator")) {
@@ -244,7 +267,7 @@ impl FlightManager {
         }
     }
 
-    fn start(&mut self, t: f64, id: u32) -> Result<Value, CommandError> {
+    fn start(&mut self, t: f64, id: u32, planned: Option<Planned>) -> Result<Value, CommandError> {
         let Some(r) = self.record(id) else { return Err(CommandError::NotFound(id)) };
         if r.state != MissionState::Validated {
             return Err(CommandError::Conflict(format!(
@@ -256,7 +279,7 @@ impl FlightManager {
             return Err(CommandError::Conflict(format!("mission {} is running", a.id)));
         }
         let m = r.mission.clone();
-        let (plan, assessment) = match self.plan_for(&m, t) {
+        let (plan, assessment) = match planned.unwrap_or_else(|| self.plan_for(&m, t)) {
             Ok(p) => p,
             Err(e) => {
                 self.set_record(id, MissionState::Failed, Some(e.to_string()));
@@ -316,32 +339,43 @@ impl FlightManager {
 
     /// Compiles and validates `m` from where the team is at `t`.
     pub fn plan_for(&self, m: &Mission, t: f64) -> Result<(Plan, Assessment), MissionError> {
+        self.plan_request(m, t).plan()
+    }
+
+    /// What planning `m` at ground time `t` needs (see [`FlightManager::planning`]).
+    pub fn plan_request(&self, m: &Mission, t: f64) -> PlanRequest {
         let p = self.core.system();
         let start = match m.steps.first() {
-            Some(Step::Takeoff { height }) => {
-                let mut xy = [0.0, 0.0];
-                for (j, pos) in self.core.measured_positions().iter().enumerate() {
-                    let Some((_, x)) = pos else {
-                        return Err(MissionError::at(
-                            0,
-                            "takeoff",
-                            "vehicles",
-                            j,
-                            "no position heard from this vehicle yet",
-                        ));
-                    };
-                    xy[0] += x.x / p.n_q() as f64;
-                    xy[1] += x.y / p.n_q() as f64;
-                }
-                formation_x0(p, &self.shape, xy, self.limits.ground + height)
+            Some(Step::Takeoff { height }) => self.takeoff_start(*height),
+            _ if self.mode == TeamMode::Flying => {
+                Ok(self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0))
             }
-            _ if self.mode == TeamMode::Flying => self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0),
-            _ => self.core.filter().belief().x.x0,
+            _ => Ok(self.core.filter().belief().x.x0),
         };
-        let plan = compile(p, &self.shape, start, m)?;
-        let battery = self.battery.iter().flatten().copied().reduce(f64::min);
-        let a = validate(p, &plan, &self.limits, self.core.max_thrust(), battery)?;
-        Ok((plan, a))
+        PlanRequest {
+            p: p.clone(),
+            shape: self.shape.clone(),
+            start,
+            mission: m.clone(),
+            limits: self.limits.clone(),
+            max_thrust: self.core.max_thrust().to_vec(),
+            battery: self.battery.iter().flatten().copied().reduce(f64::min),
+        }
+    }
+
+    /// A take-off's start: the formation `height` above the ground, centred under the
+    /// vehicles as last heard.
+    fn takeoff_start(&self, height: f64) -> Result<nalgebra::Vector3<f64>, MissionError> {
+        let p = self.core.system();
+        let mut xy = [0.0, 0.0];
+        for (j, pos) in self.core.measured_positions().iter().enumerate() {
+            let Some((_, x)) = pos else {
+                return Err(MissionError::at(0, "takeoff", "vehicles", j, "no position heard from this vehicle yet"));
+            };
+            xy[0] += x.x / p.n_q() as f64;
+            xy[1] += x.y / p.n_q() as f64;
+        }
+        Ok(formation_x0(p, &self.shape, xy, self.limits.ground + height))
     }
 
     /// Pauses the running mission (hold on the LQR where its reference is); false when
