@@ -40,6 +40,10 @@ pub struct LoadArgs {
     /// experiment telling what any contention for this machine's cores does to the tick.
     #[arg(long)]
     cpu_hog: bool,
+    /// Run the service's control thread on SCHED_FIFO at this priority (`serve
+    /// --realtime-priority`; needs CAP_SYS_NICE or root); 0: the normal scheduler.
+    #[arg(long, default_value_t = 0)]
+    realtime_priority: u8,
 }
 
 /// One HTTP/1.1 request on a keep-alive connection: (status, body).
@@ -110,6 +114,7 @@ pub fn run(args: LoadArgs) -> Result<()> {
         .args(["serve", "--config"])
         .arg(&args.config)
         .args(["--api", "127.0.0.1:0", "--token", TOKEN])
+        .args(["--realtime-priority", &args.realtime_priority.to_string()])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
         .spawn()?;
@@ -264,8 +269,12 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         (quantile(&mut x, 0.5), worst)
     };
     println!(
-        "skyhose bench load: {} during a mission; {} s idle, then {} s of {}",
+        "skyhose bench load: {} during a mission (control thread: {}); {} s idle, then {} s of {}",
         args.config.display(),
+        match args.realtime_priority {
+            0 => "normal scheduling".to_string(),
+            p => format!("SCHED_FIFO {p}"),
+        },
         args.idle,
         args.seconds,
         if args.cpu_hog { "a busy loop on one core (no API traffic)" } else { "API load" }

@@ -48,6 +48,10 @@ pub struct ServeArgs {
     /// Control rate [Hz] [default: 100].
     #[arg(long)]
     rate: Option<f64>,
+    /// The control thread on SCHED_FIFO at this priority (1..=99; needs CAP_SYS_NICE or
+    /// root); 0: the normal scheduler [default: the file's `[control] realtime_priority`, 0].
+    #[arg(long)]
+    realtime_priority: Option<u8>,
     /// Write a .tlog of all MAVLink traffic here (8-byte big-endian µs + raw frame, both ways).
     #[arg(long)]
     tlog: Option<PathBuf>,
@@ -103,6 +107,7 @@ impl ServeArgs {
         }
         c.api = self.api.or(c.api);
         c.rate = self.rate.unwrap_or(c.rate);
+        c.realtime_priority = self.realtime_priority.unwrap_or(c.realtime_priority);
         if self.tlog.is_some() {
             c.tlog = self.tlog;
         }
@@ -168,7 +173,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     };
     let running = serde_json::json!({
         "scenario": c.scenario, "emulate": emulate, "start": format!("{:?}", c.start).to_lowercase(), "engage": c.engage,
-        "rate": rate, "profile": format!("{profile:?}").to_lowercase(), "api": api,
+        "rate": rate, "realtime_priority": c.realtime_priority, "profile": format!("{profile:?}").to_lowercase(), "api": api,
         "vehicles": vehicles.iter().map(|v| serde_json::json!({"listen": v.listen, "sysid": v.sysid})).collect::<Vec<_>>(),
         "tlog": c.tlog, "journal": c.journal, "safety": c.limits,
         "system": {"links": sc.system.n(), "quadrotors": n_q},
@@ -186,6 +191,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         commands: api.map(|_| command_rx),
         signing_key: c.signing_key,
         background: None,
+        realtime_priority: c.realtime_priority,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {

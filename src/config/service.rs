@@ -11,6 +11,7 @@
 //! profile = "px4"
 //! [control]
 //! rate = 100.0
+//! # realtime_priority = 50     # SCHED_FIFO for the control thread (needs CAP_SYS_NICE)
 //! [api]
 //! listen = "127.0.0.1:8080"
 //! [logs]
@@ -93,11 +94,12 @@ impl Default for FleetSection {
 struct ControlSection {
     rate: f64,
     engage: bool,
+    realtime_priority: u8,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { rate: 100.0, engage: false }
+        Self { rate: 100.0, engage: false, realtime_priority: 0 }
     }
 }
 
@@ -126,6 +128,10 @@ pub struct ServiceConfig {
     pub profile: Profile,
     /// Control rate \[Hz\].
     pub rate: f64,
+    /// The control thread's real-time priority (`[control] realtime_priority`): 0, the
+    /// normal time-sharing scheduler; 1..=99, SCHED_FIFO at that priority (needs
+    /// CAP_SYS_NICE or root; without it the service warns and runs on at normal priority).
+    pub realtime_priority: u8,
     /// Where the API listens (None: no API).
     pub api: Option<SocketAddr>,
     /// Stop after this many seconds (None: until Ctrl-C).
@@ -163,6 +169,7 @@ impl ServiceConfig {
             sysid_base: f.sysid_base,
             profile: f.profile,
             rate: ControlSection::default().rate,
+            realtime_priority: 0,
             api: None,
             duration: None,
             tlog: None,
@@ -203,6 +210,7 @@ impl ServiceConfig {
             sysid_base: f.fleet.sysid_base,
             profile: f.fleet.profile,
             rate: f.control.rate,
+            realtime_priority: f.control.realtime_priority,
             api: f.api.as_ref().map(|a| a.listen),
             token: f.api.and_then(|a| a.token),
             start: f.fleet.start,
@@ -225,6 +233,13 @@ impl ServiceConfig {
         };
         if !(self.rate.is_finite() && (1.0..=1000.0).contains(&self.rate)) {
             return Err(invalid("control.rate", self.rate.to_string(), "must be within 1..=1000 Hz"));
+        }
+        if self.realtime_priority > 99 {
+            return Err(invalid(
+                "control.realtime_priority",
+                self.realtime_priority.to_string(),
+                "must be 0 (normal scheduling) or a SCHED_FIFO priority within 1..=99",
+            ));
         }
         if let Some(d) = self.duration {
             if !(d.is_finite() && d > 0.0) {
@@ -265,6 +280,12 @@ mod tests {
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);
         assert!(e.unwrap_err().to_string().contains("emulat"));
+        assert_eq!(c.realtime_priority, 0, "normal scheduling unless asked");
+        let rt = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 40\n", &dir);
+        assert_eq!(rt.unwrap().realtime_priority, 40);
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 120\n", &dir);
+        let e = e.unwrap_err().to_string();
+        assert!(e.contains("control.realtime_priority = 120") && e.contains("1..=99"), "{e}");
     }
 
     #[test]

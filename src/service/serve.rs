@@ -66,6 +66,9 @@ pub struct ServeConfig {
     /// thread of its own and its logs, API and emulator on this runtime, so that nothing but
     /// the loop's own work and wake-ups happens on the control thread.
     pub background: Option<tokio::runtime::Handle>,
+    /// The control thread's SCHED_FIFO priority with [`serve_on_control_thread`] (0: the
+    /// normal scheduler).
+    pub realtime_priority: u8,
 }
 
 /// What a serve run did.
@@ -151,6 +154,26 @@ pub enum ServeError {
     },
 }
 
+/// Puts the calling thread on SCHED_FIFO at `priority` (1..=99), or says why it could not.
+fn realtime(priority: u8) {
+    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
+    let set = ThreadPriorityValue::try_from(priority).map_err(|e| e.to_string()).and_then(|v| {
+        thread_priority::set_thread_priority_and_policy(
+            thread_priority::thread_native_id(),
+            ThreadPriority::Crossplatform(v),
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}"))
+    });
+    match set {
+        Ok(()) => tracing::info!(priority, "control thread on SCHED_FIFO"),
+        Err(e) => tracing::warn!(
+            priority,
+            "control.realtime_priority: SCHED_FIFO refused ({e}; needs CAP_SYS_NICE or root): normal priority"
+        ),
+    }
+}
+
 /// [`serve`] on a thread of its own ("control", with a single-threaded runtime of its own:
 /// its own timer and socket driver), the log writer on the caller's runtime. The API, the
 /// emulator and the log writer then never delay a tick's wake-up or lengthen its work by
@@ -163,7 +186,11 @@ pub async fn serve_on_control_thread(
     cfg.background.get_or_insert_with(tokio::runtime::Handle::current);
     let sc = sc.clone();
     let (tx, rx) = tokio::sync::oneshot::channel();
+    let priority = cfg.realtime_priority;
     std::thread::Builder::new().name("control".into()).spawn(move || {
+        if priority > 0 {
+            realtime(priority);
+        }
         let result = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
