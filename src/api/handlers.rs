@@ -157,13 +157,23 @@ pub async fn config(State(s): State<ApiState>) -> Json<Value> {
 /// Every stored mission.
 #[utoipa::path(get, path = "/api/v1/missions", responses((status = 200, body = Vec<crate::service::flight::MissionRecord>)))]
 pub async fn list_missions(State(s): State<ApiState>) -> Answer {
-    send(&s, TeamCommand::List).await
+    match Published::latest(&s.status).missions() {
+        Some(m) => Ok(Json(serde_json::to_value(m).unwrap_or(Value::Null))),
+        None => send(&s, TeamCommand::List).await,
+    }
 }
 
 /// One stored mission.
 #[utoipa::path(get, path = "/api/v1/missions/{id}", params(("id" = u32, Path, description = "mission id")), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, description = "the id is not a positive integer", body = ApiError), (status = 404, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn get_mission(State(s): State<ApiState>, Path(id): Path<String>) -> Answer {
-    send(&s, TeamCommand::Get(id_of(&id)?)).await
+    let id = id_of(&id)?;
+    match Published::latest(&s.status).missions() {
+        Some(m) => match m.iter().find(|r| r.id == id) {
+            Some(r) => Ok(Json(serde_json::to_value(r).unwrap_or(Value::Null))),
+            None => Err(command_error(CommandError::NotFound(id))),
+        },
+        None => send(&s, TeamCommand::Get(id)).await,
+    }
 }
 
 /// Validates a mission from where the team is, without storing it.

@@ -13,6 +13,7 @@ use axum::body::Bytes;
 use serde_json::Value;
 use tokio::sync::watch;
 
+use crate::service::flight::MissionRecord;
 use crate::service::status::Status;
 
 /// One published version of the status: the control task's, live, or a recorded one replayed.
@@ -23,6 +24,9 @@ pub struct Published(Arc<Document>);
 struct Document {
     source: Source,
     text: OnceLock<Bytes>,
+    /// The mission store as of this version (live only; shared between versions until it
+    /// changes).
+    missions: Option<Arc<Vec<MissionRecord>>>,
 }
 
 #[derive(Debug)]
@@ -38,18 +42,29 @@ impl Default for Published {
 }
 
 impl Published {
-    fn of(source: Source) -> Self {
-        Self(Arc::new(Document { source, text: OnceLock::new() }))
+    fn of(source: Source, missions: Option<Arc<Vec<MissionRecord>>>) -> Self {
+        Self(Arc::new(Document { source, text: OnceLock::new(), missions }))
     }
 
     /// From the running service.
     pub fn live(status: Status) -> Self {
-        Self::of(Source::Live(Box::new(status)))
+        Self::of(Source::Live(Box::new(status)), None)
+    }
+
+    /// From the running service, with its mission store: `GET /missions` and
+    /// `/missions/{id}` are then read here, not asked of the control task.
+    pub fn live_with(status: Status, missions: Arc<Vec<MissionRecord>>) -> Self {
+        Self::of(Source::Live(Box::new(status)), Some(missions))
     }
 
     /// From a journal (`skyhose replay`), as recorded.
     pub fn replayed(doc: Value) -> Self {
-        Self::of(Source::Replayed(doc))
+        Self::of(Source::Replayed(doc), None)
+    }
+
+    /// The mission store published with this version (None: ask the control task).
+    pub fn missions(&self) -> Option<&[MissionRecord]> {
+        self.0.missions.as_deref().map(Vec::as_slice)
     }
 
     /// The version now in `rx`, the channel's lock held only for a pointer copy.

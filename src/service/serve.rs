@@ -250,6 +250,13 @@ pub async fn serve(
     let mut commands = cfg.commands.take();
     type PlanJob = tokio::task::JoinHandle<crate::mission::Planned>;
     let mut pending: std::collections::VecDeque<(ApiRequest, Option<PlanJob>)> = std::collections::VecDeque::new();
+    // Answers wait for this tick's status to be published, so that a client reading after
+    // an answer reads what the command did (a created mission listed, an estop shown).
+    type Reply = tokio::sync::oneshot::Sender<Result<serde_json::Value, CommandError>>;
+    let mut answered: Vec<(Reply, Result<serde_json::Value, CommandError>)> = Vec::new();
+    // The mission store as last published, and the version it was taken at.
+    let mut missions: (u64, std::sync::Arc<Vec<crate::service::flight::MissionRecord>>) =
+        (u64::MAX, Default::default());
     let status_every = ((cfg.rate / super::journal::STATUS_RATE).round() as usize).max(1);
     // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
     let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
@@ -300,9 +307,12 @@ pub async fn serve(
                 },
                 None => fm.command_planned(t, req.command, None),
             };
-            let _ = req.reply.send(answer);
+            answered.push((req.reply, answer));
         }
         if !links.iter().all(GcsLink::connected) {
+            for (reply, answer) in answered.drain(..) {
+                let _ = reply.send(answer);
+            }
             continue;
         }
         report.ticks += 1;
@@ -356,8 +366,17 @@ pub async fn serve(
             }
             if let Some(tx) = &cfg.status {
                 st.events = recent.iter().cloned().collect();
-                tx.send_replace(crate::api::Published::live(st));
+                // The store is copied when it moved, and then only after a command or at
+                // the journal's status rate (a running mission's progress moves every tick).
+                let moved = missions.0 != fm.missions_version();
+                if moved && (!answered.is_empty() || report.ticks % status_every == 0 || missions.0 == u64::MAX) {
+                    missions = (fm.missions_version(), std::sync::Arc::new(fm.missions().to_vec()));
+                }
+                tx.send_replace(crate::api::Published::live_with(st, missions.1.clone()));
             }
+        }
+        for (reply, answer) in answered.drain(..) {
+            let _ = reply.send(answer);
         }
         let done = tokio::time::Instant::now();
         let work = done.saturating_duration_since(scheduled);

@@ -163,6 +163,7 @@ impl FlightManager {
                     duration: plan.duration,
                 };
                 self.missions.push(r);
+                self.missions_version += 1;
                 self.event(t, None, "mission", format!("mission {id} created"));
                 Ok(json!(self.record(id)))
             }
@@ -423,6 +424,7 @@ impl FlightManager {
     }
 
     pub(super) fn record_mut(&mut self, id: u32) -> Option<&mut MissionRecord> {
+        self.missions_version += 1;
         self.missions.iter_mut().find(|r| r.id == id)
     }
 
@@ -441,5 +443,11 @@ impl FlightManager {
     /// Every stored mission.
     pub fn missions(&self) -> &[MissionRecord] {
         &self.missions
+    }
+
+    /// A count that changes whenever a stored mission may have (created, started, progressed,
+    /// ended): the service republishes the store only when it moved.
+    pub fn missions_version(&self) -> u64 {
+        self.missions_version
     }
 }

@@ -97,6 +97,8 @@ pub struct FlightManager {
     takeoff: Option<Takeoff>,
     active: Option<Active>,
     missions: Vec<MissionRecord>,
+    /// Bumped at every change to `missions` (see `missions_version`).
+    missions_version: u64,
     events: Vec<Entry>,
     /// Per vehicle: home altitude AMSL (GLOBAL_POSITION_INT alt − relative_alt) \[m\].
     home_amsl: Vec<Option<f64>>,
@@ -160,6 +162,7 @@ impl FlightManager {
             takeoff: None,
             active: None,
             missions: Vec::new(),
+            missions_version: 0,
             events: Vec::new(),
             home_amsl: vec![None; n],
             battery: vec![None; n],
