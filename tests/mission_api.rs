@@ -127,6 +127,18 @@ fn the_api_guards_its_commands_describes_itself_streams_and_flies_a_curl_mission
     assert!(sh.status.success() && out.contains("completed"), "{out}");
     let (_, body) = request(&addr, "GET", "/api/v1/missions", None, "");
     assert_eq!(json(&body)[0]["state"], "completed");
+    // Reads are served from the published status: what a command did is readable as soon
+    // as its answer is in (a mission created, then at once read back and listed).
+    let short = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/short-mission.json")).unwrap();
+    let (code, body) = request(&addr, "POST", "/api/v1/missions", Some(TOKEN), &short);
+    assert_eq!(code, 200, "{body}");
+    let id = json(&body)["id"].as_u64().unwrap();
+    let (code, body) = request(&addr, "GET", &format!("/api/v1/missions/{id}"), None, "");
+    assert_eq!((code, json(&body)["state"].as_str()), (200, Some("validated")), "{body}");
+    let (_, body) = request(&addr, "GET", "/api/v1/missions", None, "");
+    assert_eq!(json(&body).as_array().map(Vec::len), Some(id as usize), "{body}");
+    let (code, body) = request(&addr, "GET", &format!("/api/v1/missions/{}", id + 1), None, "");
+    assert_eq!((code, json(&body)["code"].as_str()), (404, Some("not_found")), "{body}");
     let _ = child.kill();
     let _ = child.wait();
     assert!(first(&events(&journal), "mission", "mission 1 Completed").is_some());
