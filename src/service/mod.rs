@@ -6,6 +6,7 @@ pub mod core;
 pub mod flight;
 pub mod journal;
 pub mod logger;
+mod requests;
 pub mod serve;
 pub mod session;
 pub mod status;

@@ -248,15 +248,7 @@ pub async fn serve(
     let period = Duration::from_secs_f64(1.0 / cfg.rate);
     let mut last_deadline: Option<tokio::time::Instant> = None;
     let mut commands = cfg.commands.take();
-    type PlanJob = tokio::task::JoinHandle<crate::mission::Planned>;
-    let mut pending: std::collections::VecDeque<(ApiRequest, Option<PlanJob>)> = std::collections::VecDeque::new();
-    // Answers wait for this tick's status to be published, so that a client reading after
-    // an answer reads what the command did (a created mission listed, an estop shown).
-    type Reply = tokio::sync::oneshot::Sender<Result<serde_json::Value, CommandError>>;
-    let mut answered: Vec<(Reply, Result<serde_json::Value, CommandError>)> = Vec::new();
-    // The mission store as last published, and the version it was taken at.
-    let mut missions: (u64, std::sync::Arc<Vec<crate::service::flight::MissionRecord>>) =
-        (u64::MAX, Default::default());
+    let mut requests = super::requests::Requests::default();
     let status_every = ((cfg.rate / super::journal::STATUS_RATE).round() as usize).max(1);
     // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
     let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
@@ -291,28 +283,11 @@ pub async fn serve(
             }
         }
         if let Some(rx) = &mut commands {
-            while let Ok(req) = rx.try_recv() {
-                // Planning (validate, create, start) runs on the blocking pool from the team as
-                // it is now; answers go in the order asked.
-                let job = fm.planning(&req.command, t).map(|r| tokio::task::spawn_blocking(move || r.plan()));
-                pending.push_back((req, job));
-            }
+            requests.take(rx, &fm, t);
         }
-        while pending.front().is_some_and(|(_, job)| job.as_ref().is_none_or(|j| j.is_finished())) {
-            let Some((req, job)) = pending.pop_front() else { break };
-            let answer = match job {
-                Some(j) => match j.await {
-                    Ok(planned) => fm.command_planned(t, req.command, Some(planned)),
-                    Err(e) => Err(CommandError::Conflict(format!("planning failed: {e}"))),
-                },
-                None => fm.command_planned(t, req.command, None),
-            };
-            answered.push((req.reply, answer));
-        }
+        requests.apply(&mut fm, t).await;
         if !links.iter().all(GcsLink::connected) {
-            for (reply, answer) in answered.drain(..) {
-                let _ = reply.send(answer);
-            }
+            requests.reply();
             continue;
         }
         report.ticks += 1;
@@ -366,18 +341,11 @@ pub async fn serve(
             }
             if let Some(tx) = &cfg.status {
                 st.events = recent.iter().cloned().collect();
-                // The store is copied when it moved, and then only after a command or at
-                // the journal's status rate (a running mission's progress moves every tick).
-                let moved = missions.0 != fm.missions_version();
-                if moved && (!answered.is_empty() || report.ticks % status_every == 0 || missions.0 == u64::MAX) {
-                    missions = (fm.missions_version(), std::sync::Arc::new(fm.missions().to_vec()));
-                }
-                tx.send_replace(crate::api::Published::live_with(st, missions.1.clone()));
+                let missions = requests.missions(&fm, report.ticks % status_every == 0);
+                tx.send_replace(crate::api::Published::live_with(st, missions));
             }
         }
-        for (reply, answer) in answered.drain(..) {
-            let _ = reply.send(answer);
-        }
+        requests.reply();
         let done = tokio::time::Instant::now();
         let work = done.saturating_duration_since(scheduled);
         if latency.len() == TICK_WINDOW {
