@@ -91,9 +91,40 @@ fn stolen_ms() -> f64 {
     ticks.map_or(f64::NAN, |t| t * 10.0) // USER_HZ = 100
 }
 
+/// Per-second samples (steal so far, misses so far) → (seconds in which a miss happened, of
+/// those the ones with stolen time within a second either side, the fraction of all seconds
+/// with stolen time within a second either side: what chance alone would give).
+fn misses_and_steal(v: &[(f64, u64)]) -> (usize, usize, f64) {
+    if v.len() < 3 {
+        return (0, 0, f64::NAN);
+    }
+    let stole: Vec<bool> = v.windows(2).map(|w| w[1].0 > w[0].0).collect();
+    let missed: Vec<bool> = v.windows(2).map(|w| w[1].1 > w[0].1).collect();
+    let near = |i: usize| stole[i.saturating_sub(1)..(i + 2).min(stole.len())].iter().any(|&s| s);
+    let with_miss = missed.iter().filter(|&&m| m).count();
+    let aligned = (0..missed.len()).filter(|&i| missed[i] && near(i)).count();
+    let chance = (0..stole.len()).filter(|&i| near(i)).count() as f64 / stole.len() as f64;
+    (with_miss, aligned, chance)
+}
+
 fn rss_kib(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn misses_are_matched_to_steal_a_second_either_side() {
+        // Steal grows in seconds 2 and 7; misses in seconds 3 (next to steal) and 5 (not).
+        let steal = [0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 10.0, 20.0, 20.0, 20.0];
+        let miss = [0, 0, 0, 1, 1, 2, 2, 2, 2, 2];
+        let v: Vec<(f64, u64)> = steal.iter().copied().zip(miss).collect();
+        let (with_miss, aligned, chance) = super::misses_and_steal(&v);
+        assert_eq!((with_miss, aligned), (2, 1));
+        // Seconds (transitions) 0..9 with steal within ±1: 0,1,2 and 5,6,7 → 6 of 9.
+        assert!((chance - 6.0 / 9.0).abs() < 1e-12, "{chance}");
+    }
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -165,6 +196,23 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     let rss0 = rss_kib(pid);
     let idle_first = status(addr).await?;
     let steal_start = stolen_ms();
+    // Every second to the end: (the hypervisor's steal so far, the misses so far), to see
+    // whether the misses come with stolen time.
+    let end = Instant::now() + Duration::from_secs_f64(args.idle + args.seconds);
+    let seconds = {
+        let addr = addr.to_string();
+        tokio::spawn(async move {
+            let mut v = Vec::new();
+            let mut tick = tokio::time::interval(Duration::from_secs(1));
+            while Instant::now() < end {
+                tick.tick().await;
+                if let Ok(s) = status(&addr).await {
+                    v.push((stolen_ms(), s["deadline_misses"].as_u64().unwrap_or(0)));
+                }
+            }
+            v
+        })
+    };
     // The tick figures are the status's, over its last TICK_WINDOW ticks (10 s at 100 Hz):
     // one sample per window, idle then loaded.
     let window = Duration::from_secs(10);
@@ -311,6 +359,12 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         "| CPU time stolen by the hypervisor [ms] | {:.0} | {:.0} |",
         steal_idle - steal_start,
         steal_loaded - steal_idle
+    );
+    let per_second = seconds.await.unwrap_or_default();
+    let (with_miss, aligned, chance) = misses_and_steal(&per_second);
+    println!(
+        "| seconds with a miss, of which with steal within ±1 s (chance) | {with_miss}, {aligned} ({:.0} % of all seconds have steal within ±1 s) | |",
+        chance * 100.0
     );
     println!(
         "| p99 under load / idle (median windows) | | {:.2} |",
