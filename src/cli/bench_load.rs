@@ -112,21 +112,6 @@ fn rss_kib(pid: u32) -> Option<u64> {
     s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn misses_are_matched_to_steal_a_second_either_side() {
-        // Steal grows in seconds 2 and 7; misses in seconds 3 (next to steal) and 5 (not).
-        let steal = [0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 10.0, 20.0, 20.0, 20.0];
-        let miss = [0, 0, 0, 1, 1, 2, 2, 2, 2, 2];
-        let v: Vec<(f64, u64)> = steal.iter().copied().zip(miss).collect();
-        let (with_miss, aligned, chance) = super::misses_and_steal(&v);
-        assert_eq!((with_miss, aligned), (2, 1));
-        // Seconds (transitions) 0..9 with steal within ±1: 0,1,2 and 5,6,7 → 6 of 9.
-        assert!((chance - 6.0 / 9.0).abs() < 1e-12, "{chance}");
-    }
-}
-
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -395,4 +380,19 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     let samples: Vec<String> = rss.iter().step_by(every).map(|k| format!("{:.1}", *k as f64 / 1024.0)).collect();
     println!("RSS [MiB] every {} s of the load: {}", 5 * every, samples.join(", "));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn misses_are_matched_to_steal_a_second_either_side() {
+        // Steal grows in seconds 2 and 7; misses in seconds 3 (next to steal) and 5 (not).
+        let steal = [0.0, 0.0, 10.0, 10.0, 10.0, 10.0, 10.0, 20.0, 20.0, 20.0];
+        let miss = [0, 0, 0, 1, 1, 2, 2, 2, 2, 2];
+        let v: Vec<(f64, u64)> = steal.iter().copied().zip(miss).collect();
+        let (with_miss, aligned, chance) = super::misses_and_steal(&v);
+        assert_eq!((with_miss, aligned), (2, 1));
+        // Seconds (transitions) 0..9 with steal within ±1: 0,1,2 and 5,6,7 → 6 of 9.
+        assert!((chance - 6.0 / 9.0).abs() < 1e-12, "{chance}");
+    }
 }
