@@ -86,14 +86,6 @@ impl Published {
             .clone()
     }
 
-    /// The document as a JSON value.
-    pub fn json(&self) -> Value {
-        match &self.0.source {
-            Source::Live(s) => serde_json::to_value(s.as_ref()).unwrap_or(Value::Null),
-            Source::Replayed(v) => v.clone(),
-        }
-    }
-
     /// One top-level member of the document (`vehicles`, `estimate`, `desired`,
     /// `tracking`), serialised on its own; None when absent or null.
     pub fn part(&self, key: &str) -> Option<Value> {
@@ -118,9 +110,10 @@ mod tests {
     #[test]
     fn the_text_the_parts_and_the_value_agree() {
         let st = Status { t: 1.25, desired: Some(vec![[1.0, 2.0, 3.0]]), ..Default::default() };
+        let value = serde_json::to_value(&st).unwrap();
         let p = Published::live(st);
         let whole: Value = serde_json::from_slice(&p.text()).unwrap();
-        assert_eq!(whole, p.json());
+        assert_eq!(whole, value);
         assert_eq!(p.part("desired"), Some(whole["desired"].clone()));
         assert_eq!(p.part("vehicles"), Some(whole["vehicles"].clone()));
         assert_eq!(p.part("tracking"), None, "null is absent");
