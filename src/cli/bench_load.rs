@@ -187,15 +187,19 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     let seconds = {
         let addr = addr.to_string();
         tokio::spawn(async move {
-            let mut v = Vec::new();
+            let (mut v, mut listed) = (Vec::new(), std::collections::BTreeMap::new());
             let mut tick = tokio::time::interval(Duration::from_secs(1));
             while Instant::now() < end {
                 tick.tick().await;
                 if let Ok(s) = status(&addr).await {
                     v.push((stolen_ms(), s["deadline_misses"].as_u64().unwrap_or(0)));
+                    // The latest misses, each kept once (by its due time).
+                    for m in s["deadline_miss_causes"]["recent"].as_array().into_iter().flatten() {
+                        listed.insert((m["t"].as_f64().unwrap_or(0.0) * 1e6) as u64, m.clone());
+                    }
                 }
             }
-            v
+            (v, listed)
         })
     };
     // The tick figures are the status's, over its last TICK_WINDOW ticks (10 s at 100 Hz):
@@ -345,7 +349,17 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
         steal_idle - steal_start,
         steal_loaded - steal_idle
     );
-    let per_second = seconds.await.unwrap_or_default();
+    let by_cause = |a: &serde_json::Value, b: &serde_json::Value| {
+        let n = |v: &serde_json::Value, k: &str| v["deadline_miss_causes"][k].as_u64().unwrap_or(0);
+        let d = |k: &str| n(b, k).saturating_sub(n(a, k));
+        format!("{} / {} / {}", d("own_work"), d("cpu_contention"), d("not_scheduled"))
+    };
+    println!(
+        "| of which own work / CPU contention / not scheduled | {} | {} |",
+        by_cause(&idle_first, &idle_last),
+        by_cause(&idle_last, &loaded_last)
+    );
+    let (per_second, listed) = seconds.await.unwrap_or_default();
     let (with_miss, aligned, chance) = misses_and_steal(&per_second);
     println!(
         "| seconds with a miss, of which with steal within ±1 s (chance) | {with_miss}, {aligned} ({:.0} % of all seconds have steal within ±1 s) | |",
@@ -379,6 +393,25 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     let every = (rss.len() / 12).max(1);
     let samples: Vec<String> = rss.iter().step_by(every).map(|k| format!("{:.1}", *k as f64 / 1024.0)).collect();
     println!("RSS [MiB] every {} s of the load: {}", 5 * every, samples.join(", "));
+    if !listed.is_empty() {
+        println!();
+        println!(
+            "Misses (ground time due; late = previous tick + waiting for a CPU + asleep past due + own work) [ms]:"
+        );
+        for m in listed.values() {
+            let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "- t {:.3} s: {:.1} = {:.1} + {:.1} + {:.1} + {:.1}: {}",
+                f("t"),
+                f("late_ms"),
+                f("previous_ms"),
+                f("queued_ms"),
+                f("not_scheduled_ms"),
+                f("own_work_ms"),
+                m["cause"].as_str().unwrap_or("?")
+            );
+        }
+    }
     Ok(())
 }
 

@@ -3,6 +3,7 @@
 //! core it drives takes time as an argument.
 
 pub mod core;
+pub mod deadline;
 pub mod flight;
 pub mod journal;
 pub mod logger;

@@ -7,6 +7,7 @@
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
+use super::deadline::{DeadlineMiss, MissCause, TickTimes};
 use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
@@ -105,6 +106,8 @@ pub struct ServeReport {
     pub held: Vec<bool>,
     /// Ticks that finished after their period, or were skipped.
     pub deadline_misses: usize,
+    /// The misses by cause (own work, CPU contention, not scheduled), and the latest.
+    pub miss_causes: super::deadline::DeadlineMisses,
     /// The longest tick, from its scheduled start to its end.
     pub longest_tick: Duration,
 }
@@ -253,16 +256,25 @@ pub async fn serve(
     // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
     let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
     let mut latency_figures = TickLatency::default();
+    // The last tick's timing and the thread's wait for a CPU, to say where a missed
+    // deadline's time went.
+    let mut thread_clock = super::deadline::ThreadClock::open();
+    let q0 = thread_clock.queued();
+    let mut last_tick = TickTimes { due: 0.0, woke: 0.0, done: 0.0, queued_at_wake: q0, queued_at_done: q0 };
+    let mut last_cause = MissCause::Unknown;
+    let ground = |i: tokio::time::Instant| i.saturating_duration_since(start).as_secs_f64();
     loop {
         let scheduled = tokio::select! {
             _ = &mut shutdown => break,
             at = interval.tick() => at,
         };
         let woke = tokio::time::Instant::now();
+        let queued_at_wake = thread_clock.queued();
         // The previous tick's work must have ended before this one was due.
         if let Some(deadline) = last_deadline.take() {
             if scheduled > deadline + period / 2 {
                 report.deadline_misses += 1; // a whole tick was skipped
+                report.miss_causes.record_skipped();
             }
         }
         let t = start.elapsed().as_secs_f64();
@@ -288,6 +300,9 @@ pub async fn serve(
         requests.apply(&mut fm, t).await;
         if !links.iter().all(GcsLink::connected) {
             requests.reply();
+            let done = ground(tokio::time::Instant::now());
+            let (due, woke) = (ground(scheduled), ground(woke));
+            last_tick = TickTimes { due, woke, done, queued_at_wake, queued_at_done: thread_clock.queued() };
             continue;
         }
         report.ticks += 1;
@@ -332,6 +347,7 @@ pub async fn serve(
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
             st.deadline_misses = report.deadline_misses;
+            st.deadline_miss_causes = report.miss_causes.clone();
             if report.ticks % 10 == 0 || latency_figures.ticks == 0 {
                 latency_figures = TickLatency::of(latency.make_contiguous());
             }
@@ -347,6 +363,15 @@ pub async fn serve(
         }
         requests.reply();
         let done = tokio::time::Instant::now();
+        let this_tick = TickTimes {
+            due: ground(scheduled),
+            woke: ground(woke),
+            done: ground(done),
+            queued_at_wake,
+            queued_at_done: thread_clock.queued(),
+        };
+        let timing = DeadlineMiss::of(&last_tick, last_cause, &this_tick);
+        (last_tick, last_cause) = (this_tick, timing.cause);
         let work = done.saturating_duration_since(scheduled);
         if latency.len() == TICK_WINDOW {
             latency.pop_front();
@@ -358,7 +383,17 @@ pub async fn serve(
         report.longest_tick = report.longest_tick.max(work);
         if work > period {
             report.deadline_misses += 1;
-            tracing::debug!(t, ms = work.as_secs_f64() * 1e3, "control tick overran its period");
+            tracing::info!(
+                t,
+                late_ms = timing.late_ms,
+                previous_ms = timing.previous_ms,
+                queued_ms = timing.queued_ms,
+                not_scheduled_ms = timing.not_scheduled_ms,
+                own_work_ms = timing.own_work_ms,
+                cause = ?timing.cause,
+                "control tick missed its deadline"
+            );
+            report.miss_causes.record(timing);
         }
         last_deadline = Some(scheduled + period);
     }

@@ -167,6 +167,8 @@ pub struct Status {
     pub withheld: usize,
     /// Control ticks that overran their period or were skipped.
     pub deadline_misses: usize,
+    /// The misses by cause, and the latest ones.
+    pub deadline_miss_causes: super::deadline::DeadlineMisses,
     /// How long the recent control ticks took, from their due time to their setpoints sent.
     pub tick_latency: TickLatency,
     /// Per vehicle.
@@ -199,6 +201,7 @@ impl Default for Status {
             ticks: 0,
             withheld: 0,
             deadline_misses: 0,
+            deadline_miss_causes: Default::default(),
             tick_latency: TickLatency::default(),
             vehicles: Vec::new(),
             estimate: None,
@@ -288,6 +291,7 @@ impl Status {
             ticks,
             withheld: fm.withheld(),
             deadline_misses: 0,
+            deadline_miss_causes: Default::default(),
             tick_latency: TickLatency::default(),
             vehicles,
             estimate: Some(estimate),

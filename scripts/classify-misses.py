@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""Why was the control thread late? Reads `perf script` text of a kernel trace taken with
+
+    perf record -k CLOCK_MONOTONIC -a -o trace.data \
+        -e sched:sched_switch,sched:sched_waking,timer:hrtimer_start,timer:hrtimer_expire_entry \
+        -- sleep 120
+    perf script -i trace.data > trace.txt
+    scripts/classify-misses.py trace.txt [--comm control] [--period-ms 10]
+
+and, for every tick whose setpoints went out more than a period after the tick was due (a
+deadline miss, as `serve` counts them), says where the time went:
+
+- own work: the thread was on a CPU for more than a period between the tick falling due and
+  the thread going back to sleep;
+- run queue: the thread was woken on time but another task held its CPU;
+- late timer: the kernel's timer for the tick fired late (the guest asked to be woken at
+  `expires` and its CPU ran the timer only at `now`);
+- no events: the thread was woken, its CPU ran nothing (no event on that CPU at all) until
+  it ran the thread.
+
+A tick falls due when the hrtimer the thread armed before sleeping expires; the thread's
+"off-CPU" spans are read from sched_switch. Timestamps are CLOCK_MONOTONIC, as are the
+hrtimers' `expires`, so the two compare directly.
+"""
+
+import argparse
+import re
+import sys
+from collections import defaultdict
+
+LINE = re.compile(r"^\s*(?P<comm>.+?)\s+(?P<tid>\d+)\s+\[(?P<cpu>\d+)\]\s+(?P<ts>\d+\.\d+):\s+(?P<event>[\w:]+):\s*(?P<rest>.*)$")
+KV = re.compile(r"(\w+)=(\S+)")
+
+
+def parse(path):
+    with open(path, errors="replace") as f:
+        for line in f:
+            m = LINE.match(line)
+            if not m:
+                continue
+            rest = m["rest"]
+            kv = dict(KV.findall(rest))
+            yield m["comm"].strip(), int(m["tid"]), int(m["cpu"]), float(m["ts"]), m["event"], kv, rest
+
+
+def ns(v):
+    return int(v.rstrip(",")) / 1e9
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("trace")
+    ap.add_argument("--comm", default="control")
+    ap.add_argument("--period-ms", type=float, default=10.0)
+    ap.add_argument("--threshold-ms", type=float, default=2.0, help="report runs later than this after due")
+    ap.add_argument("--list", action="store_true", help="print every late run")
+    a = ap.parse_args()
+    period = a.period_ms / 1e3
+
+    events = list(parse(a.trace))
+    if not events:
+        sys.exit("no events parsed")
+    tids = defaultdict(int)
+    for comm, tid, *_ in events:
+        if comm == a.comm:
+            tids[tid] += 1
+    if not tids:
+        sys.exit(f"no thread named {a.comm}")
+    ctl = max(tids, key=tids.get)
+
+    # Per CPU, the timestamps of all its events (to see whether a CPU ran anything in a span).
+    per_cpu = defaultdict(list)
+    # The control thread's timeline.
+    armed = {}  # hrtimer -> expires, armed by the control thread
+    fired = []  # (expires, now, cpu) of the control thread's timers
+    on_cpu = []  # (start, end, cpu) spans the thread ran
+    runnable_at = None
+    running_since = None
+    wakes = []  # (ts, waker comm)
+    holders = defaultdict(list)  # cpu -> [(ts, next comm)] who got the CPU
+    for comm, tid, cpu, ts, ev, kv, rest in events:
+        per_cpu[cpu].append(ts)
+        if ev == "timer:hrtimer_start" and tid == ctl and kv.get("function") == "hrtimer_wakeup":
+            armed[kv.get("hrtimer")] = ns(kv["expires"])
+        elif ev == "timer:hrtimer_cancel":
+            armed.pop(kv.get("hrtimer"), None)
+        elif ev == "timer:hrtimer_expire_entry":
+            h = kv.get("hrtimer")
+            if h in armed:
+                fired.append((armed.pop(h), ns(kv["now"]), cpu))
+        elif ev == "sched:sched_waking" and kv.get("pid") == str(ctl):
+            wakes.append((ts, comm))
+        elif ev == "sched:sched_switch":
+            holders[cpu].append((ts, kv.get("next_comm"), kv.get("next_pid")))
+            if kv.get("next_pid") == str(ctl):
+                running_since = (ts, cpu)
+            if kv.get("prev_pid") == str(ctl) and running_since:
+                on_cpu.append((running_since[0], ts, running_since[1], kv.get("prev_state")))
+                running_since = None
+    t0, t1 = events[0][3], events[-1][3]
+    print(f"trace {t1 - t0:.1f} s, control thread tid {ctl}, {len(on_cpu)} on-CPU spans, {len(fired)} of its timers fired")
+    import bisect
+
+    fired.sort(key=lambda f: f[1])
+    fired_at = [n for _, n, _ in fired]
+    wake_ts = [w for w, _ in wakes]
+    late = [n - e for e, n, _ in fired]
+    late.sort()
+    if late:
+        print(f"its timers' lateness: median {late[len(late) // 2] * 1e3:.3f} ms, worst {late[-1] * 1e3:.1f} ms, over 2 ms: {sum(x > 0.002 for x in late)}")
+    long_runs = [(s, e - s) for s, e, *_ in on_cpu if e - s > period]
+    print(f"on-CPU spans longer than {a.period_ms:g} ms (own work, or the vCPU stopped while it ran): {len(long_runs)}")
+    for s, d in long_runs:
+        print(f"  t={s - t0:8.3f} s  ran {d * 1e3:.1f} ms")
+    # Each stretch off the CPU: when the thread was due to run (its timer's expiry, or its
+    # wake-up), and how long after that it ran.
+    stalls = []
+    for (s0, e0, c0, state), (s1, e1, c1, _) in zip(on_cpu, on_cpu[1:]):
+        k = bisect.bisect_right(fired_at, e0)
+        timer = fired[k] if k < len(fired) and fired[k][1] <= s1 else None
+        k = bisect.bisect_right(wake_ts, e0)
+        woken, waker = wakes[k] if k < len(wakes) and wakes[k][0] <= s1 else (None, None)
+        if state.startswith("R"):
+            due, woken = e0, e0  # preempted: due at once
+        elif timer:
+            due = timer[0]
+        elif woken is not None:
+            due = woken
+        else:
+            continue
+        if s1 - due <= a.threshold_ms / 1e3:
+            continue
+        parts = {}
+        if timer and not state.startswith("R"):
+            parts["late timer"] = max(0.0, timer[1] - timer[0])
+        ready = woken if woken is not None else s1
+        evs = per_cpu[c1]
+        silent = bisect.bisect_left(evs, s1) - bisect.bisect_right(evs, ready) == 0
+        others = sorted({h[1] for h in holders[c1] if ready < h[0] < s1 and h[2] != str(ctl)})
+        parts["no events" if silent else "run queue"] = max(0.0, s1 - ready)
+        cause = max(parts, key=parts.get)
+        stalls.append((due, s1 - due, state, cause, parts, waker, others[:5]))
+    print(f"times the thread ran more than {a.threshold_ms:g} ms after it was due: {len(stalls)}")
+    by = defaultdict(list)
+    for g in stalls:
+        by[g[3]].append(g)
+    for cause, gs in sorted(by.items()):
+        print(f"  {cause}: {len(gs)}, longest {max(g[1] for g in gs) * 1e3:.1f} ms")
+    if a.list:
+        for due, d, state, cause, parts, waker, others in stalls:
+            p = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts.items())
+            print(f"  t={due - t0:8.3f} s  ran {d * 1e3:6.1f} ms after due  (slept in state {state})  {cause} ({p} ms)  woken by {waker}  CPU ran {others}")
+
+
+if __name__ == "__main__":
+    main()
