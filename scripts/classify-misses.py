@@ -54,6 +54,7 @@ def main():
     ap.add_argument("--period-ms", type=float, default=10.0)
     ap.add_argument("--threshold-ms", type=float, default=2.0, help="report runs later than this after due")
     ap.add_argument("--list", action="store_true", help="print every late run")
+    ap.add_argument("--serve-log", help="the service's log (bench load --serve-log): each miss it put down to a cause, against the trace's account of the same span")
     a = ap.parse_args()
     period = a.period_ms / 1e3
 
@@ -150,6 +151,66 @@ def main():
         for due, d, state, cause, parts, waker, others in stalls:
             p = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts.items())
             print(f"  t={due - t0:8.3f} s  ran {d * 1e3:6.1f} ms after due  (slept in state {state})  {cause} ({p} ms)  woken by {waker}  CPU ran {others}")
+    if a.serve_log:
+        compare(a.serve_log, on_cpu, wakes, t0)
+
+
+def overlap(a0, a1, spans):
+    return sum(max(0.0, min(a1, s1) - max(a0, s0)) for s0, s1 in spans)
+
+
+def compare(path, on_cpu, wakes, t0):
+    """Each miss the service logged: its own account (queued, asleep, own work) against the
+    trace's (runnable, asleep, running) over the same span, from its due time to its end."""
+    import bisect
+    import datetime
+    import time
+
+    # The log's wall-clock stamps onto CLOCK_MONOTONIC (the trace's clock), as of now.
+    offset = time.clock_gettime(time.CLOCK_REALTIME) - time.clock_gettime(time.CLOCK_MONOTONIC)
+    running = [(s, e) for s, e, *_ in on_cpu]
+    wake_ts = [w for w, _ in wakes]
+    runnable = []
+    for (s0, e0, c0, state), (s1, *_r) in zip(on_cpu, on_cpu[1:]):
+        if state.startswith("R"):
+            runnable.append((e0, s1))
+        else:
+            k = bisect.bisect_right(wake_ts, e0)
+            if k < len(wake_ts) and wake_ts[k] <= s1:
+                runnable.append((wake_ts[k], s1))
+    line = re.compile(r"^(\S+Z)\s+INFO control tick missed its deadline .*late_ms=(\S+) previous_ms=(\S+) queued_ms=(\S+) not_scheduled_ms=(\S+) own_work_ms=(\S+) cause=(\w+)")
+    trace_cause = {"CpuContention": "runnable", "NotScheduled": "asleep", "OwnWork": "running"}
+    agree, rows, worst, last_cause = 0, [], 0.0, None
+    for l in open(path, errors="replace"):
+        m = line.match(l)
+        if not m:
+            continue
+        wall = datetime.datetime.strptime(m[1], "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=datetime.timezone.utc).timestamp()
+        done = wall - offset
+        late, prev, queued, asleep, own = (float(m[i]) / 1e3 for i in range(2, 7))
+        due = done - late
+        if due < running[0][0] or done > running[-1][1]:
+            continue
+        start = due + prev  # the service's account covers the lateness after the previous tick
+        r = overlap(start, done, running)
+        q = overlap(start, done, runnable)
+        z = max(0.0, done - start - r - q)
+        theirs = max({"running": r, "runnable": q, "asleep": z}.items(), key=lambda kv: kv[1])[0]
+        if prev >= max(queued, asleep, own):
+            # Due while the previous tick ran: the previous tick's cause, as the service says.
+            theirs, ok = "previous tick", m[7] == last_cause
+        else:
+            ok = m[7] not in trace_cause or trace_cause[m[7]] == theirs
+        agree += ok
+        worst = max(worst, abs(queued - q), abs(asleep - z), abs(own - r))
+        last_cause = m[7]
+        rows.append((due - t0, late, (queued, asleep, own), (q, z, r), m[7], theirs, ok))
+    print(f"service misses in the trace: {len(rows)}; the service's cause and the trace's largest share (or the previous tick's) agree for {agree}")
+    print(f"largest difference between the service's and the trace's shares: {worst * 1e3:.2f} ms")
+    print("  t [s]    late | service: queued / asleep / own work | trace: runnable / asleep / running [ms]")
+    for t, late, svc, tr, cause, theirs, ok in rows:
+        f = lambda v: " / ".join(f"{x * 1e3:5.1f}" for x in v)
+        print(f"  {t:7.3f} {late * 1e3:6.1f} | {f(svc)} {cause:13s} | {f(tr)} {theirs}{'' if ok else '  DISAGREE'}")
 
 
 if __name__ == "__main__":

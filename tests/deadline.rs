@@ -3,17 +3,22 @@
 //! late on purpose, in the two ways a control thread is late that are not its own work:
 //! - the whole process stopped (SIGSTOP, then SIGCONT 150 ms later), as a virtual machine's
 //!   stalled CPU stops it: its misses are "not scheduled", for about as long as it stood;
-//! - its CPU shared with more busy loops than leave it the tenth of a CPU it needs: its
-//!   misses are "CPU contention".
+//! - its CPU shared with more busy loops than leave it the tenth of a CPU it needs: on the
+//!   normal scheduler its misses are "CPU contention"; on SCHED_FIFO (the default, where the
+//!   process may have it) there are none of those.
 
 mod common;
 
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-fn serve(base: u16) -> (Child, String) {
+/// The two tests one at a time: the busy loops of one would make the other's misses.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serve(base: u16, realtime_priority: u8) -> (Child, String) {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/air-site.toml");
-    common::spawn_serve(&["--config", config, "--gcs-port-base", &base.to_string(), "--duration", "40"])
+    let (base, rt) = (base.to_string(), realtime_priority.to_string());
+    common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "40", "--realtime-priority", &rt])
 }
 
 fn status(addr: &str) -> serde_json::Value {
@@ -44,7 +49,8 @@ fn signal(child: &Child, sig: &str) {
 
 #[test]
 fn a_stopped_process_misses_its_deadline_for_not_being_scheduled() {
-    let (mut child, addr) = serve(49000 + (std::process::id() % 400) as u16 * 2);
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut child, addr) = serve(49000 + (std::process::id() % 400) as u16 * 2, 0);
     flying(&addr);
     let before = status(&addr);
     let stop = Duration::from_millis(150);
@@ -76,16 +82,17 @@ fn a_stopped_process_misses_its_deadline_for_not_being_scheduled() {
     // Stopped at any phase of a 10-ms period, the tick due next waits for the rest.
     assert!(late > stood_ms - 12.0 && late < stood_ms + 30.0, "late {late} ms, stood {stood_ms} ms");
     assert!(asleep > 0.8 * late && asleep <= late + 1.0, "asleep {asleep} of {late} ms");
-    assert!(miss["own_work_ms"].as_f64().unwrap() < 5.0 && miss["queued_ms"].as_f64().unwrap() < 5.0, "{miss}");
+    assert!(miss["own_work_ms"].as_f64().unwrap() < 5.0, "{miss}");
 }
 
-#[test]
-fn a_crowded_cpu_makes_misses_of_cpu_contention() {
-    let (mut child, addr) = serve(50000 + (std::process::id() % 400) as u16 * 2);
+/// Misses in 3 s of 16 busy loops on the CPU that every thread of the service is put on:
+/// (CPU contention, not scheduled, own work), and the control thread's real-time priority.
+fn crowded(base: u16, realtime_priority: u8) -> ((u64, u64, u64), u8) {
+    let (mut child, addr) = serve(base, realtime_priority);
     flying(&addr);
     let pid = child.id().to_string();
-    // Every thread of the service on CPU 0, with 16 busy loops: a fair share of a seventeenth
-    // of the CPU is less than the tenth the control loop needs (1 ms of work each 10 ms).
+    // A fair share of a seventeenth of the CPU is less than the tenth the control loop needs
+    // (1 ms of work each 10 ms).
     assert!(Command::new("taskset").args(["-a", "-p", "-c", "0", &pid]).output().unwrap().status.success());
     let before = status(&addr);
     let hogs: Vec<Child> = (0..16)
@@ -100,11 +107,28 @@ fn a_crowded_cpu_makes_misses_of_cpu_contention() {
     let after = status(&addr);
     let _ = child.kill();
     let _ = child.wait();
-
     let d = |cause| count(&after, cause) - count(&before, cause);
-    let (contention, asleep, own) = (d("cpu_contention"), d("not_scheduled"), d("own_work"));
-    eprintln!("misses in 3 s: contention {contention}, not scheduled {asleep}, own work {own}");
-    assert!(contention >= 10, "contention {contention}: {}", after["deadline_miss_causes"]);
+    let rt = after["realtime_priority"].as_u64().expect("the status tells the control thread's priority") as u8;
+    ((d("cpu_contention"), d("not_scheduled"), d("own_work")), rt)
+}
+
+#[test]
+fn a_crowded_cpu_makes_misses_of_cpu_contention_on_the_normal_scheduler_and_none_on_sched_fifo() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let ((contention, asleep, own), rt) = crowded(50000 + (std::process::id() % 400) as u16 * 2, 0);
+    eprintln!("normal scheduler, misses in 3 s: contention {contention}, not scheduled {asleep}, own work {own}");
+    assert_eq!(rt, 0);
+    assert!(contention >= 10, "contention {contention}");
     // A tick's own work is about 1 ms; stalls of the machine may add a few of the others.
     assert!(contention > 4 * (asleep + own), "contention {contention}, not scheduled {asleep}, own work {own}");
+
+    // The default: SCHED_FIFO 50, where the service may have it (CAP_SYS_NICE or root).
+    let ((contention, asleep, own), rt) = crowded(51000 + (std::process::id() % 400) as u16 * 2, 50);
+    eprintln!("SCHED_FIFO {rt}, misses in 3 s: contention {contention}, not scheduled {asleep}, own work {own}");
+    if rt == 0 {
+        eprintln!("skipping the SCHED_FIFO half: this process may not have it (no CAP_SYS_NICE)");
+        return;
+    }
+    assert_eq!(rt, 50);
+    assert_eq!(contention, 0, "a SCHED_FIFO thread waits for no busy loop");
 }

@@ -40,7 +40,7 @@ try {
   $('view-error').textContent = `3-D view unavailable (WebGL): ${e.message}`;
 }
 const plots = new Plots(document);
-const fleet = new FleetPanel($('fleet-rows'), $('estimator'));
+const fleet = new FleetPanel($('fleet-rows'), $('estimator'), $('control-loop'));
 const badge = new TeamBadge($('team-mode'), $('team-reason'), $('clock'));
 const events = new EventLog($('event-list'), $('alerts'));
 const missions = new MissionPanel(document, api);

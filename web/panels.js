@@ -21,9 +21,10 @@ function refused(r) {
 }
 
 export class FleetPanel {
-  constructor(tbody, estimator) {
+  constructor(tbody, estimator, loop) {
     this.tbody = tbody;
     this.estimator = estimator;
+    this.loop = loop;
   }
 
   update(st) {
@@ -51,6 +52,14 @@ export class FleetPanel {
     if (e) {
       const s = Number.isFinite(e.sigma_x0) ? `σ(x₀) ${(100 * e.sigma_x0).toFixed(1)} cm` : '';
       this.estimator.textContent = `estimator: NIS/dof ${e.mean_nis.toFixed(2)}, ${e.resets} resets, ${e.rejected} measurements refused ${s ? '· ' + s : ''}`;
+    }
+    const l = st.tick_latency;
+    const c = st.deadline_miss_causes;
+    if (this.loop && l && c) {
+      const why = st.deadline_misses > 0
+        ? ` (CPU contention ${c.cpu_contention}, not scheduled ${c.not_scheduled}, own work ${c.own_work})` : '';
+      this.loop.textContent = `control loop: work p99 ${l.p99_ms.toFixed(2)} ms, wake-up p99 ${l.late_p99_ms.toFixed(2)} ms · ${st.deadline_misses} deadline misses${why}`;
+      this.loop.className = `small ${c.own_work > 0 ? 'bad' : st.deadline_misses > 0 ? 'warn' : ''}`;
     }
   }
 }

@@ -49,7 +49,7 @@ pub struct ServeArgs {
     #[arg(long)]
     rate: Option<f64>,
     /// The control thread on SCHED_FIFO at this priority (1..=99; needs CAP_SYS_NICE or
-    /// root); 0: the normal scheduler [default: the file's `[control] realtime_priority`, 0].
+    /// root); 0: the normal scheduler [default: the file's `[control] realtime_priority`, 50].
     #[arg(long)]
     realtime_priority: Option<u8>,
     /// Write a .tlog of all MAVLink traffic here (8-byte big-endian µs + raw frame, both ways).

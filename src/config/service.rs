@@ -11,7 +11,7 @@
 //! profile = "px4"
 //! [control]
 //! rate = 100.0
-//! # realtime_priority = 50     # SCHED_FIFO for the control thread (needs CAP_SYS_NICE)
+//! realtime_priority = 50         # SCHED_FIFO for the control thread (the default; 0: off)
 //! [api]
 //! listen = "127.0.0.1:8080"
 //! [logs]
@@ -26,6 +26,13 @@ use serde::Deserialize;
 
 use super::ConfigError;
 use crate::link::profile::Profile;
+
+/// The control thread's SCHED_FIFO priority unless configured: asked for by default, as a
+/// control loop's should be, and dropped with a warning where the service may not have it
+/// (ros2_control's controller manager does the same at the same priority). Measured in
+/// docs/performance.md: on the normal scheduler the API's own threads can hold the loop's
+/// CPU for a period.
+pub const DEFAULT_REALTIME_PRIORITY: u8 = 50;
 
 /// The file as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -99,7 +106,7 @@ struct ControlSection {
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { rate: 100.0, engage: false, realtime_priority: 0 }
+        Self { rate: 100.0, engage: false, realtime_priority: DEFAULT_REALTIME_PRIORITY }
     }
 }
 
@@ -128,9 +135,10 @@ pub struct ServiceConfig {
     pub profile: Profile,
     /// Control rate \[Hz\].
     pub rate: f64,
-    /// The control thread's real-time priority (`[control] realtime_priority`): 0, the
-    /// normal time-sharing scheduler; 1..=99, SCHED_FIFO at that priority (needs
-    /// CAP_SYS_NICE or root; without it the service warns and runs on at normal priority).
+    /// The control thread's real-time priority (`[control] realtime_priority`, default
+    /// [`DEFAULT_REALTIME_PRIORITY`]): 0, the normal time-sharing scheduler; 1..=99,
+    /// SCHED_FIFO at that priority (needs CAP_SYS_NICE or root; without it the service warns
+    /// and runs on at normal priority).
     pub realtime_priority: u8,
     /// Where the API listens (None: no API).
     pub api: Option<SocketAddr>,
@@ -169,7 +177,7 @@ impl ServiceConfig {
             sysid_base: f.sysid_base,
             profile: f.profile,
             rate: ControlSection::default().rate,
-            realtime_priority: 0,
+            realtime_priority: DEFAULT_REALTIME_PRIORITY,
             api: None,
             duration: None,
             tlog: None,
@@ -280,9 +288,14 @@ mod tests {
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);
         assert!(e.unwrap_err().to_string().contains("emulat"));
-        assert_eq!(c.realtime_priority, 0, "normal scheduling unless asked");
+        assert_eq!(c.realtime_priority, 50, "SCHED_FIFO 50 unless told otherwise");
         let rt = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 40\n", &dir);
         assert_eq!(rt.unwrap().realtime_priority, 40);
+        let off =
+            ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrate = 50.0\nrealtime_priority = 0\n", &dir);
+        assert_eq!(off.unwrap().realtime_priority, 0, "0 turns it off");
+        let rate_only = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrate = 50.0\n", &dir);
+        assert_eq!(rate_only.unwrap().realtime_priority, 50, "a [control] table without it keeps the default");
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 120\n", &dir);
         let e = e.unwrap_err().to_string();
         assert!(e.contains("control.realtime_priority = 120") && e.contains("1..=99"), "{e}");

@@ -1,15 +1,17 @@
 //! The control tick's deadline, and why a tick missed it. A tick misses when its setpoints go
 //! out more than a period after it was due. Where its lateness went is told from the wall
-//! clock at the tick's due time, wake-up and end, and from the kernel's count of the time the
-//! control thread spent runnable but waiting for a CPU (`/proc/thread-self/schedstat`, whose
-//! wait figure is brought up to date each time the thread is put on a CPU, so that read on
-//! waking and at the end of a tick it is exact):
+//! clock at the tick's due time, wake-up and end, and from the kernel's accounting of the
+//! control thread (`/proc/thread-self/schedstat`): its time on a CPU (less the time the
+//! hypervisor took its virtual CPU away, which this kernel accounts as stolen), and its time
+//! runnable but waiting for a CPU. Both are brought up to date whenever the thread is put on
+//! a CPU, so read on waking they are exact; the wait is read at the end of a tick too, and
+//! the time on a CPU of a tick is taken at the next wake-up, the account waiting one tick.
 //! - waiting for a CPU: another task of the machine held it (CPU contention);
-//! - asleep past the due time: the rest of the wake-up's lateness, the thread neither running
-//!   nor queued: its timer delivered late, its process stopped, or its virtual CPU not run by
-//!   the hypervisor (not scheduled);
-//! - its own work: from its wake-up to its end, less any wait for a CPU in between (a virtual
-//!   CPU stalled while the thread runs counts here too, so that this figure is an upper bound);
+//! - not scheduled: asleep past its due time (its wake-up delivered late, its process
+//!   stopped), or taken off its CPU while it ran without the kernel knowing (a virtual
+//!   machine's stalled CPU);
+//! - its own work: its time on a CPU from waking to the end (and any wake-up for I/O before
+//!   the next tick, so that this figure is an upper bound);
 //! - the previous tick: a tick that fell due before the previous one ended inherits its cause.
 //!
 //! The figures are per thread: they hold when the loop has a thread of its own
@@ -19,12 +21,22 @@ use std::io::Read;
 
 use serde::Serialize;
 
-/// From the text of `/proc/<pid>/task/<tid>/schedstat` ("on-CPU ns, waiting ns, slices"):
-/// the time runnable and waiting for a CPU so far \[s\].
-pub fn parse_queued(text: &str) -> Option<f64> {
-    let mut f = text.split_ascii_whitespace().map(|s| s.parse::<u64>().ok());
-    let (_on_cpu, queued) = (f.next()??, f.next()??);
-    Some(queued as f64 * 1e-9)
+/// The control thread's scheduler accounting so far \[s\].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SchedTimes {
+    /// On a CPU.
+    pub on_cpu: f64,
+    /// Runnable, waiting for a CPU.
+    pub queued: f64,
+}
+
+impl SchedTimes {
+    /// From the text of `/proc/<pid>/task/<tid>/schedstat`: "on-CPU ns, waiting ns, slices".
+    pub fn parse(text: &str) -> Option<Self> {
+        let mut f = text.split_ascii_whitespace().map(|s| s.parse::<u64>().ok());
+        let (on_cpu, queued) = (f.next()??, f.next()??);
+        Some(Self { on_cpu: on_cpu as f64 * 1e-9, queued: queued as f64 * 1e-9 })
+    }
 }
 
 /// Reads the accounting of the thread that opened it; `None` where there is none (not Linux,
@@ -41,8 +53,8 @@ impl ThreadClock {
         Self { file: file.map(|f| (f, std::thread::current().id())), buf: String::with_capacity(64) }
     }
 
-    /// The calling thread's time spent waiting for a CPU so far \[s\].
-    pub fn queued(&mut self) -> Option<f64> {
+    /// The calling thread's accounting now.
+    pub fn read(&mut self) -> Option<SchedTimes> {
         use std::io::Seek;
         let (file, owner) = self.file.as_mut()?;
         if *owner != std::thread::current().id() {
@@ -51,7 +63,7 @@ impl ThreadClock {
         self.buf.clear();
         file.rewind().ok()?;
         file.read_to_string(&mut self.buf).ok()?;
-        parse_queued(&self.buf)
+        SchedTimes::parse(&self.buf)
     }
 }
 
@@ -59,19 +71,18 @@ impl ThreadClock {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MissCause {
-    /// Most of the lateness was the tick's own run (its work, or its CPU stalled under it).
+    /// Most of the lateness was the tick's own work on a CPU.
     OwnWork,
     /// Most of it the thread was runnable, waiting for a CPU another task held.
     CpuContention,
-    /// Most of it the thread was asleep past its due time: its wake-up not delivered on time
-    /// (a virtual machine's stalled CPU, a stopped process).
+    /// Most of it the thread was neither running nor waiting for a CPU in the machine's
+    /// view: its wake-up delivered late, its process stopped, its virtual CPU stalled.
     NotScheduled,
     /// The accounting could not be read.
     Unknown,
 }
 
-/// One tick's timing: ground times \[s\] and the thread's wait for a CPU so far \[s\] (None
-/// without accounting).
+/// One tick's timing: ground times \[s\] and the thread's accounting (None without it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickTimes {
     /// When it was due.
@@ -80,10 +91,10 @@ pub struct TickTimes {
     pub woke: f64,
     /// When its setpoints were sent.
     pub done: f64,
-    /// Waited for a CPU so far, on waking.
-    pub queued_at_wake: Option<f64>,
-    /// Waited for a CPU so far, at the end.
-    pub queued_at_done: Option<f64>,
+    /// The accounting on waking.
+    pub at_wake: Option<SchedTimes>,
+    /// The accounting at the end.
+    pub at_done: Option<SchedTimes>,
 }
 
 /// One tick that missed, and where its lateness went \[ms\].
@@ -97,29 +108,29 @@ pub struct DeadlineMiss {
     pub previous_ms: f64,
     /// Runnable, waiting for a CPU.
     pub queued_ms: f64,
-    /// Asleep past the due time.
+    /// Neither running nor waiting: asleep past the due time, or stalled while running.
     pub not_scheduled_ms: f64,
-    /// Its own run, from waking to the end, less its waits for a CPU.
+    /// Its own work on a CPU.
     pub own_work_ms: f64,
     /// The largest share; the previous tick's cause where that is the largest.
     pub cause: MissCause,
 }
 
 impl DeadlineMiss {
-    /// The tick `now`, the previous one `last` (its cause `last_cause`).
-    pub fn of(last: &TickTimes, last_cause: MissCause, now: &TickTimes) -> Self {
+    /// The tick `now`, the one before it `last` (its cause `last_cause`), and the accounting
+    /// at the next wake-up (`next_wake`, which has the tick's time on a CPU).
+    pub fn of(last: &TickTimes, last_cause: MissCause, now: &TickTimes, next_wake: Option<SchedTimes>) -> Self {
         let start = now.due.max(last.done);
         let previous = (last.done.min(now.done) - now.due).max(0.0);
-        let waited = |a: Option<f64>, b: Option<f64>| Some((b? - a?).max(0.0));
-        let parts = waited(last.queued_at_done, now.queued_at_wake).zip(waited(now.queued_at_wake, now.queued_at_done));
         let wake_late = (now.woke - start).max(0.0);
         let run = (now.done - now.woke.max(start)).max(0.0);
         let ms = |s: f64| s * 1e3;
-        let Some((queued_waking, queued_running)) = parts else {
+        let (Some(before), Some(at_wake), Some(at_done)) = (last.at_done, now.at_wake, now.at_done) else {
             let cause = if previous > wake_late + run { last_cause } else { MissCause::Unknown };
+            let late_ms = ms(now.done - now.due);
             return Self {
                 t: now.due,
-                late_ms: ms(now.done - now.due),
+                late_ms,
                 previous_ms: ms(previous),
                 queued_ms: 0.0,
                 not_scheduled_ms: 0.0,
@@ -127,18 +138,19 @@ impl DeadlineMiss {
                 cause,
             };
         };
-        // The wait on waking may have begun before the due time (a wake-up for I/O just
-        // before it): only its part in the lateness counts.
-        let queued_waking = queued_waking.min(wake_late);
-        let queued_running = queued_running.min(run);
-        let asleep = wake_late - queued_waking;
-        let own = run - queued_running;
+        // A wait on waking may have begun before the due time (a wake-up for I/O just before
+        // it): only its part in the lateness counts.
+        let queued_waking = (at_wake.queued - before.queued).clamp(0.0, wake_late);
+        let queued_running = (at_done.queued - at_wake.queued).clamp(0.0, run);
+        let on_cpu = next_wake.map_or(f64::INFINITY, |n| (n.on_cpu - at_wake.on_cpu).max(0.0));
+        let own = (run - queued_running).min(on_cpu);
+        let not_scheduled = (wake_late - queued_waking) + (run - queued_running - own);
         let queued = queued_waking + queued_running;
-        let cause = if previous >= queued && previous >= asleep && previous >= own {
+        let cause = if previous >= queued && previous >= not_scheduled && previous >= own {
             last_cause
-        } else if own >= queued && own >= asleep {
+        } else if own >= queued && own >= not_scheduled {
             MissCause::OwnWork
-        } else if queued >= asleep {
+        } else if queued >= not_scheduled {
             MissCause::CpuContention
         } else {
             MissCause::NotScheduled
@@ -148,10 +160,67 @@ impl DeadlineMiss {
             late_ms: ms(now.done - now.due),
             previous_ms: ms(previous),
             queued_ms: ms(queued),
-            not_scheduled_ms: ms(asleep),
+            not_scheduled_ms: ms(not_scheduled),
             own_work_ms: ms(own),
             cause,
         }
+    }
+}
+
+/// The control loop's deadline bookkeeping: told when each tick woke and ended (ground
+/// times), it accounts each tick at the next wake-up and keeps the misses.
+pub struct DeadlineMonitor {
+    clock: ThreadClock,
+    period: f64,
+    last: TickTimes,
+    last_cause: MissCause,
+    running: Option<(f64, f64, Option<SchedTimes>)>,
+    ended: Option<TickTimes>,
+    /// The misses so far.
+    pub misses: DeadlineMisses,
+}
+
+impl DeadlineMonitor {
+    /// For the calling thread, ticking every `period` seconds.
+    pub fn new(period: f64) -> Self {
+        let mut clock = ThreadClock::open();
+        let now = clock.read();
+        let last = TickTimes { due: 0.0, woke: 0.0, done: 0.0, at_wake: now, at_done: now };
+        Self {
+            clock,
+            period,
+            last,
+            last_cause: MissCause::Unknown,
+            running: None,
+            ended: None,
+            misses: DeadlineMisses::default(),
+        }
+    }
+
+    /// The thread woke for the tick due at `due`; the tick before it is accounted, and
+    /// returned if it missed.
+    pub fn woke(&mut self, due: f64, woke: f64) -> Option<DeadlineMiss> {
+        let at_wake = self.clock.read();
+        self.running = Some((due, woke, at_wake));
+        let tick = self.ended.take()?;
+        let m = DeadlineMiss::of(&self.last, self.last_cause, &tick, at_wake);
+        (self.last, self.last_cause) = (tick, m.cause);
+        (tick.done - tick.due > self.period).then(|| {
+            self.misses.record(m);
+            m
+        })
+    }
+
+    /// The tick woken for last ended at `done`.
+    pub fn done(&mut self, done: f64) {
+        if let Some((due, woke, at_wake)) = self.running.take() {
+            self.ended = Some(TickTimes { due, woke, done, at_wake, at_done: self.clock.read() });
+        }
+    }
+
+    /// A tick was skipped (the one after a tick late by more than a period).
+    pub fn skipped(&mut self) {
+        self.misses.record_skipped();
     }
 }
 
@@ -209,50 +278,68 @@ impl DeadlineMisses {
 mod tests {
     use super::*;
 
-    fn tick(due: f64, woke: f64, done: f64, q_wake: f64, q_done: f64) -> TickTimes {
-        TickTimes { due, woke, done, queued_at_wake: Some(q_wake), queued_at_done: Some(q_done) }
+    fn at(on_cpu: f64, queued: f64) -> Option<SchedTimes> {
+        Some(SchedTimes { on_cpu, queued })
+    }
+
+    /// Due, woke, done; (on CPU, queued) at waking and at the end.
+    fn tick(due: f64, woke: f64, done: f64, wake: (f64, f64), end: (f64, f64)) -> TickTimes {
+        TickTimes { due, woke, done, at_wake: at(wake.0, wake.1), at_done: at(end.0, end.1) }
     }
 
     #[test]
     fn schedstat_text_is_read_in_seconds_and_bad_text_is_none() {
-        let q = parse_queued("2500000000 1000 7\n").expect("parsed");
-        assert!((q - 1e-6).abs() < 1e-15, "{q}");
-        assert_eq!(parse_queued("12 x 3"), None);
-        assert_eq!(parse_queued(""), None);
+        let t = SchedTimes::parse("2500000000 1000 7\n").expect("parsed");
+        assert!((t.on_cpu - 2.5).abs() < 1e-12 && (t.queued - 1e-6).abs() < 1e-15, "{t:?}");
+        assert_eq!(SchedTimes::parse("12 x 3"), None);
+        assert_eq!(SchedTimes::parse(""), None);
     }
 
     #[test]
-    fn the_calling_thread_reads_its_own_wait_and_no_other_thread_does() {
+    fn the_calling_thread_reads_its_own_time_on_a_cpu_and_no_other_thread_does() {
         let mut clock = ThreadClock::open();
-        let Some(a) = clock.queued() else { return }; // no procfs: nothing to check
-        let b = clock.queued().expect("read again");
-        assert!(b >= a && a >= 0.0, "{a} → {b}");
-        let other = std::thread::scope(|s| s.spawn(|| clock.queued()).join().unwrap());
+        let Some(a) = clock.read() else { return }; // no procfs: nothing to check
+        let t = std::time::Instant::now();
+        while t.elapsed().as_secs_f64() < 0.03 {
+            std::hint::black_box(t.elapsed());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1)); // off the CPU: brought up to date
+        let b = clock.read().expect("read again");
+        // 30 ms of spinning: on a CPU or waiting for one for most of it, unless the
+        // hypervisor took the CPU away.
+        assert!(b.on_cpu - a.on_cpu + b.queued - a.queued > 0.010, "{a:?} → {b:?}");
+        let other = std::thread::scope(|s| s.spawn(|| clock.read()).join().unwrap());
         assert_eq!(other, None);
     }
 
     #[test]
     fn a_miss_is_put_down_to_the_largest_share_of_its_lateness() {
-        // The last tick ended at 1.000 (5.0 s waited so far); this one was due at 1.010.
-        let last = tick(0.990, 0.9905, 1.000, 5.0, 5.0);
-        // Woke on time, ran 16 ms: its own work.
-        let m = DeadlineMiss::of(&last, MissCause::Unknown, &tick(1.010, 1.0101, 1.026, 5.0, 5.0));
+        // The last tick ended at 1.000 (5.0 s on a CPU, 1.0 s waited so far); this one was
+        // due at 1.010. The next wake-up's reading gives the tick's time on a CPU.
+        let last = tick(0.990, 0.9905, 1.000, (4.999, 1.0), (5.0, 1.0));
+        let of = |now: &TickTimes, next_cpu: f64| DeadlineMiss::of(&last, MissCause::Unknown, now, at(next_cpu, 0.0));
+        // Woke on time, ran 16 ms on a CPU: its own work.
+        let m = of(&tick(1.010, 1.0101, 1.026, (5.0, 1.0), (5.0, 1.0)), 5.0159);
         assert_eq!(m.cause, MissCause::OwnWork);
         assert!((m.late_ms - 16.0).abs() < 1e-9 && (m.own_work_ms - 15.9).abs() < 1e-9, "{m:?}");
+        // The same 16 ms with 1 ms on a CPU: stalled while it ran.
+        let m = of(&tick(1.010, 1.0101, 1.026, (5.0, 1.0), (5.0, 1.0)), 5.001);
+        assert_eq!(m.cause, MissCause::NotScheduled);
+        assert!((m.own_work_ms - 1.0).abs() < 1e-9 && (m.not_scheduled_ms - 15.0).abs() < 1e-9, "{m:?}");
         // Woke 14 ms late, all of it queued behind others, then ran 1 ms.
-        let m = DeadlineMiss::of(&last, MissCause::Unknown, &tick(1.010, 1.024, 1.025, 5.014, 5.014));
+        let m = of(&tick(1.010, 1.024, 1.025, (5.0, 1.014), (5.0, 1.014)), 5.001);
         assert_eq!(m.cause, MissCause::CpuContention);
         assert!((m.queued_ms - 14.0).abs() < 1e-9, "{m:?}");
         // Preempted for 12 ms while it ran.
-        let m = DeadlineMiss::of(&last, MissCause::Unknown, &tick(1.010, 1.010, 1.025, 5.0, 5.012));
+        let m = of(&tick(1.010, 1.010, 1.025, (5.0, 1.0), (5.0, 1.012)), 5.003);
         assert_eq!(m.cause, MissCause::CpuContention);
         // Woke 15 ms late without waiting for a CPU: asleep.
-        let m = DeadlineMiss::of(&last, MissCause::Unknown, &tick(1.010, 1.025, 1.026, 5.0, 5.0));
+        let m = of(&tick(1.010, 1.025, 1.026, (5.0, 1.0), (5.0, 1.0)), 5.001);
         assert_eq!(m.cause, MissCause::NotScheduled);
         assert!((m.not_scheduled_ms - 15.0).abs() < 1e-9 && m.late_ms > 10.0, "{m:?}");
         // No accounting: unknown, and the lateness still told.
-        let none = TickTimes { queued_at_wake: None, queued_at_done: None, ..tick(1.010, 1.025, 1.026, 0.0, 0.0) };
-        let m = DeadlineMiss::of(&last, MissCause::Unknown, &none);
+        let none = TickTimes { at_wake: None, at_done: None, ..tick(1.010, 1.025, 1.026, (0.0, 0.0), (0.0, 0.0)) };
+        let m = DeadlineMiss::of(&last, MissCause::Unknown, &none, None);
         assert_eq!((m.cause, m.queued_ms), (MissCause::Unknown, 0.0));
         assert!((m.late_ms - 16.0).abs() < 1e-9);
     }
@@ -260,20 +347,40 @@ mod tests {
     #[test]
     fn a_tick_due_while_the_last_ran_inherits_its_cause() {
         // The last tick ran to 1.031 (due at 1.000: queued); this one, due at 1.010, ran at once.
-        let last = tick(1.000, 1.029, 1.031, 5.000, 5.029);
-        let m = DeadlineMiss::of(&last, MissCause::CpuContention, &tick(1.010, 1.0311, 1.032, 5.029, 5.029));
+        let last = tick(1.000, 1.029, 1.031, (5.0, 5.029), (5.0, 5.029));
+        let now = tick(1.010, 1.0311, 1.032, (5.002, 5.029), (5.002, 5.029));
+        let m = DeadlineMiss::of(&last, MissCause::CpuContention, &now, at(5.0029, 5.029));
         assert_eq!(m.cause, MissCause::CpuContention, "{m:?}");
         assert!((m.previous_ms - 21.0).abs() < 1e-9, "{m:?}");
     }
 
     #[test]
+    fn the_monitor_accounts_a_tick_at_the_next_wake_up_and_counts_misses_by_cause() {
+        let mut d = DeadlineMonitor::new(0.010);
+        // Three ticks, the second 25 ms late (the thread's own readings, whatever they are:
+        // the cause depends on this machine, the count does not).
+        assert_eq!(d.woke(0.010, 0.0101), None);
+        d.done(0.011);
+        assert_eq!(d.woke(0.020, 0.045), None, "the first tick was on time");
+        d.done(0.046);
+        let m = d.woke(0.050, 0.0501).expect("the second tick missed");
+        d.skipped(); // the tick due at 0.030 was skipped: put down to the same cause
+        assert!((m.late_ms - 26.0).abs() < 1e-9 && (m.t - 0.020).abs() < 1e-12, "{m:?}");
+        assert_eq!(d.misses.total(), 2, "the skipped tick and the late one");
+        assert_eq!(d.misses.recent.len(), 1);
+    }
+
+    #[test]
     fn misses_are_counted_by_cause_and_the_latest_kept() {
         let mut d = DeadlineMisses::default();
-        let last = tick(0.990, 0.9905, 1.000, 0.0, 0.0);
+        let last = tick(0.990, 0.9905, 1.000, (0.0, 0.0), (0.0, 0.0));
         for i in 0..RECENT_MISSES + 3 {
-            let now =
-                if i % 2 == 0 { tick(1.010, 1.010, 1.030, 0.0, 0.0) } else { tick(1.010, 1.029, 1.030, 0.019, 0.019) };
-            d.record(DeadlineMiss { t: i as f64, ..DeadlineMiss::of(&last, MissCause::Unknown, &now) });
+            let now = if i % 2 == 0 {
+                tick(1.010, 1.010, 1.030, (0.0, 0.0), (0.0, 0.0))
+            } else {
+                tick(1.010, 1.029, 1.030, (0.0, 0.019), (0.0, 0.019))
+            };
+            d.record(DeadlineMiss { t: i as f64, ..DeadlineMiss::of(&last, MissCause::Unknown, &now, at(0.020, 0.0)) });
             if i % 2 == 1 {
                 d.record_skipped(); // put down to the same cause
             }

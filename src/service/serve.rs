@@ -7,7 +7,7 @@
 use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
-use super::deadline::{DeadlineMiss, MissCause, TickTimes};
+use super::deadline::DeadlineMonitor;
 use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
@@ -157,6 +157,16 @@ pub enum ServeError {
     },
 }
 
+/// The calling thread's SCHED_FIFO (or SCHED_RR) priority, as the kernel has it; 0 on the
+/// normal scheduler.
+fn realtime_priority_now() -> u8 {
+    use thread_priority::{ThreadSchedulePolicy, thread_native_id, thread_schedule_policy_param};
+    match thread_schedule_policy_param(thread_native_id()) {
+        Ok((ThreadSchedulePolicy::Realtime(_), p)) => p.sched_priority.clamp(0, 99) as u8,
+        _ => 0,
+    }
+}
+
 /// Puts the calling thread on SCHED_FIFO at `priority` (1..=99), or says why it could not.
 fn realtime(priority: u8) {
     use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
@@ -256,12 +266,10 @@ pub async fn serve(
     // Per recent tick: (work from waking to setpoints sent, lateness of the wake-up) [s].
     let mut latency: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::with_capacity(TICK_WINDOW);
     let mut latency_figures = TickLatency::default();
-    // The last tick's timing and the thread's wait for a CPU, to say where a missed
-    // deadline's time went.
-    let mut thread_clock = super::deadline::ThreadClock::open();
-    let q0 = thread_clock.queued();
-    let mut last_tick = TickTimes { due: 0.0, woke: 0.0, done: 0.0, queued_at_wake: q0, queued_at_done: q0 };
-    let mut last_cause = MissCause::Unknown;
+    // Each tick's timing and the thread's accounting, to say where a missed deadline's
+    // time went.
+    let mut deadline = DeadlineMonitor::new(period.as_secs_f64());
+    let realtime_priority = realtime_priority_now();
     let ground = |i: tokio::time::Instant| i.saturating_duration_since(start).as_secs_f64();
     loop {
         let scheduled = tokio::select! {
@@ -269,13 +277,21 @@ pub async fn serve(
             at = interval.tick() => at,
         };
         let woke = tokio::time::Instant::now();
-        let queued_at_wake = thread_clock.queued();
+        if let Some(m) = deadline.woke(ground(scheduled), ground(woke)) {
+            tracing::info!(
+                t = m.t,
+                late_ms = m.late_ms,
+                previous_ms = m.previous_ms,
+                queued_ms = m.queued_ms,
+                not_scheduled_ms = m.not_scheduled_ms,
+                own_work_ms = m.own_work_ms,
+                cause = ?m.cause,
+                "control tick missed its deadline"
+            );
+        }
         // The previous tick's work must have ended before this one was due.
-        if let Some(deadline) = last_deadline.take() {
-            if scheduled > deadline + period / 2 {
-                report.deadline_misses += 1; // a whole tick was skipped
-                report.miss_causes.record_skipped();
-            }
+        if last_deadline.take().is_some_and(|d| scheduled > d + period / 2) {
+            deadline.skipped(); // a whole tick was skipped
         }
         let t = start.elapsed().as_secs_f64();
         if cfg.duration.is_some_and(|d| t >= d) {
@@ -300,9 +316,7 @@ pub async fn serve(
         requests.apply(&mut fm, t).await;
         if !links.iter().all(GcsLink::connected) {
             requests.reply();
-            let done = ground(tokio::time::Instant::now());
-            let (due, woke) = (ground(scheduled), ground(woke));
-            last_tick = TickTimes { due, woke, done, queued_at_wake, queued_at_done: thread_clock.queued() };
+            deadline.done(ground(tokio::time::Instant::now()));
             continue;
         }
         report.ticks += 1;
@@ -346,8 +360,9 @@ pub async fn serve(
         if cfg.status.is_some() || journal_status {
             let health: Vec<_> = links.iter().zip(&sysids).map(|(l, &s)| (s, l.health.report(t))).collect();
             let mut st = Status::of(t, report.ticks, &fm, &health, desired.as_ref());
-            st.deadline_misses = report.deadline_misses;
-            st.deadline_miss_causes = report.miss_causes.clone();
+            st.deadline_misses = deadline.misses.total();
+            st.deadline_miss_causes = deadline.misses.clone();
+            st.realtime_priority = realtime_priority;
             if report.ticks % 10 == 0 || latency_figures.ticks == 0 {
                 latency_figures = TickLatency::of(latency.make_contiguous());
             }
@@ -363,15 +378,7 @@ pub async fn serve(
         }
         requests.reply();
         let done = tokio::time::Instant::now();
-        let this_tick = TickTimes {
-            due: ground(scheduled),
-            woke: ground(woke),
-            done: ground(done),
-            queued_at_wake,
-            queued_at_done: thread_clock.queued(),
-        };
-        let timing = DeadlineMiss::of(&last_tick, last_cause, &this_tick);
-        (last_tick, last_cause) = (this_tick, timing.cause);
+        deadline.done(ground(done));
         let work = done.saturating_duration_since(scheduled);
         if latency.len() == TICK_WINDOW {
             latency.pop_front();
@@ -381,22 +388,10 @@ pub async fn serve(
             woke.saturating_duration_since(scheduled).as_secs_f64(),
         ));
         report.longest_tick = report.longest_tick.max(work);
-        if work > period {
-            report.deadline_misses += 1;
-            tracing::info!(
-                t,
-                late_ms = timing.late_ms,
-                previous_ms = timing.previous_ms,
-                queued_ms = timing.queued_ms,
-                not_scheduled_ms = timing.not_scheduled_ms,
-                own_work_ms = timing.own_work_ms,
-                cause = ?timing.cause,
-                "control tick missed its deadline"
-            );
-            report.miss_causes.record(timing);
-        }
         last_deadline = Some(scheduled + period);
     }
+    report.deadline_misses = deadline.misses.total();
+    report.miss_causes = deadline.misses;
     report.withheld = fm.withheld();
     // Leave every vehicle safe before going: a flying team is asked to hold on its own (PX4
     // AUTO.LOITER), the request retried until acknowledged or SAFE_STOP has passed; a

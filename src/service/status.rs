@@ -169,6 +169,9 @@ pub struct Status {
     pub deadline_misses: usize,
     /// The misses by cause, and the latest ones.
     pub deadline_miss_causes: super::deadline::DeadlineMisses,
+    /// The control thread's SCHED_FIFO priority as the kernel has it (0: the normal
+    /// scheduler, as when `[control] realtime_priority` was refused or is 0).
+    pub realtime_priority: u8,
     /// How long the recent control ticks took, from their due time to their setpoints sent.
     pub tick_latency: TickLatency,
     /// Per vehicle.
@@ -202,6 +205,7 @@ impl Default for Status {
             withheld: 0,
             deadline_misses: 0,
             deadline_miss_causes: Default::default(),
+            realtime_priority: 0,
             tick_latency: TickLatency::default(),
             vehicles: Vec::new(),
             estimate: None,
@@ -292,6 +296,7 @@ impl Status {
             withheld: fm.withheld(),
             deadline_misses: 0,
             deadline_miss_causes: Default::default(),
+            realtime_priority: 0,
             tick_latency: TickLatency::default(),
             vehicles,
             estimate: Some(estimate),

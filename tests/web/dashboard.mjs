@@ -52,6 +52,11 @@ try {
   check(rows >= 2, `the fleet panel lists the vehicles (${rows} rows)`);
   const plotted = await page.$$eval('.uplot', (p) => p.length);
   check(plotted === 5, `five live plots (${plotted})`);
+  // The control loop's health, as the streamed status gives it.
+  const [loop, misses] = await page.evaluate(() => [document.getElementById('control-loop').textContent, window.skyhose.last.deadline_misses]);
+  figures.control_loop = loop;
+  check(/work p99 \d+\.\d\d ms/.test(loop) && loop.includes(`${misses} deadline misses`),
+    `the control loop's health is shown (${loop}; status: ${misses} misses)`);
 
   // A mission from the page: without the token it is refused, with it it starts and shows
   // progress.
