@@ -54,9 +54,12 @@ def main():
     ap.add_argument("--period-ms", type=float, default=10.0)
     ap.add_argument("--threshold-ms", type=float, default=2.0, help="report runs later than this after due")
     ap.add_argument("--list", action="store_true", help="print every late run")
+    ap.add_argument("--samples", action="store_true", help="the trace is of cpu-clock samples of the control thread (perf record -F 2000 -g -t TID): count them in each logged miss (a stalled virtual CPU takes none)")
     ap.add_argument("--serve-log", help="the service's log (bench load --serve-log): each miss it put down to a cause, against the trace's account of the same span")
     a = ap.parse_args()
     period = a.period_ms / 1e3
+    if a.samples:
+        return samples_in_misses(a.trace, a.serve_log)
 
     events = list(parse(a.trace))
     if not events:
@@ -153,6 +156,54 @@ def main():
             print(f"  t={due - t0:8.3f} s  ran {d * 1e3:6.1f} ms after due  (slept in state {state})  {cause} ({p} ms)  woken by {waker}  CPU ran {others}")
     if a.serve_log:
         compare(a.serve_log, on_cpu, wakes, t0)
+
+
+def logged_misses(path):
+    """(due, done, late, own work, not scheduled, cause) on CLOCK_MONOTONIC, from the log."""
+    import datetime
+    import time
+
+    offset = time.clock_gettime(time.CLOCK_REALTIME) - time.clock_gettime(time.CLOCK_MONOTONIC)
+    line = re.compile(r"^(\S+Z)\s+INFO control tick missed its deadline .*late_ms=(\S+) previous_ms=(\S+) queued_ms=(\S+) not_scheduled_ms=(\S+) own_work_ms=(\S+) cause=(\w+)")
+    for l in open(path, errors="replace"):
+        m = line.match(l)
+        if m:
+            wall = datetime.datetime.strptime(m[1], "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=datetime.timezone.utc).timestamp()
+            late, prev, queued, asleep, own = (float(m[i]) / 1e3 for i in range(2, 7))
+            # Logged at the next tick's wake-up, a period or less after the tick ended.
+            yield wall - offset, late, own, asleep, m[7]
+
+
+def samples_in_misses(trace, log):
+    """Per logged miss: the control thread's cpu-clock samples from its due time to the log
+    line, against the service's own-work figure."""
+    import bisect
+
+    head = re.compile(r"^\s*\S.*?\s+\d+\s+(?:\[\d+\]\s+)?(\d+\.\d+):\s+(\d+)\s+cpu-clock")
+    ts, period, frames, cur = [], None, [], None
+    for l in open(trace, errors="replace"):
+        m = head.match(l)
+        if m:
+            ts.append(float(m[1]))
+            period = int(m[2]) / 1e9
+            cur = []
+            frames.append(cur)
+        elif cur is not None and l.strip() and len(cur) < 12:
+            cur.append(l.split()[1] if len(l.split()) > 1 else "?")
+    if not ts:
+        sys.exit("no cpu-clock samples parsed")
+    print(f"{len(ts)} samples, one per {period * 1e3:.2f} ms on a CPU")
+    print("  logged at [s]   late  own work  not sched. | samples in [due, logged]: count (ms on a CPU)  top frames")
+    for logged, late, own, asleep, cause in logged_misses(log):
+        due = logged - late - 0.012  # the tick ended up to a period before the log line
+        i, j = bisect.bisect_left(ts, due), bisect.bisect_right(ts, logged)
+        if i == 0 or j >= len(ts):
+            continue
+        tops = defaultdict(int)
+        for f in frames[i:j]:
+            tops[next((x for x in f if "skyhose" in x or "nalgebra" in x or "::" in x), f[0] if f else "?")] += 1
+        top = ", ".join(f"{k.split('+')[0][-60:]} ×{v}" for k, v in sorted(tops.items(), key=lambda kv: -kv[1])[:3])
+        print(f"  {logged - ts[0]:10.3f} {late * 1e3:6.1f} {own * 1e3:9.1f} {asleep * 1e3:11.1f} | {j - i:4d} ({(j - i) * period * 1e3:5.1f} ms)  {cause}  {top}")
 
 
 def overlap(a0, a1, spans):

@@ -269,11 +269,16 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
         report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
+    let m = &report.miss_causes;
     println!(
-        "control deadline: {} of {} ticks missed their {:.1} ms period; longest {:.3} ms",
+        "control deadline: {} of {} ticks missed their {:.1} ms period (own work {}, CPU contention {}, not scheduled {}, unknown {}); longest {:.3} ms",
         report.deadline_misses,
         report.ticks,
         1e3 / rate,
+        m.own_work,
+        m.cpu_contention,
+        m.not_scheduled,
+        m.unknown,
         report.longest_tick.as_secs_f64() * 1e3
     );
     if let Some(path) = &c.tlog {

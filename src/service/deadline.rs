@@ -176,9 +176,16 @@ pub struct DeadlineMonitor {
     last_cause: MissCause,
     running: Option<(f64, f64, Option<SchedTimes>)>,
     ended: Option<TickTimes>,
+    /// The second being logged, misses told in it, and misses not told since the last told.
+    told: (f64, usize, usize),
     /// The misses so far.
     pub misses: DeadlineMisses,
 }
+
+/// Misses told one by one (logged) per second at most; the rest are counted, and their
+/// number told with the next one told, so that a storm of misses does not become a storm of
+/// writes from the control thread.
+pub const TOLD_PER_SECOND: usize = 5;
 
 impl DeadlineMonitor {
     /// For the calling thread, ticking every `period` seconds.
@@ -193,22 +200,34 @@ impl DeadlineMonitor {
             last_cause: MissCause::Unknown,
             running: None,
             ended: None,
+            told: (f64::NEG_INFINITY, 0, 0),
             misses: DeadlineMisses::default(),
         }
     }
 
-    /// The thread woke for the tick due at `due`; the tick before it is accounted, and
-    /// returned if it missed.
-    pub fn woke(&mut self, due: f64, woke: f64) -> Option<DeadlineMiss> {
+    /// The thread woke for the tick due at `due`; the tick before it is accounted. If it
+    /// missed and is to be told (at most [`TOLD_PER_SECOND`]), it is returned with the number
+    /// of misses not told since the last one told.
+    pub fn woke(&mut self, due: f64, woke: f64) -> Option<(DeadlineMiss, usize)> {
         let at_wake = self.clock.read();
         self.running = Some((due, woke, at_wake));
         let tick = self.ended.take()?;
         let m = DeadlineMiss::of(&self.last, self.last_cause, &tick, at_wake);
         (self.last, self.last_cause) = (tick, m.cause);
-        (tick.done - tick.due > self.period).then(|| {
-            self.misses.record(m);
-            m
-        })
+        if tick.done - tick.due <= self.period {
+            return None;
+        }
+        self.misses.record(m);
+        let (second, told, untold) = &mut self.told;
+        if m.t - *second >= 1.0 {
+            (*second, *told) = (m.t, 0);
+        }
+        if *told == TOLD_PER_SECOND {
+            *untold += 1;
+            return None;
+        }
+        *told += 1;
+        Some((m, std::mem::take(untold)))
     }
 
     /// The tick woken for last ended at `done`.
@@ -363,11 +382,32 @@ mod tests {
         d.done(0.011);
         assert_eq!(d.woke(0.020, 0.045), None, "the first tick was on time");
         d.done(0.046);
-        let m = d.woke(0.050, 0.0501).expect("the second tick missed");
+        let (m, untold) = d.woke(0.050, 0.0501).expect("the second tick missed");
+        assert_eq!(untold, 0);
         d.skipped(); // the tick due at 0.030 was skipped: put down to the same cause
         assert!((m.late_ms - 26.0).abs() < 1e-9 && (m.t - 0.020).abs() < 1e-12, "{m:?}");
         assert_eq!(d.misses.total(), 2, "the skipped tick and the late one");
         assert_eq!(d.misses.recent.len(), 1);
+    }
+
+    #[test]
+    fn a_storm_of_misses_is_told_five_a_second_and_the_rest_counted() {
+        let mut d = DeadlineMonitor::new(0.010);
+        let mut told = Vec::new();
+        // Every tick 15 ms late, for 2.5 s: 250 ticks, the last accounted at no next wake-up.
+        for k in 0..250 {
+            let due = 0.010 * k as f64;
+            if let Some((m, untold)) = d.woke(due, due + 0.015) {
+                told.push((m.t, untold));
+            }
+            d.done(due + 0.016);
+        }
+        assert_eq!(d.misses.total(), 249);
+        // Five told in each of the three seconds begun.
+        assert_eq!(told.len(), 3 * TOLD_PER_SECOND, "{told:?}");
+        // The first told in a second says how many went untold in the one before.
+        assert_eq!(told[TOLD_PER_SECOND].1, 100 - TOLD_PER_SECOND, "{told:?}");
+        assert_eq!(told[2 * TOLD_PER_SECOND].1, 100 - TOLD_PER_SECOND, "{told:?}");
     }
 
     #[test]

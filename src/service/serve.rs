@@ -277,9 +277,10 @@ pub async fn serve(
             at = interval.tick() => at,
         };
         let woke = tokio::time::Instant::now();
-        if let Some(m) = deadline.woke(ground(scheduled), ground(woke)) {
+        if let Some((m, untold)) = deadline.woke(ground(scheduled), ground(woke)) {
             tracing::info!(
                 t = m.t,
+                untold_before = untold,
                 late_ms = m.late_ms,
                 previous_ms = m.previous_ms,
                 queued_ms = m.queued_ms,
