@@ -8,10 +8,11 @@
 //! the time on a CPU of a tick is taken at the next wake-up, the account waiting one tick.
 //! - waiting for a CPU: another task of the machine held it (CPU contention);
 //! - not scheduled: asleep past its due time (its wake-up delivered late, its process
-//!   stopped), or taken off its CPU while it ran without the kernel knowing (a virtual
-//!   machine's stalled CPU);
-//! - its own work: its time on a CPU from waking to the end (and any wake-up for I/O before
-//!   the next tick, so that this figure is an upper bound);
+//!   stopped), or its virtual CPU stalled under it while it ran, where the hypervisor
+//!   reports the stall as stolen time;
+//! - its own work: its time on a CPU from waking to the end, an upper bound: it includes any
+//!   wake-up for I/O before the next tick, and a stall the hypervisor does not report as
+//!   stolen (docs/performance.md shows one, in perf's samples);
 //! - the previous tick: a tick that fell due before the previous one ended inherits its cause.
 //!
 //! The figures are per thread: they hold when the loop has a thread of its own
