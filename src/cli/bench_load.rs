@@ -111,30 +111,6 @@ fn misses_and_steal(v: &[(f64, u64)]) -> (usize, usize, f64) {
     (with_miss, aligned, chance)
 }
 
-/// The scheduling of `pid`'s thread named "control", as the kernel reports it.
-fn control_thread_policy(pid: u32) -> Option<String> {
-    for task in std::fs::read_dir(format!("/proc/{pid}/task")).ok()?.flatten() {
-        let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
-        if comm.trim_end() == "control" {
-            return policy_of_stat(&std::fs::read_to_string(task.path().join("stat")).ok()?);
-        }
-    }
-    None
-}
-
-/// From the text of /proc/PID/task/TID/stat (fields 40, rt_priority, and 41, policy): the
-/// scheduling policy, as "SCHED_FIFO 50" or "normal scheduling".
-fn policy_of_stat(stat: &str) -> Option<String> {
-    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_ascii_whitespace().collect();
-    // After "pid (comm)" come fields 3.. of proc(5).
-    let field = |k: usize| fields.get(k - 3).and_then(|f| f.parse::<u32>().ok());
-    Some(match field(41)? {
-        1 => format!("SCHED_FIFO {}", field(40)?),
-        2 => format!("SCHED_RR {}", field(40)?),
-        _ => "normal scheduling".to_string(),
-    })
-}
-
 fn rss_kib(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
@@ -341,7 +317,11 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
     println!(
         "skyhose bench load: {} during a mission (control thread: {}); {} s idle, then {} s of {}",
         args.config.display(),
-        control_thread_policy(pid).unwrap_or_else(|| "unknown".into()),
+        match idle_first["realtime_priority"].as_u64() {
+            Some(0) => "normal scheduling".to_string(),
+            Some(p) => format!("SCHED_FIFO {p}"),
+            None => "unknown".to_string(),
+        },
         args.idle,
         args.seconds,
         if args.cpu_hog { "a busy loop on one core (no API traffic)" } else { "API load" }
@@ -447,19 +427,6 @@ async fn measure(args: &LoadArgs, addr: &str, pid: u32) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn the_policy_is_read_from_the_threads_stat() {
-        // `chrt -f 10 cat /proc/self/stat`, its comm given a space and a parenthesis.
-        let fifo = "9722 (c a)t) R 9720 9720 1382 0 -1 4194560 179 0 1 0 0 0 0 0 -11 0 1 0 232521 3133440 356 \
-            18446744073709551615 94292379934720 94292379954601 140724307189104 0 0 0 0 0 0 0 0 0 17 1 10 1 0 0 0 \
-            94292379970608 94292379972224 94292744544256 140724307196561 140724307196581 140724307196581 \
-            140724307197931 0";
-        assert_eq!(super::policy_of_stat(fifo).as_deref(), Some("SCHED_FIFO 10"));
-        let normal = fifo.replace(" 17 1 10 1 ", " 17 1 0 0 ");
-        assert_eq!(super::policy_of_stat(&normal).as_deref(), Some("normal scheduling"));
-        assert_eq!(super::policy_of_stat("12 (x) R 1"), None);
-    }
-
     #[test]
     fn misses_are_matched_to_steal_a_second_either_side() {
         // Steal grows in seconds 2 and 7; misses in seconds 3 (next to steal) and 5 (not).
