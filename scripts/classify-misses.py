@@ -1,26 +1,26 @@
 #!/usr/bin/env python3
 """Why was the control thread late? Reads `perf script` text of a kernel trace taken with
 
-    perf record -k CLOCK_MONOTONIC -a -o trace.data \
-        -e sched:sched_switch,sched:sched_waking,timer:hrtimer_start,timer:hrtimer_expire_entry \
-        -- sleep 120
+    perf record -k CLOCK_MONOTONIC -a -o trace.data -e sched:sched_switch,sched:sched_waking,\
+        timer:hrtimer_start,timer:hrtimer_expire_entry,timer:hrtimer_cancel -- sleep 120
     perf script -i trace.data > trace.txt
-    scripts/classify-misses.py trace.txt [--comm control] [--period-ms 10]
+    scripts/classify-misses.py trace.txt [--comm control] [--threshold-ms 2] [--list]
 
-and, for every tick whose setpoints went out more than a period after the tick was due (a
-deadline miss, as `serve` counts them), says where the time went:
+and, for every time the thread ran more than the threshold after it was due (its wake-up
+timer's expiry, or its wake-up, or at once when it was preempted), says why:
 
-- own work: the thread was on a CPU for more than a period between the tick falling due and
-  the thread going back to sleep;
-- run queue: the thread was woken on time but another task held its CPU;
-- late timer: the kernel's timer for the tick fired late (the guest asked to be woken at
-  `expires` and its CPU ran the timer only at `now`);
-- no events: the thread was woken, its CPU ran nothing (no event on that CPU at all) until
-  it ran the thread.
+- late timer: the timer the thread armed before sleeping fired late (the guest asked to be
+  woken at `expires` and its CPU ran the timer only at `now`);
+- run queue: the thread was woken but another task held its CPU;
+- no events: the thread was woken and its CPU recorded nothing at all until it ran it.
 
-A tick falls due when the hrtimer the thread armed before sleeping expires; the thread's
-"off-CPU" spans are read from sched_switch. Timestamps are CLOCK_MONOTONIC, as are the
-hrtimers' `expires`, so the two compare directly.
+It also lists on-CPU spans longer than a period. With `--serve-log` (the service's log,
+`bench load --serve-log`) it sets each miss the service logged, with the service's own
+shares (queued, asleep, own work), beside the trace's account of the same span (runnable,
+asleep, running), and counts where the causes agree. With `--samples` the trace is instead
+`perf record -F 2000 -g -t <control tid>` of the control thread: the samples in each logged
+miss are counted (a stalled virtual CPU takes none). Timestamps are CLOCK_MONOTONIC, as are
+the hrtimers' `expires`; the log's wall-clock stamps are moved onto it as of now (same boot).
 """
 
 import argparse

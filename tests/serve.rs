@@ -92,10 +92,12 @@ fn serve_holds_setpoint_2quad_over_udp_at_50_hz_with_noisy_late_telemetry() {
     assert_eq!(report.setpoints, 2 * report.ticks);
     eprintln!(
         "control deadline: {} of {} ticks missed their 20 ms; longest {:?}",
-        report.deadline_misses, report.ticks, report.longest_tick
+        report.miss_causes.total(),
+        report.ticks,
+        report.longest_tick
     );
     // A shared 2-core machine: a few misses may happen; most ticks are on time.
-    assert!(report.deadline_misses * 20 < report.ticks, "{} misses", report.deadline_misses);
+    assert!(report.miss_causes.total() * 20 < report.ticks, "{} misses", report.miss_causes.total());
     assert!(report.link_lost.iter().all(Option::is_none), "{:?}", report.link_lost);
     assert!(x0 <= 0.02 && psi_q <= 1e-3, "x0 {x0} psi_q {psi_q}");
 }

@@ -272,7 +272,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     let m = &report.miss_causes;
     println!(
         "control deadline: {} of {} ticks missed their {:.1} ms period (own work {}, CPU contention {}, not scheduled {}, unknown {}); longest {:.3} ms",
-        report.deadline_misses,
+        m.total(),
         report.ticks,
         1e3 / rate,
         m.own_work,

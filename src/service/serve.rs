@@ -104,9 +104,8 @@ pub struct ServeReport {
     pub log_error: Option<String>,
     /// Per vehicle: whether it acknowledged the hold it was asked for at the end.
     pub held: Vec<bool>,
-    /// Ticks that finished after their period, or were skipped.
-    pub deadline_misses: usize,
-    /// The misses by cause (own work, CPU contention, not scheduled), and the latest.
+    /// Ticks that finished after their period, or were skipped, by cause (own work, CPU
+    /// contention, not scheduled; `total()` all of them), and the latest.
     pub miss_causes: super::deadline::DeadlineMisses,
     /// The longest tick, from its scheduled start to its end.
     pub longest_tick: Duration,
@@ -391,7 +390,6 @@ pub async fn serve(
         report.longest_tick = report.longest_tick.max(work);
         last_deadline = Some(scheduled + period);
     }
-    report.deadline_misses = deadline.misses.total();
     report.miss_causes = deadline.misses;
     report.withheld = fm.withheld();
     // Leave every vehicle safe before going: a flying team is asked to hold on its own (PX4
