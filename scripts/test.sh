@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # The whole test suite, with every set-up step it needs on a fresh machine:
-# - pymavlink and MAVProxy (PyPI) in a virtual environment under target/, as independent
-#   MAVLink peers (MAVProxy without its optional GUI/map dependencies: headless needs none);
+# - pymavlink, MAVProxy and MAVSDK (PyPI) in a virtual environment under target/, as
+#   independent MAVLink peers (MAVProxy without its optional GUI/map dependencies: headless
+#   needs none; MAVSDK 4 is the C++ library through its Python binding, no server process);
 # - schemathesis (PyPI) for the API's contract against its OpenAPI document;
 # - Debian's Chromium and playwright-core (npm) for the dashboard's browser tests;
 # - then every Rust test in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=target/peers-venv
-if ! "$venv/bin/python" -c "import pymavlink, serial, requests" 2>/dev/null || [ ! -f "$venv/bin/mavproxy.py" ]; then
+if ! "$venv/bin/python" -c "import pymavlink, serial, requests, mavsdk" 2>/dev/null || [ ! -f "$venv/bin/mavproxy.py" ]; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check "pymavlink==2.4.50" "pyserial==3.5" "requests==2.32.3"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check "pymavlink==2.4.50" "pyserial==3.5" "requests==2.32.3" "mavsdk==4.1.0"
   "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
 fi
 export SKYHOSE_PYTHON="$PWD/$venv/bin/python"

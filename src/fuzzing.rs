@@ -25,16 +25,22 @@ fn flight_manager() -> FlightManager {
 
 /// MAVLink datagrams into the flight manager, as `serve` takes them: frame → message →
 /// domain type → sessions, clock sync, estimator; then a control tick and the status
-/// document. Invariant: the status always serialises, and a tick's commands are finite.
+/// document. The same datagram reaches an emulated vehicle as its UDP endpoint takes it: the
+/// decoded message to its autopilot, and commands outside the dialect answered raw.
+/// Invariants: the status always serialises, and every out-of-dialect command gets one
+/// COMMAND_ACK whose CRC holds and which echoes its id.
 pub struct MavlinkTarget {
     fm: FlightManager,
     health: Vec<LinkHealth>,
+    vehicles: crate::emulator::Fleet,
     t: f64,
 }
 
 impl Default for MavlinkTarget {
     fn default() -> Self {
-        Self { fm: flight_manager(), health: vec![LinkHealth::default(); 2], t: 0.0 }
+        let sc = Scenario::from_toml(SCENARIO).expect("the shipped scenario is valid");
+        let vehicles = crate::emulator::Fleet::new(&sc.plant, sc.initial.clone(), 1, 2.0);
+        Self { fm: flight_manager(), health: vec![LinkHealth::default(); 2], vehicles, t: 0.0 }
     }
 }
 
@@ -49,6 +55,16 @@ impl MavlinkTarget {
             if let Ok(telemetry) = decode(&msg) {
                 self.fm.heard(j, self.t, &msg, &telemetry);
             }
+            let _ = self.vehicles.receive(j, (header.system_id as u8, header.component_id), &msg);
+        }
+        for c in crate::link::raw_command::unknown_commands(bytes) {
+            let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+            let result = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED;
+            let f = crate::link::raw_command::ack_frame(header, c.command, result, c.from, crate::link::codec::to_frame, |_| {});
+            assert_eq!(u16::from_le_bytes([f[10], f[11]]), c.command, "the ACK echoes the command id");
+            let len = usize::from(f[1]);
+            let crc = mavlink::calculate_crc(&f[1..10 + len], 143);
+            assert_eq!(crc.to_le_bytes(), [f[10 + len], f[11 + len]], "the ACK's CRC holds");
         }
         let reports: Vec<_> = self.health.iter().map(|h| h.report(self.t)).collect();
         let _ = self.fm.tick(self.t, &reports);

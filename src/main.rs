@@ -122,6 +122,8 @@ enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_values_t = [2usize, 4, 6, 8, 10, 20, 50, 100, 200])]
         n: Vec<usize>,
     },
+    /// Mission validation's wall time against the mission's length (bounded by its samples).
+    Validation,
     /// Telemetry-in to setpoint-out latency of the 100 Hz tick: 3 emulated vehicles, n = 10, EKF on.
     Latency {
         /// Seconds of flight to measure.
@@ -158,6 +160,10 @@ fn main() -> ExitCode {
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
             BenchCommand::Latency { seconds } => cli::inspect::bench_latency(seconds),
+            BenchCommand::Validation => {
+                print!("{}", skyhose::bench::mission::validation_report(&skyhose::bench::mission::validation_table()));
+                Ok(())
+            }
         },
     };
     match result {

@@ -45,7 +45,7 @@ fn setpoint(R: Matrix3<f64>, thrust: f64) -> MavMessage {
 }
 
 #[test]
-fn offboard_needs_a_second_of_setpoints_and_every_command_is_acknowledged() {
+fn offboard_needs_a_fresh_setpoint_and_every_command_is_acknowledged() {
     let mut ap = Autopilot::new(2, airframe(), Vector3::zeros());
     let gcs = (255, 190);
     assert_eq!(
@@ -59,9 +59,14 @@ fn offboard_needs_a_second_of_setpoints_and_every_command_is_acknowledged() {
         MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         "no stream yet"
     );
-    for k in 0..=50 {
-        ap.handle(0.2 + k as f64 * 0.02, gcs, &setpoint(Matrix3::identity(), 0.42), &rest());
-    }
+    // PX4's rule: one setpoint fresher than COM_OF_LOSS_T (1 s) makes OFFBOARD available.
+    ap.handle(0.2, gcs, &setpoint(Matrix3::identity(), 0.42), &rest());
+    assert_eq!(
+        result(&ap.handle(1.25, gcs, &offboard, &rest())),
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        "the setpoint is 1.05 s old"
+    );
+    ap.handle(1.24, gcs, &setpoint(Matrix3::identity(), 0.42), &rest());
     assert_eq!(result(&ap.handle(1.25, gcs, &offboard, &rest())), MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(ap.mode(), Mode::Offboard);
     assert_eq!(

@@ -117,3 +117,77 @@ fn invalid_missions_are_rejected_naming_the_step_and_the_reason() {
     let e = serde_json::from_str::<Mission>(r#"{"steps": [{"kind": "hover", "duration": 1}]}"#).unwrap_err();
     assert!(e.to_string().contains("hover"), "{e}");
 }
+
+/// The assessment of a mission checked at every `dt` along the whole trajectory (holds
+/// included): the reference the validator's adaptive sampling is measured against.
+fn densely_assessed(p: &skyhose::model::SystemParams, plan: &skyhose::mission::Plan, dt: f64) -> (f64, f64, f64) {
+    let (mut tilt, mut thrust, mut lowest) = (0.0_f64, 0.0_f64, f64::INFINITY);
+    let max_thrust: Vec<f64> = p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect();
+    let n = (plan.duration / dt).ceil() as usize;
+    for k in 0..=n {
+        let d = plan.trajectory.sample(p, plan.duration * k as f64 / n as f64).unwrap();
+        lowest = d.x.iter().map(|x| x.z).fold(lowest, f64::min);
+        for (j, q) in d.quads.iter().enumerate() {
+            thrust = thrust.max(q.f / max_thrust[j]);
+            tilt = tilt.max((q.R * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees());
+        }
+    }
+    (tilt, thrust, lowest)
+}
+
+#[test]
+fn validation_samples_adaptively_and_agrees_with_dense_sampling() {
+    use skyhose::mission::{MAX_SAMPLES, sample_times};
+    let sc = common::scenario("setpoint-2quad");
+    let (p, eq) = (&sc.system, sc.equilibrium.clone().unwrap());
+    let start = formation_x0(p, &eq, [0.0, 0.0], 2.5);
+    let max_thrust: Vec<f64> = p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect();
+    // The demo plus a long hold, a slow 120 s move and a slow 300 s track.
+    let mut m = demo();
+    m.steps.insert(4, Step::Hold { formation: None, duration: 600.0 });
+    m.steps.insert(5, Step::Move { formation: Formation { x0: None, offset: Some([0.0, 2.0, 0.0]) }, duration: 120.0 });
+    m.steps.insert(
+        6,
+        Step::Track { trajectory: TrackTrajectory::Paper { scale: 0.25, speed: 0.2 }, duration: 300.0, ramp: Some(5.0) },
+    );
+    let plan = compile(p, &eq, start, &m).unwrap();
+    let times = sample_times(&plan).unwrap();
+    let dense = (plan.duration / 0.05) as usize;
+    eprintln!("{} samples for {:.0} s (every 0.05 s: {dense})", times.len(), plan.duration);
+    assert!(times.len() < dense / 3, "{} samples", times.len());
+    let limits = Limits { endurance: 1e5, ..Limits::default() };
+    let a = validate(p, &plan, &limits, &max_thrust, None).unwrap();
+    let (tilt, thrust, lowest) = densely_assessed(p, &plan, 0.05);
+    eprintln!("adaptive {a:?}\ndense tilt {tilt} thrust {thrust} lowest {lowest}");
+    assert!((a.peak_tilt_deg - tilt).abs() <= 0.01 * tilt, "tilt {} vs {tilt}", a.peak_tilt_deg);
+    assert!((a.peak_thrust_fraction - thrust).abs() <= 0.001 * thrust);
+    assert!((a.lowest_point - lowest).abs() <= 1e-3);
+    // A mission whose check would need too many samples is refused before any is taken.
+    let fast = Mission {
+        name: None,
+        steps: vec![Step::Track {
+            trajectory: TrackTrajectory::Sines {
+                axes: [vec![skyhose::mission::Sine { amplitude: 0.01, frequency: 5.0, phase: 0.0 }], vec![], vec![]],
+            },
+            duration: 1500.0,
+            ramp: Some(3.0),
+        }],
+    };
+    let plan = compile(p, &eq, start, &fast).unwrap();
+    let e = sample_times(&plan).unwrap_err().to_string();
+    assert!(e.starts_with("mission: steps = ") && e.contains(&MAX_SAMPLES.to_string()), "{e}");
+}
+
+#[test]
+fn the_battery_is_checked_before_the_trajectory_is_sampled() {
+    // An hour's hold: the battery refuses it, whatever sampling would find. A take-off too
+    // high for the geofence would fail the sampled checks, so the battery's error coming
+    // first shows the order.
+    let m = Mission { name: None, steps: vec![Step::Hold { formation: None, duration: 3600.0 }] };
+    let limits = Limits { geofence_max: [50.0, 50.0, 0.5], ..Limits::default() };
+    let e = rejection(&m, &limits, None);
+    assert!(e.contains("battery = 100 % left"), "{e}");
+    let many = Mission { name: None, steps: vec![Step::Hold { formation: None, duration: 1.0 }; 201] };
+    let e = rejection(&many, &Limits::default(), None);
+    assert!(e.starts_with("mission: steps = 201 steps: a mission has at most 200 steps"), "{e}");
+}

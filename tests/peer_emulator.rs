@@ -1,5 +1,6 @@
 //! pymavlink as a ground station against `skyhose emulate`: heartbeat, arming, the offboard
-//! handshake, and ATTITUDE_QUATERNION following SET_ATTITUDE_TARGET.
+//! handshake on one fresh setpoint, every command answered (those outside the dialect with
+//! UNSUPPORTED), and ATTITUDE_QUATERNION following SET_ATTITUDE_TARGET.
 
 mod common;
 
@@ -30,7 +31,10 @@ fn pymavlink_arms_switches_to_offboard_and_steers_an_emulated_vehicle() {
         "quadrotor, PX4, sysid 1"
     );
     assert_eq!(doc["arm_ack"], 0, "MAV_RESULT_ACCEPTED");
-    assert_eq!(doc["mode_ack"], 0, "OFFBOARD accepted after the setpoint pre-roll");
+    assert_eq!(doc["unknown_long_ack"], 3, "COMMAND_LONG 31999: MAV_RESULT_UNSUPPORTED, id echoed");
+    assert_eq!(doc["unknown_int_ack"], 3, "COMMAND_INT 42424: MAV_RESULT_UNSUPPORTED, id echoed");
+    assert_eq!(doc["reposition_int_ack"], 3, "COMMAND_INT DO_REPOSITION (in the dialect): unsupported here");
+    assert_eq!(doc["mode_ack"], 0, "OFFBOARD accepted on the first setpoint (PX4's freshness rule)");
     let hb = &doc["last_heartbeat"];
     assert_eq!((hb["custom_mode"].as_u64().unwrap() >> 16) & 0xff, 6, "OFFBOARD main mode");
     assert!(hb["base_mode"].as_u64().unwrap() & 128 != 0, "armed");

@@ -92,12 +92,19 @@ async fn send(s: &ApiState, command: TeamCommand) -> Answer {
     let Some(tx) = &s.commands else {
         return Err(read_only());
     };
-    let (reply, answer) = tokio::sync::oneshot::channel();
-    tx.try_send(ApiRequest { command, reply })
-        .map_err(|_| ApiError::new(503, "unavailable", "the control task is busy or stopping; retry"))?;
+    let (req, answer) = ApiRequest::new(command);
+    let planning = req.planning.clone();
+    tx.try_send(req)
+        .map_err(|_| ApiError::new(503, "unavailable", "the control task is busy or stopping; retry").retry_after(1))?;
     match tokio::time::timeout(std::time::Duration::from_secs_f64(COMMAND_TIMEOUT), answer).await {
         Ok(Ok(Ok(v))) => Ok(Json(v)),
         Ok(Ok(Err(e))) => Err(command_error(e)),
+        _ if planning.load(std::sync::atomic::Ordering::Acquire) => Err(ApiError::new(
+            503,
+            "busy",
+            format!("the mission is still being planned after {COMMAND_TIMEOUT} s; retry"),
+        )
+        .retry_after(1)),
         _ => Err(ApiError::new(503, "unavailable", "no answer from the control task (vehicles not connected yet?)")),
     }
 }

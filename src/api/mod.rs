@@ -43,7 +43,7 @@ pub struct ApiError {
     pub status: u16,
     /// Stable machine-readable code (`not_found`, `unauthorized`, `bad_request`,
     /// `payload_too_large`, `mission_invalid`, `conflict`, `invalid_parameter`,
-    /// `unavailable`).
+    /// `unavailable`, `busy`: a mission still being planned, retry).
     pub code: &'static str,
     /// What went wrong, for a person.
     pub message: String,
@@ -51,19 +51,31 @@ pub struct ApiError {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
     pub details: Option<serde_json::Value>,
+    /// Seconds after which to retry (sent as the Retry-After header).
+    #[serde(skip)]
+    pub retry_after: Option<u32>,
 }
 
 impl ApiError {
     /// An error of HTTP `status` with `code`.
     pub fn new(status: u16, code: &'static str, message: impl Into<String>) -> Self {
-        Self { status, code, message: message.into(), details: None }
+        Self { status, code, message: message.into(), details: None, retry_after: None }
+    }
+
+    /// The same error, telling the client to retry after `seconds`.
+    pub fn retry_after(self, seconds: u32) -> Self {
+        Self { retry_after: Some(seconds), ..self }
     }
 }
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        (status, Json(self)).into_response()
+        let mut response = (status, Json(&self)).into_response();
+        if let Some(s) = self.retry_after {
+            response.headers_mut().insert(axum::http::header::RETRY_AFTER, s.into());
+        }
+        response
     }
 }
 

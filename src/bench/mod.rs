@@ -5,6 +5,7 @@
 pub mod control;
 pub mod flatness;
 pub mod link;
+pub mod mission;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

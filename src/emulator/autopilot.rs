@@ -14,9 +14,9 @@ use crate::flatness::attitude_from_thrust;
 use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
 use crate::link::frames::attitude_from_mavlink;
 
-/// PX4 needs setpoints streaming this long before it accepts OFFBOARD \[s\].
-pub const OFFBOARD_PREROLL: f64 = 1.0;
-/// Without setpoints for this long PX4 leaves OFFBOARD (COM_OF_LOSS_T) \[s\].
+/// Without setpoints for this long PX4 leaves OFFBOARD (COM_OF_LOSS_T's default) \[s\]. The
+/// same freshness makes OFFBOARD available (PX4's offboard check): one setpoint younger than
+/// this is enough, as MAVSDK's examples expect (set one setpoint, start at once).
 pub const OFFBOARD_LOSS: f64 = 1.0;
 /// After an offboard loss the vehicle holds for this long, then lands \[s\].
 pub const HOLD_BEFORE_LAND: f64 = 5.0;
@@ -96,7 +96,6 @@ pub struct Autopilot {
     mode: Mode,
     hold: Vector3<f64>,
     setpoint: Option<Setpoint>,
-    stream_since: Option<f64>,
     last_setpoint: Option<f64>,
     failsafe_since: Option<f64>,
     /// The attitude and normalised thrust the loops applied last (reported as ATTITUDE_TARGET).
@@ -171,7 +170,6 @@ impl Autopilot {
             mode: Mode::Hold,
             hold: position,
             setpoint: None,
-            stream_since: None,
             last_setpoint: None,
             failsafe_since: None,
             integral: Vector3::zeros(),
@@ -266,6 +264,23 @@ impl Autopilot {
             MavMessage::COMMAND_LONG(c) if c.target_system == self.sysid || c.target_system == 0 => {
                 vec![ack(c.command, self.command(t, c, state), from)]
             }
+            // COMMAND_INT: the same commands, x and y as integers (param5, param6), z as param7.
+            MavMessage::COMMAND_INT(c) if c.target_system == self.sysid || c.target_system == 0 => {
+                let long = COMMAND_LONG_DATA {
+                    command: c.command,
+                    param1: c.param1,
+                    param2: c.param2,
+                    param3: c.param3,
+                    param4: c.param4,
+                    param5: c.x as f32,
+                    param6: c.y as f32,
+                    param7: c.z,
+                    target_system: c.target_system,
+                    target_component: c.target_component,
+                    confirmation: 0,
+                };
+                vec![ack(c.command, self.command(t, &long, state), from)]
+            }
             _ => vec![],
         }
     }
@@ -296,9 +311,6 @@ impl Autopilot {
             let Some(R) = attitude_from_mavlink(sp.q) else { return };
             Setpoint::Attitude(R, thrust)
         };
-        if !self.stream_alive(t) {
-            self.stream_since = Some(t);
-        }
         self.last_setpoint = Some(t);
         self.setpoint = Some(setpoint);
     }
@@ -326,8 +338,7 @@ impl Autopilot {
             MavCmd::MAV_CMD_DO_SET_MODE => {
                 let main = c.param2.round() as i64;
                 if main == i64::from(PX4_MAIN_MODE_OFFBOARD) {
-                    let preroll = self.stream_since.is_some_and(|s| t - s >= OFFBOARD_PREROLL);
-                    if !(self.stream_alive(t) && preroll) {
+                    if !self.stream_alive(t) {
                         return MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
                     }
                     self.mode = Mode::Offboard;

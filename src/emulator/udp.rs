@@ -75,6 +75,41 @@ impl Endpoint {
         }
     }
 
+    /// COMMAND_ACK UNSUPPORTED, command id echoed, for each command in the datagram whose id
+    /// the dialect does not know (as PX4 answers them), addressed to `sysid` or broadcast;
+    /// with signing on, only to commands whose signature holds. Returns how many it answered.
+    async fn answer_unknown(&mut self, sysid: u8, datagram: &[u8], to: SocketAddr, stats: &mut UdpStats) -> usize {
+        let mut answered = 0;
+        for c in crate::link::raw_command::unknown_commands(datagram) {
+            if c.target_system != 0 && c.target_system != sysid {
+                continue;
+            }
+            if let Some(s) = &self.signer {
+                if !c.signed {
+                    stats.unsigned += 1;
+                    continue;
+                }
+                if !s.signature_holds(&datagram[c.span.0..c.span.1]) {
+                    stats.bad_signature += 1;
+                    continue;
+                }
+            }
+            let header = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: self.sequence };
+            self.sequence = self.sequence.wrapping_add(1);
+            let result = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED;
+            let frame = match &self.signer {
+                Some(s) => crate::link::raw_command::ack_frame(header, c.command, result, c.from, |h, m| s.frame(h, m), |f| s.reseal(f)),
+                None => crate::link::raw_command::ack_frame(header, c.command, result, c.from, to_frame, |_| {}),
+            };
+            if self.socket.send_to(&frame, to).await.is_ok() {
+                stats.sent += 1;
+            }
+            stats.received += 1;
+            answered += 1;
+        }
+        answered
+    }
+
     /// The frames of a datagram this vehicle accepts (signatures checked when signing is on).
     fn accept(&self, datagram: &[u8], stats: &mut UdpStats) -> Vec<(MavHeader, MavMessage)> {
         match &self.signer {
@@ -146,13 +181,13 @@ pub async fn run(
                 let refused_before = stats.unsigned + stats.bad_signature;
                 let frames = ep.accept(&buf[..len], &mut stats);
                 let refused = stats.unsigned + stats.bad_signature > refused_before;
-                let mut any = refused;
+                let sysid = fleet.autopilots()[j].sysid();
+                let mut any = refused || ep.answer_unknown(sysid, &buf[..len], from, &mut stats).await > 0;
                 for (h, msg) in frames {
                     any = true;
                     stats.received += 1;
                     let replies = fleet.receive(j, (h.system_id as u8, h.component_id), &msg);
                     for r in replies {
-                        let sysid = fleet.autopilots()[j].sysid();
                         ep.send(sysid, &r, from, &mut stats).await;
                     }
                 }

@@ -8,6 +8,7 @@ pub mod frames;
 pub mod gcs;
 pub mod health;
 pub mod profile;
+pub mod raw_command;
 pub mod signing;
 pub mod timesync;
 pub mod tlog;

@@ -24,6 +24,7 @@ pub type Checked = (Vec<(MavHeader, MavMessage)>, Option<(Refused, usize)>);
 /// One link's signing: its key, link id and replay-protection state.
 pub struct Signer {
     data: SigningData,
+    key: [u8; 32],
 }
 
 impl std::fmt::Debug for Signer {
@@ -35,7 +36,33 @@ impl std::fmt::Debug for Signer {
 impl Signer {
     /// Signs with `key` as link `link_id`; unsigned frames are refused.
     pub fn new(key: [u8; 32], link_id: u8) -> Self {
-        Self { data: SigningData::from_config(SigningConfig::new(key, link_id, true, false)) }
+        Self { data: SigningData::from_config(SigningConfig::new(key, link_id, true, false)), key }
+    }
+
+    /// Signs again a frame [`Self::frame`] made whose payload was then changed (its CRC made
+    /// anew): the signature over header, payload, CRC, link id and timestamp.
+    pub fn reseal(&self, frame: &mut [u8]) {
+        if let Some(sig) = self.signature(frame) {
+            let n = frame.len();
+            frame[n - 6..].copy_from_slice(&sig);
+        }
+    }
+
+    /// Whether a signed frame's signature holds under our key (its timestamp not checked
+    /// against replays: for frames only answered, never acted on).
+    pub fn signature_holds(&self, frame: &[u8]) -> bool {
+        self.signature(frame).is_some_and(|sig| frame[frame.len() - 6..] == sig)
+    }
+
+    fn signature(&self, frame: &[u8]) -> Option<[u8; 6]> {
+        if frame.len() < 10 + 2 + 13 || frame[0] != 0xfd || frame[2] & 1 == 0 {
+            return None;
+        }
+        let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+        raw.as_mut_slice().get_mut(..frame.len())?.copy_from_slice(frame);
+        let mut sig = [0u8; 6];
+        raw.calculate_signature(&self.key, &mut sig);
+        Some(sig)
     }
 
     /// `msg` as one signed MAVLink 2 frame.
@@ -105,6 +132,13 @@ mod tests {
         assert_eq!(rx.read(&stranger), (vec![], Some((Refused::BadSignature, 1))));
         let next = tx.frame(header(3), &msg);
         assert_eq!(rx.read(&next).0.len(), 1, "the stream goes on");
+        // A changed frame re-signed holds; the change alone does not.
+        let mut changed = tx.frame(header(4), &msg);
+        assert!(rx.signature_holds(&changed));
+        changed[10] ^= 1;
+        assert!(!rx.signature_holds(&changed));
+        tx.reseal(&mut changed);
+        assert!(rx.signature_holds(&changed) && !Signer::new([8u8; 32], 0).signature_holds(&changed));
     }
 
     #[test]

@@ -6,7 +6,7 @@ pub mod request;
 pub mod spec;
 pub mod validate;
 
-pub use plan::{MissionError, Plan, Segment, compile};
+pub use plan::{MAX_STEPS, MissionError, Plan, Segment, compile};
 pub use request::{PlanRequest, Planned};
 pub use spec::{Formation, Mission, Sine, Step, TrackTrajectory};
-pub use validate::{Assessment, formation_x0, validate};
+pub use validate::{Assessment, MAX_SAMPLES, formation_x0, sample_times, validate};

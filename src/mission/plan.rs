@@ -14,6 +14,10 @@ use crate::model::SystemParams;
 /// The longest mission accepted \[s\].
 pub const MAX_DURATION: f64 = 3600.0;
 
+/// The most steps a mission may have (each adds a term to the trajectory every check and
+/// every control tick evaluates).
+pub const MAX_STEPS: usize = 200;
+
 /// How far a hold's formation may be from where the previous step ends \[m\].
 pub const HOLD_TOLERANCE: f64 = 0.01;
 
@@ -60,6 +64,10 @@ pub struct Segment {
     pub end: f64,
     /// x_0 at its end \[m\].
     pub end_x0: [f64; 3],
+    /// A track's ramp in and out \[s\] (0 for other steps).
+    pub ramp: f64,
+    /// A track's fastest sine \[Hz\] (0 for other steps).
+    pub max_frequency: f64,
 }
 
 /// A compiled mission.
@@ -163,6 +171,15 @@ pub fn compile(
     mission: &Mission,
 ) -> Result<Plan, MissionError> {
     let steps = &mission.steps;
+    if steps.len() > MAX_STEPS {
+        return Err(MissionError {
+            step: None,
+            kind: "mission",
+            field: "steps".into(),
+            value: format!("{} steps", steps.len()),
+            reason: format!("a mission has at most {MAX_STEPS} steps"),
+        });
+    }
     if steps.is_empty() {
         return Err(MissionError {
             step: None,
@@ -189,6 +206,7 @@ pub fn compile(
     for (i, step) in steps.iter().enumerate() {
         let kind = step.kind();
         let begin = tau;
+        let (mut ramp_of, mut max_frequency) = (0.0, 0.0);
         match step {
             Step::Takeoff { height } => {
                 if i != 0 {
@@ -243,6 +261,8 @@ pub fn compile(
                     return Err(MissionError::at(i, kind, "ramp", r, "must be > 0 and at most half the duration"));
                 }
                 let terms = track_terms(i, kind, trajectory)?;
+                ramp_of = r;
+                max_frequency = terms.iter().flat_map(|(_, s)| s.iter().map(|t| t.1)).fold(0.0, f64::max);
                 let envelope = Signal::Sum(vec![transition(0.0, 1.0, tau, r), transition(0.0, -1.0, tau + d - r, r)]);
                 for (k, (_, sines)) in terms.iter().enumerate() {
                     if sines.is_empty() {
@@ -267,7 +287,8 @@ pub fn compile(
         if tau > MAX_DURATION {
             return Err(MissionError::at(i, kind, "duration", tau, "the mission would last longer than 3600 s"));
         }
-        plan.segments.push(Segment { step: i, kind, start: begin, end: tau, end_x0: [here.x, here.y, here.z] });
+        let end_x0 = [here.x, here.y, here.z];
+        plan.segments.push(Segment { step: i, kind, start: begin, end: tau, end_x0, ramp: ramp_of, max_frequency });
     }
     let [x, y, z] = axes.map(Signal::Sum);
     plan.trajectory.x0 = VectorSignal([x, y, z]);

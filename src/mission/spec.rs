@@ -11,7 +11,8 @@ pub struct Mission {
     /// A name for people (optional).
     #[serde(default)]
     pub name: Option<String>,
-    /// The steps.
+    /// The steps (at most 200: `mission::MAX_STEPS`).
+    #[schema(max_items = 200)]
     pub steps: Vec<Step>,
 }
 

@@ -7,13 +7,26 @@
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use super::plan::{MissionError, Plan};
+use super::plan::{MissionError, Plan, Segment};
 use crate::flatness::Equilibrium;
 use crate::model::SystemParams;
 use crate::safety::Limits;
 
 /// Sampling step of the validation \[s\].
 pub const SAMPLE_DT: f64 = 0.05;
+
+/// Most samples of one move (a move over 50 s is sampled more coarsely).
+pub const MOVE_SAMPLES: usize = 1000;
+
+/// Samples per period of a track's fastest sine.
+pub const SAMPLES_PER_PERIOD: f64 = 32.0;
+
+/// Coarsest sampling step of a track \[s\].
+pub const MAX_SAMPLE_DT: f64 = 1.0;
+
+/// Most samples checked along one mission: a bound on validation's cost (each is one
+/// evaluation of the flatness map, tens of microseconds at n = 10).
+pub const MAX_SAMPLES: usize = 20_000;
 
 /// Climb and descent speed assumed for take-off and landing time estimates \[m/s\].
 pub const VERTICAL_SPEED: f64 = 0.5;
@@ -56,15 +69,9 @@ pub fn validate(
         duration: plan.duration,
         battery_use: 0.0,
     };
-    let first = plan.segments.first().map_or(0, |s| s.step);
-    let mut times: Vec<(f64, usize, &'static str)> = Vec::new();
-    for s in &plan.segments {
-        let n = ((s.end - s.start) / SAMPLE_DT).ceil().max(1.0) as usize;
-        times.extend((0..=n).map(|k| (s.start + (s.end - s.start) * k as f64 / n as f64, s.step, s.kind)));
-    }
-    if times.is_empty() {
-        times.push((0.0, first, "takeoff"));
-    }
+    // The cheap checks first: the battery (from the duration), then what sampling will cost.
+    battery_check(p, plan, limits, battery, &mut a)?;
+    let times = sample_times(plan)?;
     let max_tilt = limits.max_tilt_deg.to_radians();
     for (tau, step, kind) in times {
         let fail = |field: &str, value: String, reason: String| {
@@ -130,6 +137,19 @@ pub fn validate(
             }
         }
     }
+    Ok(a)
+}
+
+
+/// The battery the mission needs (its duration, take-off and landing included) against what
+/// is left, less the reserve.
+fn battery_check(
+    p: &SystemParams,
+    plan: &Plan,
+    limits: &Limits,
+    battery: Option<f64>,
+    a: &mut Assessment,
+) -> Result<(), MissionError> {
     // Take-off and landing: a vertical climb and descent of the vehicles' height.
     let quad_height = p.quads().iter().map(|q| formation_height(plan, p, q.index)).fold(0.0, f64::max) - limits.ground;
     let vertical =
@@ -152,7 +172,60 @@ pub fn validate(
             ),
         ));
     }
-    Ok(a)
+    Ok(())
+}
+
+/// When to check the trajectory: (τ, step, kind), at most [`MAX_SAMPLES`].
+///
+/// - a hold: its start and end (the desired state is constant through it: every move and
+///   every track's envelope has finished);
+/// - a move: every [`SAMPLE_DT`], at most [`MOVE_SAMPLES`] (a move longer than 50 s is slow:
+///   its k-th derivatives scale as duration^−k);
+/// - a track: its ramps as moves, between them [`SAMPLES_PER_PERIOD`] per period of its fastest
+///   sine, no finer than [`SAMPLE_DT`] and no coarser than [`MAX_SAMPLE_DT`].
+///
+/// A mission needing more is refused before any is taken, so checking costs at most
+/// [`MAX_SAMPLES`] evaluations of the flatness map whatever the mission's length.
+pub fn sample_times(plan: &Plan) -> Result<Vec<(f64, usize, &'static str)>, MissionError> {
+    let spans = |s: &Segment| -> Vec<(f64, f64, usize)> {
+        let len = s.end - s.start;
+        let moving = |a: f64, b: f64| ((b - a) / SAMPLE_DT).ceil().clamp(1.0, MOVE_SAMPLES as f64) as usize;
+        match s.kind {
+            "hold" => vec![(s.start, s.end, 1)],
+            "track" => {
+                let (r, f) = (s.ramp.min(len / 2.0), s.max_frequency);
+                let dt = if f > 0.0 { (1.0 / (SAMPLES_PER_PERIOD * f)).clamp(SAMPLE_DT, MAX_SAMPLE_DT) } else { MAX_SAMPLE_DT };
+                let (a, b) = (s.start + r, s.end - r);
+                let middle = ((b - a) / dt).ceil().max(1.0) as usize;
+                vec![(s.start, a, moving(s.start, a)), (a, b, middle), (b, s.end, moving(b, s.end))]
+            }
+            _ => vec![(s.start, s.end, moving(s.start, s.end))],
+        }
+    };
+    let all: Vec<(&Segment, (f64, f64, usize))> =
+        plan.segments.iter().flat_map(|s| spans(s).into_iter().map(move |sp| (s, sp))).collect();
+    let total: usize = all.iter().map(|(_, (_, _, n))| n + 1).sum();
+    if total > MAX_SAMPLES {
+        return Err(MissionError {
+            step: None,
+            kind: "mission",
+            field: "steps".into(),
+            value: format!("{total} samples to check"),
+            reason: format!(
+                "checking the mission's moves and tracks needs more than {MAX_SAMPLES} samples \
+                 (tracks are checked {SAMPLES_PER_PERIOD} times per period of their fastest sine): \
+                 shorten them, slow them or split the mission"
+            ),
+        });
+    }
+    let mut times = Vec::with_capacity(total);
+    for (s, (a, b, n)) in all {
+        times.extend((0..=n).map(|k| (a + (b - a) * k as f64 / n as f64, s.step, s.kind)));
+    }
+    if times.is_empty() {
+        times.push((0.0, plan.segments.first().map_or(0, |s| s.step), "takeoff"));
+    }
+    Ok(times)
 }
 
 fn formation_height(plan: &Plan, p: &SystemParams, index: usize) -> f64 {

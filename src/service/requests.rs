@@ -28,6 +28,9 @@ impl Requests {
     pub fn take(&mut self, rx: &mut tokio::sync::mpsc::Receiver<ApiRequest>, fm: &FlightManager, t: f64) {
         while let Ok(req) = rx.try_recv() {
             let job = fm.planning(&req.command, t).map(|r| tokio::task::spawn_blocking(move || r.plan()));
+            if job.is_some() {
+                req.planning.store(true, std::sync::atomic::Ordering::Release);
+            }
             self.pending.push_back((req, job));
         }
     }

@@ -35,6 +35,20 @@ pub struct ApiRequest {
     pub command: TeamCommand,
     /// The answer.
     pub reply: tokio::sync::oneshot::Sender<Result<serde_json::Value, CommandError>>,
+    /// Set once the control task has handed it to planning (the API then tells a client
+    /// that times out "busy, retry" rather than "not connected").
+    pub planning: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+/// What [`ApiRequest::new`] gives the asker: where the answer arrives.
+pub type AnswerReceiver = tokio::sync::oneshot::Receiver<Result<serde_json::Value, CommandError>>;
+
+impl ApiRequest {
+    /// A request for `command`, and where its answer will arrive.
+    pub fn new(command: TeamCommand) -> (Self, AnswerReceiver) {
+        let (reply, answer) = tokio::sync::oneshot::channel();
+        (Self { command, reply, planning: Default::default() }, answer)
+    }
 }
 
 /// Where the vehicles are.

@@ -1,5 +1,6 @@
-"""pymavlink as a ground station against `skyhose emulate`: arm, stream attitude setpoints,
-switch to OFFBOARD, and report what the vehicle did, as JSON."""
+"""pymavlink as a ground station against `skyhose emulate`: commands outside the dialect, arm,
+send one attitude setpoint and switch to OFFBOARD at once (PX4's rule: a setpoint fresher than
+COM_OF_LOSS_T is enough), stream, and report what the vehicle did, as JSON."""
 import json
 import math
 import os
@@ -24,6 +25,14 @@ def ack(command, timeout=3.0):
     return None
 
 
+# Commands outside the dialect, and one as COMMAND_INT: every one gets an answer (PX4 says
+# MAV_RESULT_UNSUPPORTED = 3 for those it does not know), the command id echoed.
+m.mav.command_long_send(m.target_system, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
+out["unknown_long_ack"] = ack(31999)
+m.mav.command_int_send(m.target_system, 1, 0, 42424, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+out["unknown_int_ack"] = ack(42424)
+m.mav.command_int_send(m.target_system, 1, 0, 192, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+out["reposition_int_ack"] = ack(192)
 m.mav.command_long_send(m.target_system, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
 out["arm_ack"] = ack(400)
 yaw = 0.3  # NED heading, clockwise from north
@@ -34,7 +43,7 @@ last_q = None
 last_hb = None
 while time.time() - start < 3.0:
     m.mav.set_attitude_target_send(0, m.target_system, 1, 7, q, 0, 0, 0, 0.64)
-    if mode_ack is None and time.time() - start > 1.3:
+    if mode_ack is None:
         m.mav.command_long_send(m.target_system, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
         mode_ack = ack(176)
     for msg in iter(lambda: m.recv_match(blocking=False), None):
