@@ -45,6 +45,10 @@ pub struct LoadArgs {
     /// the config's, 50].
     #[arg(long)]
     realtime_priority: Option<u8>,
+    /// Run the service under this program (a heap profiler: `--wrap heaptrack`); the RSS
+    /// figures are then the wrapper's, not the service's.
+    #[arg(long)]
+    pub wrap: Option<String>,
     /// Keep the service's log (its stderr: each missed deadline, with its cause) in this file.
     #[arg(long)]
     serve_log: Option<std::path::PathBuf>,
@@ -130,7 +134,15 @@ pub fn run(args: LoadArgs) -> Result<()> {
         bail!("--rate and --seconds must be positive and --idle at least 10 s");
     }
     let exe = std::env::current_exe()?;
-    let mut child = std::process::Command::new(exe)
+    let mut command = match &args.wrap {
+        Some(w) => {
+            let mut c = std::process::Command::new(w);
+            c.arg(exe);
+            c
+        }
+        None => std::process::Command::new(exe),
+    };
+    let mut child = command
         .args(["serve", "--config"])
         .arg(&args.config)
         .args(["--api", "127.0.0.1:0", "--token", TOKEN])

@@ -153,9 +153,6 @@ pub fn run(args: ServeArgs) -> Result<()> {
     if vehicles.len() != n_q {
         bail!("{} vehicles listed for the scenario's {n_q} quadrotors", vehicles.len());
     }
-    if emulate && profile != Profile::Px4 {
-        bail!("--profile {profile:?} with --emulate: the emulated vehicles are PX4-like");
-    }
     let first_sysid = vehicles[0].sysid;
     if emulate && vehicles.iter().enumerate().any(|(j, v)| usize::from(v.sysid) != usize::from(first_sysid) + j) {
         bail!("--emulate needs consecutive system ids (the emulated vehicle j is sysid {first_sysid} + j)");
@@ -236,6 +233,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
             };
             // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
             fleet.set_sensors(sc.telemetry.clone());
+            fleet.set_profile(profile, &c.emulated_params);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
             tokio::spawn(udp::run(fleet, emu, async {

@@ -69,6 +69,8 @@ struct FleetSection {
     start: FleetStart,
     /// MAVLink 2 signing key, 64 hexadecimal digits.
     signing_key: Option<String>,
+    /// Parameters the emulated vehicles start with, over their profile's defaults.
+    params: std::collections::BTreeMap<String, f64>,
 }
 
 /// Where the emulated fleet starts.
@@ -92,6 +94,7 @@ impl Default for FleetSection {
             profile: Profile::Px4,
             start: FleetStart::Air,
             signing_key: None,
+            params: Default::default(),
         }
     }
 }
@@ -160,6 +163,9 @@ pub struct ServiceConfig {
     /// outgoing frames signed, unsigned or badly signed telemetry ignored and counted (the
     /// emulated fleet signs and checks with the same key).
     pub signing_key: Option<[u8; 32]>,
+    /// Parameters the emulated vehicles start with (`[fleet.params]`), over their profile's
+    /// defaults.
+    pub emulated_params: std::collections::BTreeMap<String, f64>,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -186,6 +192,7 @@ impl ServiceConfig {
             engage: true,
             token: None,
             signing_key: None,
+            emulated_params: Default::default(),
             // No site known: no geofence or ground to speak of.
             limits: crate::safety::Limits::unbounded(),
         }
@@ -211,6 +218,7 @@ impl ServiceConfig {
         };
         let c = Self {
             signing_key,
+            emulated_params: f.fleet.params.clone(),
             scenario: dir.join(&f.scenario),
             emulate: f.fleet.emulate,
             vehicles: f.fleet.vehicles.map(|v| dir.join(v)),
@@ -262,8 +270,15 @@ impl ServiceConfig {
                 return Err(invalid("api.token", "(hidden)".into(), "must be at least 16 printable ASCII characters"));
             }
         }
-        if self.emulate && self.profile != Profile::Px4 {
-            return Err(invalid("fleet.profile", format!("{:?}", self.profile), "the emulated vehicles are PX4-like"));
+        let known = crate::emulator::params::ParamTable::defaults(self.profile, 1);
+        for (name, value) in &self.emulated_params {
+            if known.get(name).is_none() {
+                let reason = format!("not a parameter of the emulated {:?} vehicles", self.profile);
+                return Err(invalid(&format!("fleet.params.{name}"), value.to_string(), &reason));
+            }
+            if !value.is_finite() {
+                return Err(invalid(&format!("fleet.params.{name}"), value.to_string(), "must be finite"));
+            }
         }
         Ok(())
     }
@@ -281,9 +296,11 @@ mod tests {
         assert_eq!((c.api, c.rate), (Some("127.0.0.1:8080".parse().unwrap()), 100.0));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrate = 0.0\n", &dir).unwrap_err();
         assert!(e.to_string().contains("control.rate = 0"), "{e}");
-        let e =
-            ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulate = true\nprofile = \"ardupilot\"\n", &dir);
-        assert!(e.unwrap_err().to_string().contains("fleet.profile"));
+        let ap = "scenario = \"s.toml\"\n[fleet]\nemulate = true\nprofile = \"ardupilot\"\n";
+        let ok = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nGUID_OPTIONS = 8\n"), &dir).unwrap();
+        assert_eq!(ok.emulated_params.get("GUID_OPTIONS"), Some(&8.0));
+        let e = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nCOM_OF_LOSS_T = 1\n"), &dir).unwrap_err();
+        assert!(e.to_string().contains("fleet.params.COM_OF_LOSS_T = 1: not a parameter of the emulated ArduPilot"), "{e}");
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[api]\nlisten = \"everywhere\"\n", &dir);
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);

@@ -9,7 +9,9 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
+use super::params::ParamTable;
 use crate::estimate::AttitudeServo;
+use crate::link::profile::Profile;
 use crate::flatness::attitude_from_thrust;
 use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
 use crate::link::frames::attitude_from_mavlink;
@@ -85,10 +87,18 @@ pub struct Airframe {
 /// 1.7 cm; 20 ms, one of 8 runs ends 12 cm off; 30 ms, half fail. docs/performance.md.
 pub const DEFAULT_MOTOR_TAU: f64 = 0.015;
 
-/// A PX4-like autopilot.
+/// A PX4-like autopilot, or one speaking ArduPilot Copter's protocol (its modes, its
+/// parameters, its thrust semantics and failsafes) over the same onboard loops.
 #[derive(Debug, Clone)]
 pub struct Autopilot {
     sysid: u8,
+    profile: Profile,
+    params: ParamTable,
+    /// ArduPilot: the custom mode shown while holding (STABILIZE, ALT_HOLD, GUIDED, LOITER,
+    /// RTL, or GUIDED_NOGPS after its attitude timeout).
+    hold_mode: u32,
+    /// When the ground station's HEARTBEAT was last heard (ArduPilot's GCS failsafe).
+    last_gcs_heartbeat: Option<f64>,
     airframe: Airframe,
     armed: bool,
     /// Height at which it was armed (its ground; −∞ when it started armed in the air).
@@ -130,7 +140,29 @@ pub enum Setpoint {
     Attitude(Matrix3<f64>, f64),
     /// Body rates (FLU) and normalised thrust, attitude ignored (type mask 128).
     Rates(Vector3<f64>, f64),
+    /// ArduPilot without GUID_OPTIONS bit 3: attitude, and a climb rate \[m/s\] (up) made of
+    /// the thrust field (0.5 holds the height).
+    Climb(Matrix3<f64>, f64),
 }
+
+/// ArduPilot Copter's custom modes the emulator knows.
+pub mod ardupilot_mode {
+    /// STABILIZE.
+    pub const STABILIZE: u32 = 0;
+    /// ALT_HOLD.
+    pub const ALT_HOLD: u32 = 2;
+    /// GUIDED.
+    pub const GUIDED: u32 = 4;
+    /// LOITER.
+    pub const LOITER: u32 = 5;
+    /// RTL.
+    pub const RTL: u32 = 6;
+    /// LAND.
+    pub const LAND: u32 = 9;
+    /// GUIDED_NOGPS.
+    pub const GUIDED_NOGPS: u32 = 20;
+}
+use ardupilot_mode as ap;
 
 /// Per-axis moment limit as a multiple of the mean principal inertia \[1/s²\].
 const MOMENT_LIMIT_PER_INERTIA: f64 = 40.0;
@@ -164,6 +196,10 @@ impl Autopilot {
     pub fn new(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {
         Self {
             sysid,
+            profile: Profile::Px4,
+            params: ParamTable::defaults(Profile::Px4, sysid),
+            hold_mode: ap::STABILIZE,
+            last_gcs_heartbeat: None,
             airframe,
             armed: false,
             armed_z: f64::NEG_INFINITY,
@@ -195,7 +231,40 @@ impl Autopilot {
     pub fn rebooted(&self, position: Vector3<f64>) -> Self {
         let mut a = Self::new(self.sysid, self.airframe, position);
         a.battery = self.battery;
+        a.profile = self.profile;
+        a.params = self.params.clone();
         a
+    }
+
+    /// Speaks `profile`'s protocol, with its default parameters.
+    pub fn set_profile(&mut self, profile: Profile) {
+        self.profile = profile;
+        self.params = ParamTable::defaults(profile, self.sysid);
+    }
+
+    /// Its autopilot family.
+    pub fn profile(&self) -> Profile {
+        self.profile
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &ParamTable {
+        &self.params
+    }
+
+    /// Its parameters, to change (as a PARAM_SET would).
+    pub fn params_mut(&mut self) -> &mut ParamTable {
+        &mut self.params
+    }
+
+    /// How long the setpoint stream may pause before the vehicle stops following it
+    /// (PX4 COM_OF_LOSS_T; ArduPilot GUID_TIMEOUT) \[s\].
+    fn loss_timeout(&self) -> f64 {
+        let name = match self.profile {
+            Profile::Px4 => "COM_OF_LOSS_T",
+            Profile::ArduPilot => "GUID_TIMEOUT",
+        };
+        self.params.get(name).unwrap_or(OFFBOARD_LOSS)
     }
 
     /// Replaces the attitude loop's tuning (a vehicle tuned otherwise than the ground assumes).
@@ -232,6 +301,15 @@ impl Autopilot {
 
     /// The HEARTBEAT it sends.
     pub fn heartbeat(&self) -> MavMessage {
+        if self.profile == Profile::ArduPilot {
+            let custom = match self.mode {
+                Mode::Hold => self.hold_mode,
+                Mode::Offboard => ap::GUIDED_NOGPS,
+                Mode::Land => ap::LAND,
+                Mode::Takeoff { .. } => ap::GUIDED,
+            };
+            return crate::link::vehicle_messages::ardupilot_heartbeat(custom, self.armed);
+        }
         let (main, sub) = match self.mode {
             Mode::Hold => (MAIN_MODE_POSCTL, 0),
             Mode::Offboard => (PX4_MAIN_MODE_OFFBOARD, 0),
@@ -242,12 +320,19 @@ impl Autopilot {
     }
 
     fn stream_alive(&self, t: f64) -> bool {
-        self.last_setpoint.is_some_and(|s| t - s <= OFFBOARD_LOSS)
+        self.last_setpoint.is_some_and(|s| t - s <= self.loss_timeout())
     }
 
     /// Handles one message from `from` = (sysid, compid) at time `t`; returns the replies.
     pub fn handle(&mut self, t: f64, from: (u8, u8), msg: &MavMessage, state: &VehicleState) -> Vec<MavMessage> {
+        if let Some(replies) = self.params.handle(self.sysid, msg) {
+            return replies;
+        }
         match msg {
+            MavMessage::HEARTBEAT(h) if h.mavtype == mavlink::dialects::common::MavType::MAV_TYPE_GCS => {
+                self.last_gcs_heartbeat = Some(t);
+                vec![]
+            }
             MavMessage::SET_ATTITUDE_TARGET(sp) if sp.target_system == self.sysid => {
                 self.take_setpoint(t, sp);
                 vec![]
@@ -309,7 +394,14 @@ impl Autopilot {
             Setpoint::Rates(w, thrust)
         } else {
             let Some(R) = attitude_from_mavlink(sp.q) else { return };
-            Setpoint::Attitude(R, thrust)
+            let thrust_is_thrust = self.params.get("GUID_OPTIONS").is_none_or(|o| (o as i64) & 8 != 0);
+            if thrust_is_thrust {
+                Setpoint::Attitude(R, thrust)
+            } else {
+                // ArduPilot: 0.5 holds the height, 1 climbs at PILOT_SPEED_UP, 0 descends as fast.
+                let speed = self.params.get("PILOT_SPEED_UP").unwrap_or(250.0) / 100.0;
+                Setpoint::Climb(R, (thrust - 0.5) * 2.0 * speed)
+            }
         };
         self.last_setpoint = Some(t);
         self.setpoint = Some(setpoint);
@@ -333,6 +425,23 @@ impl Autopilot {
                     self.mode = Mode::Hold;
                 }
                 self.hold = state.x;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_DO_SET_MODE if self.profile == Profile::ArduPilot => {
+                let mode = c.param2.round() as i64 as u32;
+                match mode {
+                    ap::GUIDED_NOGPS => {
+                        self.mode = Mode::Offboard;
+                        self.failsafe_since = None;
+                    }
+                    ap::STABILIZE | ap::ALT_HOLD | ap::GUIDED | ap::LOITER => {
+                        self.mode = Mode::Hold;
+                        self.hold_mode = mode;
+                        self.hold = state.x;
+                    }
+                    ap::LAND => self.land(t, state),
+                    _ => return MavResult::MAV_RESULT_UNSUPPORTED,
+                }
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
@@ -361,8 +470,15 @@ impl Autopilot {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_NAV_TAKEOFF => {
-                // param7: altitude AMSL (PX4); NaN: the default height above here.
-                let z = if c.param7.is_nan() {
+                // param7: altitude AMSL (PX4), above home in GUIDED (ArduPilot, where it is
+                // refused in other modes); NaN: the default height above here.
+                let guided = self.mode == Mode::Hold && self.hold_mode == ap::GUIDED;
+                if self.profile == Profile::ArduPilot && !guided {
+                    return MavResult::MAV_RESULT_FAILED;
+                }
+                let z = if self.profile == Profile::ArduPilot {
+                    self.armed_z + f64::from(c.param7)
+                } else if c.param7.is_nan() {
                     state.x.z + DEFAULT_TAKEOFF_HEIGHT
                 } else {
                     f64::from(c.param7) - super::fleet::HOME.2
@@ -416,14 +532,56 @@ impl Autopilot {
             }
         }
         if self.mode == Mode::Offboard && !self.stream_alive(t) {
-            self.mode = Mode::Hold;
-            self.hold = state.x;
-            self.failsafe_since = Some(t);
+            self.offboard_lost(t, state);
         }
         if let Some(since) = self.failsafe_since {
             if self.mode == Mode::Hold && self.armed && t - since >= HOLD_BEFORE_LAND {
                 self.land(t, state);
             }
+        }
+        self.gcs_failsafe(t, state);
+    }
+
+    /// The setpoint stream stopped for longer than the loss timeout. PX4 runs
+    /// COM_OBL_RC_ACT: Land (4) lands, Terminate (6) and Disarm (7) cut the motors, the
+    /// others hold (here: then land after [`HOLD_BEFORE_LAND`], no pilot taking over).
+    /// ArduPilot levels and holds its height, still in GUIDED_NOGPS.
+    fn offboard_lost(&mut self, t: f64, state: &VehicleState) {
+        self.mode = Mode::Hold;
+        self.hold = state.x;
+        if self.profile == Profile::ArduPilot {
+            self.hold_mode = ap::GUIDED_NOGPS;
+            return;
+        }
+        match self.params.get("COM_OBL_RC_ACT").map_or(0, |a| a as i64) {
+            4 => self.land(t, state),
+            6 | 7 => self.disarm(),
+            _ => self.failsafe_since = Some(t),
+        }
+    }
+
+    /// ArduPilot's GCS failsafe: armed, with FS_GCS_ENABLE set, and no ground-station
+    /// HEARTBEAT for FS_GCS_TIMEOUT after one was heard: Land (5) lands; the RTL family
+    /// (1–4, 6) is shown as RTL and holds where it is (the emulated vehicle has no home to
+    /// fly back to under a hose).
+    fn gcs_failsafe(&mut self, t: f64, state: &VehicleState) {
+        if self.profile != Profile::ArduPilot || !self.armed || matches!(self.mode, Mode::Land) {
+            return;
+        }
+        let action = self.params.get("FS_GCS_ENABLE").map_or(0, |a| a as i64);
+        let timeout = self.params.get("FS_GCS_TIMEOUT").unwrap_or(5.0);
+        if action == 0 || self.last_gcs_heartbeat.is_none_or(|h| t - h < timeout) {
+            return;
+        }
+        if self.mode == Mode::Hold && self.hold_mode == ap::RTL {
+            return;
+        }
+        if action == 5 {
+            self.land(t, state);
+        } else {
+            self.mode = Mode::Hold;
+            self.hold_mode = ap::RTL;
+            self.hold = state.x;
         }
     }
 
@@ -462,6 +620,13 @@ impl Autopilot {
                 return (f, saturate(M));
             }
             (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => (R, thrust * a.max_thrust),
+            (Mode::Offboard, Some(Setpoint::Climb(R, rate))) => {
+                // ArduPilot's climb-rate thrust: a vertical speed loop on the vehicle's own
+                // mass, whatever hangs below it.
+                let (_, kd, _) = HOLD_GAINS;
+                let up = (state.R * Vector3::z()).z.max(0.2);
+                (R, a.mass * (g + kd * (rate - state.v.z)) / up)
+            }
             _ => {
                 // Position hold, of a target that climbs at TAKEOFF_SPEED in a take-off and
                 // descends at LAND_SPEED over its spot in a landing.

@@ -7,6 +7,7 @@ pub mod commands;
 pub mod frames;
 pub mod gcs;
 pub mod health;
+pub mod params;
 pub mod profile;
 pub mod raw_command;
 pub mod signing;

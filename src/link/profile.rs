@@ -4,7 +4,8 @@
 //! - PX4: OFFBOARD (main mode 6 in bits 16–23), thrust normalised 0..1.
 //! - ArduPilot Copter: GUIDED_NOGPS (custom mode 20). SET_ATTITUDE_TARGET's thrust is a
 //!   climb-rate demand unless parameter GUID_OPTIONS has bit 3 (value 8) set, which makes it
-//!   normalised thrust as skyhose sends it: set GUID_OPTIONS = 8 on every ArduPilot vehicle.
+//!   normalised thrust as skyhose sends it: GUID_OPTIONS = 8 on every ArduPilot vehicle, which
+//!   the service reads and checks before flying it (`safety::vehicle_params`).
 
 use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
 
@@ -147,12 +148,12 @@ impl Profile {
         }
     }
 
-    /// Whether commanding this vehicle needs a vehicle-side parameter the ground cannot check
-    /// through the messages it uses (said at start-up).
-    pub fn requirement(self) -> Option<&'static str> {
+    /// The vehicle-side settings flying depends on, as said at start-up (the service reads
+    /// and checks them: `safety::vehicle_params`).
+    pub fn requirement(self) -> &'static str {
         match self {
-            Profile::Px4 => None,
-            Profile::ArduPilot => Some("ArduPilot: set GUID_OPTIONS = 8 so that SET_ATTITUDE_TARGET thrust is thrust"),
+            Profile::Px4 => "PX4: COM_OF_LOSS_T within (0, 2] s and COM_OBL_RC_ACT Position, Altitude, Land or Hold are read from each vehicle before it is flown",
+            Profile::ArduPilot => "ArduPilot: GUID_OPTIONS = 8 (thrust is thrust) and FS_GCS_ENABLE = 5 (Land) are read from each vehicle before it is flown",
         }
     }
 }

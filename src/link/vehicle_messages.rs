@@ -100,3 +100,20 @@ pub fn px4_heartbeat(main_mode: u8, sub_mode: u8, armed: bool) -> MavMessage {
         mavlink_version: 3,
     })
 }
+
+/// The HEARTBEAT of an ArduPilot Copter in custom mode `custom_mode`.
+pub fn ardupilot_heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
+    use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
+    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if armed {
+        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode,
+        system_status: if armed { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
+        mavlink_version: 3,
+    })
+}

@@ -263,9 +263,7 @@ pub async fn serve(
     let mut tapped: Vec<(u64, Vec<u8>)> = Vec::new();
     let mut events = EventTracker::default();
     let mut recent: std::collections::VecDeque<EventStatus> = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
-    if let Some(note) = cfg.profile.requirement() {
-        tracing::warn!("{note}");
-    }
+    tracing::info!("{}", cfg.profile.requirement());
     let start = tokio::time::Instant::now();
     report.started = Some(start.into_std());
     let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.rate));

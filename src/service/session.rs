@@ -9,6 +9,8 @@ use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use crate::link::codec::Telemetry;
 use crate::link::commands::{CommandOutcome, CommandTracker};
 use crate::link::gcs::gcs_heartbeat;
+use crate::link::params::ParamReader;
+use crate::safety::vehicle_params::{UnsafeSetting, check, required};
 use crate::link::profile::Profile;
 
 /// Setpoints streamed before asking for the mode (PX4 wants ~1 s of steady stream) \[s\].
@@ -35,6 +37,25 @@ pub struct Session {
     outcomes: Vec<(f64, MavCmd, CommandOutcome)>,
     /// Since when the vehicle has been asked to hold (the session is ending).
     holding_since: Option<f64>,
+    /// The settings its safe flight depends on, read once it is heard.
+    params: ParamReader,
+}
+
+/// What the ground knows of a vehicle's safety settings.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum Settings {
+    /// Still being read.
+    Reading,
+    /// Read, and safe to fly.
+    Safe,
+    /// Read, and one would fly the team unsafely: the vehicle is not armed or commanded.
+    Unsafe(UnsafeSetting),
+    /// Not answered within the read timeout: the vehicle is not armed or commanded.
+    Unanswered {
+        /// The parameter.
+        param: String,
+    },
 }
 
 impl Session {
@@ -54,11 +75,43 @@ impl Session {
             offboard_at: None,
             outcomes: Vec::new(),
             holding_since: None,
+            params: ParamReader::new(profile, sysid, required(profile)),
+        }
+    }
+
+    /// Its safety settings as read so far, at `t`.
+    pub fn settings(&self, t: f64) -> Settings {
+        if self.params.complete() {
+            return match check(self.profile, self.params.values()) {
+                Ok(()) => Settings::Safe,
+                Err(e) => Settings::Unsafe(e),
+            };
+        }
+        match self.params.missing(t) {
+            Some(p) => Settings::Unanswered { param: p.into() },
+            None => Settings::Reading,
+        }
+    }
+
+    /// The parameter values read from it.
+    pub fn parameters(&self) -> &std::collections::BTreeMap<String, f64> {
+        self.params.values()
+    }
+
+    /// Why it may not be flown at `t`, if it may not: its settings unread, unanswered or
+    /// unsafe, named.
+    pub fn refusal(&self, t: f64) -> Option<String> {
+        match self.settings(t) {
+            Settings::Safe => None,
+            Settings::Reading => Some("its safety parameters are still being read; retry".into()),
+            Settings::Unsafe(e) => Some(e.to_string()),
+            Settings::Unanswered { param } => Some(format!("{param}: not answered (PARAM_REQUEST_READ)")),
         }
     }
 
     /// A message from the vehicle (and its decoding) heard at `t`.
     pub fn heard(&mut self, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
+        self.params.heard(msg);
         if let Telemetry::Heartbeat { custom_mode, armed } = telemetry {
             self.reported = Some((*custom_mode, *armed));
             if self.profile.is_offboard(*custom_mode) {
@@ -98,6 +151,13 @@ impl Session {
         for (_, command, outcome) in failed {
             tracing::warn!(sysid = self.sysid, ?command, "no COMMAND_ACK after retries");
             self.outcomes.push((t, command, outcome));
+        }
+        if self.reported.is_some() && !self.params.complete() {
+            out.extend(self.params.outgoing(t));
+        }
+        // Nothing is asked of a vehicle whose settings are not known to be safe.
+        if self.settings(t) != Settings::Safe {
+            return out;
         }
         let Some(since) = self.streaming_since.filter(|_| self.holding_since.is_none()) else { return out };
         if t - since < PREROLL {
@@ -217,6 +277,25 @@ mod tests {
     }
 
     #[test]
+    fn a_vehicle_with_unsafe_or_unanswered_settings_is_asked_nothing() {
+        let mut s = Session::new(Profile::ArduPilot, 1, true);
+        let (m, t) = heartbeat(0, false);
+        s.heard(0.0, &m, &t);
+        s.streaming(0.0);
+        for (name, value) in [("GUID_OPTIONS", 0.0), ("FS_GCS_ENABLE", 5.0)] {
+            let v = mavlink::dialects::common::PARAM_VALUE_DATA { param_id: name.into(), param_value: value, ..Default::default() };
+            s.heard(0.1, &MavMessage::PARAM_VALUE(v), &Telemetry::Other);
+        }
+        assert!(matches!(s.settings(0.2), Settings::Unsafe(ref e) if e.param == "GUID_OPTIONS"));
+        assert!(commands(&s.outgoing(5.0)).is_empty(), "no mode request, no arm");
+        assert!(s.refusal(5.0).unwrap().starts_with("GUID_OPTIONS = 0"));
+        let mut silent = Session::new(Profile::Px4, 2, true);
+        silent.heard(0.0, &m, &t);
+        silent.outgoing(0.0);
+        assert_eq!(silent.settings(3.5), Settings::Unanswered { param: "COM_OF_LOSS_T".into() });
+    }
+
+    #[test]
     fn heartbeat_preroll_mode_then_arm_with_retries_and_outcomes() {
         let mut s = Session::new(Profile::ArduPilot, 2, true);
         let out = s.outgoing(0.0);
@@ -226,6 +305,20 @@ mod tests {
         assert!(s.outgoing(0.5).is_empty(), "heartbeat at 1 Hz, nothing streamed yet");
         let (m, t) = heartbeat(0, false);
         s.heard(0.6, &m, &t);
+        // Heard: its safety parameters are read before anything is asked of it.
+        let reads = s.outgoing(0.7);
+        assert_eq!(reads.iter().filter(|m| matches!(m, MavMessage::PARAM_REQUEST_READ(_))).count(), 2);
+        assert_eq!(s.settings(0.7), Settings::Reading);
+        for (name, value) in [("GUID_OPTIONS", 8.0), ("FS_GCS_ENABLE", 5.0)] {
+            let v = mavlink::dialects::common::PARAM_VALUE_DATA {
+                param_id: name.into(),
+                param_value: value,
+                param_type: mavlink::dialects::common::MavParamType::MAV_PARAM_TYPE_INT32,
+                ..Default::default()
+            };
+            s.heard(0.8, &MavMessage::PARAM_VALUE(v), &Telemetry::Other);
+        }
+        assert_eq!(s.settings(0.8), Settings::Safe);
         s.streaming(1.0);
         assert!(commands(&s.outgoing(2.1)).is_empty(), "pre-roll");
         let out = s.outgoing(2.2);

@@ -49,6 +49,10 @@ pub struct VehicleStatus {
     /// The thrust the safety monitor allows before it calls saturation (the margin kept
     /// below full throttle) \[N\].
     pub thrust_ceiling: f64,
+    /// Its safety settings: reading, safe, unsafe (which and why) or unanswered.
+    pub settings: super::session::Settings,
+    /// The parameters read from it.
+    pub parameters: std::collections::BTreeMap<String, f64>,
 }
 
 /// Control-tick latency over the last [`TICK_WINDOW`] ticks \[ms\]: the work of a tick (from
@@ -264,6 +268,8 @@ impl Status {
                     thrust_ceiling: (1.0 - fm.limits().thrust_margin)
                         * core.max_thrust()[j]
                         * core.thrust_effectiveness(j),
+                    settings: s.settings(t),
+                    parameters: s.parameters().clone(),
                 }
             })
             .collect();

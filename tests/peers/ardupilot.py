@@ -4,6 +4,10 @@ LOCAL_POSITION_NED of a fixed hover pose, answers DO_SET_MODE with COMMAND_ACK a
 mode; reports what the ground station sent, as JSON.
 
 usage: ardupilot.py PORT_BASE SECONDS  x y z qw qx qy qz  [x y z qw qx qy qz ...]  (NED, per vehicle)
+
+Parameters answer PARAM_REQUEST_READ by name (ArduPilot's C-cast encoding), from
+SKYHOSE_AP_PARAMS ("NAME=VALUE,..."; default GUID_OPTIONS=8,FS_GCS_ENABLE=5, as set up for
+skyhose).
 """
 import json
 import os
@@ -18,8 +22,10 @@ poses = [list(map(float, sys.argv[3 + 7 * k: 10 + 7 * k])) for k in range((len(s
 links = [mavutil.mavlink_connection(f"udpout:127.0.0.1:{base + k}", source_system=k + 1, source_component=1)
          for k in range(len(poses))]
 mode = [0] * len(links)
+params = dict((kv.split("=")[0], float(kv.split("=")[1]))
+              for kv in os.environ.get("SKYHOSE_AP_PARAMS", "GUID_OPTIONS=8,FS_GCS_ENABLE=5").split(","))
 seen = [{"mode_requests": [], "setpoints": 0, "masks": set(), "thrust_range": [1.0, 0.0], "unit_q": True,
-         "gcs_heartbeats": 0, "mode_at": None} for _ in links]
+         "gcs_heartbeats": 0, "mode_at": None, "param_reads": []} for _ in links]
 start = time.time()
 next_hb = [0.0] * len(links)
 next_tel = 0.0
@@ -52,6 +58,11 @@ while time.time() - start < seconds:
                 mode[k] = int(msg.param2)
                 s["mode_at"] = s["mode_at"] or now
                 next_hb[k] = now  # report the new mode at once
+            elif t == "PARAM_REQUEST_READ" and msg.target_system == k + 1:
+                name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+                s["param_reads"].append(name)
+                if name in params:
+                    m.mav.param_value_send(name.encode(), params[name], 6, len(params), list(params).index(name))
             elif t == "SET_ATTITUDE_TARGET" and msg.target_system == k + 1:
                 s["setpoints"] += 1
                 s["masks"].add(msg.type_mask)

@@ -215,6 +215,7 @@ impl FlightManager {
                 if self.mode != TeamMode::Idle {
                     return conflict(format!("the team is {:?}: arm only when idle", self.mode));
                 }
+                self.settings_refusal(t).map_or(Ok(()), Err)?;
                 for j in 0..self.sessions.len() {
                     let arm = COMMAND_LONG_DATA {
                         command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
@@ -327,6 +328,7 @@ impl FlightManager {
                 self.mode
             )));
         }
+        self.settings_refusal(t).map_or(Ok(()), Err)?;
         if let Some(j) = self.home_amsl.iter().position(Option::is_none) {
             return Err(CommandError::Conflict(format!(
                 "vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown"

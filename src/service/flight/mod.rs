@@ -219,6 +219,7 @@ impl FlightManager {
         out.append(&mut self.outbox);
         self.watch_links(t, health);
         self.watch_disarms(t);
+        self.watch_settings(t);
         self.last_setpoints.clear();
         match self.mode {
             TeamMode::TakingOff => self.takeoff_tick(t, &mut out),
@@ -276,6 +277,24 @@ impl FlightManager {
             out.extend(s.outgoing(t).into_iter().map(|m| (j, m)));
         }
         out
+    }
+
+    /// A team in the air, or taking off, whose vehicle turns out unsafe to fly (its
+    /// settings read and refused, or never answered) is put on hold with the reason.
+    fn watch_settings(&mut self, t: f64) {
+        if !matches!(self.mode, TeamMode::Flying | TeamMode::TakingOff) {
+            return;
+        }
+        let refused = self.sessions.iter().enumerate().find_map(|(j, s)| match s.settings(t) {
+            super::session::Settings::Unsafe(e) => Some(format!("vehicle {j} (sysid {}): {e}", self.sysids[j])),
+            super::session::Settings::Unanswered { param } => {
+                Some(format!("vehicle {j} (sysid {}): {param} not answered", self.sysids[j]))
+            }
+            _ => None,
+        });
+        if let Some(why) = refused {
+            self.team_hold(t, &format!("unsafe vehicle settings: {why}"));
+        }
     }
 
     /// Sends `request` to each vehicle not yet `done`, at most every [`REQUEST_RETRY`].
@@ -524,5 +543,13 @@ impl FlightManager {
     /// Per vehicle: battery fraction left, as reported.
     pub fn battery(&self) -> &[Option<f64>] {
         &self.battery
+    }
+
+    /// Why the team may not be armed or flown at `t`: the first vehicle whose safety
+    /// settings are unread, unanswered or unsafe, named with the parameter and its value.
+    pub fn settings_refusal(&self, t: f64) -> Option<CommandError> {
+        self.sessions.iter().enumerate().find_map(|(j, s)| {
+            s.refusal(t).map(|why| CommandError::Conflict(format!("vehicle {j} (sysid {}): {why}", self.sysids[j])))
+        })
     }
 }
