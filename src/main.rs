@@ -90,6 +90,16 @@ struct FleetArgs {
     /// System id of vehicle 0 (vehicle j is this + j).
     #[arg(long, default_value_t = 1)]
     sysid_base: u8,
+    /// Where the vehicles start: air (armed, holding) or ground (disarmed, the hose lying
+    /// under them at z = 0).
+    #[arg(long, default_value = "air")]
+    start: String,
+    /// The autopilot the vehicles speak: px4 or ardupilot.
+    #[arg(long, default_value = "px4")]
+    profile: skyhose::link::profile::Profile,
+    /// A parameter the vehicles start with, NAME=VALUE (repeatable).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -146,7 +156,15 @@ fn main() -> ExitCode {
         Command::Plan { scenario, times, out } => cli::inspect::plan(&scenario, times.as_deref(), &out),
         Command::Linearize { scenario, t, out } => cli::inspect::linearize(&scenario, t, &out),
         Command::Observability { scenario, horizon } => cli::inspect::observability(&scenario, horizon),
-        Command::Emulate { fleet: f } => cli::inspect::emulate(&f.scenario, f.duration, f.gcs_port_base, f.sysid_base),
+        Command::Emulate { fleet: f } => cli::inspect::emulate(&cli::inspect::EmulateArgs {
+            scenario: f.scenario,
+            duration: f.duration,
+            gcs_port_base: f.gcs_port_base,
+            sysid_base: f.sysid_base,
+            start: f.start,
+            profile: f.profile,
+            params: f.params,
+        }),
         Command::Serve(args) => cli::serve::run(args),
         Command::Replay(args) => cli::replay::run(args),
         Command::Bench { which } => match which {

@@ -234,3 +234,41 @@ fn a_persistent_gross_error_everywhere_resets_to_the_quasi_static_estimate() {
     assert!(h.resets >= 1, "{h:?}");
     assert!(off < 0.05, "the reset estimate follows what the vehicles now report: {off}");
 }
+
+#[test]
+fn a_filter_not_advanced_keeps_bounded_buffers_and_then_estimates_as_before() {
+    // Telemetry and inputs keep arriving while nothing calls estimate (the team on the ground
+    // or on its own): discarding what is older than a second keeps both buffers to a second's
+    // worth, and the measurements kept still give the estimate.
+    let r = record(4.0, TelemetryConfig::default(), None);
+    let mut f = HoseFilter::new(&r.p, EkfConfig::default(), 0.0, r.start.clone());
+    let mut next = 0;
+    let mut most = (0, 0);
+    for (k, u) in r.inputs.iter().enumerate() {
+        let t = k as f64 * 1e-3;
+        f.set_inputs(t, u);
+        while next < r.measurements.len() && r.measurements[next].t <= t {
+            let _ = f.push(r.measurements[next].clone());
+            next += 1;
+        }
+        if k % 10 == 0 {
+            f.discard_before(t - 1.0);
+        }
+        let w = f.waiting();
+        most = (most.0.max(w.0), most.1.max(w.1));
+    }
+    let per_second = r.measurements.iter().filter(|m| m.t < 1.0).count();
+    eprintln!("most waiting: {most:?}; {per_second} measurements a second, 1000 inputs a second");
+    assert!(most.0 <= per_second * 11 / 10 + 20, "measurements bounded to about a second: {most:?}");
+    assert!(most.1 <= 1100, "inputs bounded to about a second: {most:?}");
+    let x = f.estimate(4.0).clone();
+    assert!(x.x0.iter().all(|v| v.is_finite()));
+    // Without discarding, the queue is capped all the same.
+    let mut g = HoseFilter::new(&r.p, EkfConfig::default(), 0.0, r.start.clone());
+    for k in 0..skyhose::estimate::filter::MAX_PENDING + 50 {
+        let mut m = r.measurements[k % r.measurements.len()].clone();
+        m.t = 0.5 + k as f64 * 1e-6;
+        let _ = g.push(m);
+    }
+    assert_eq!(g.waiting().0, skyhose::estimate::filter::MAX_PENDING);
+}

@@ -154,9 +154,41 @@ pub fn observability(path: &std::path::Path, horizon: f64) -> Result<()> {
 }
 
 /// `skyhose emulate`: the scenario's fleet as PX4-like MAVLink vehicles on UDP.
-pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16, sysid_base: u8) -> Result<()> {
+/// What `emulate` runs.
+pub struct EmulateArgs {
+    /// The scenario file.
+    pub scenario: std::path::PathBuf,
+    /// Stop after this many seconds.
+    pub duration: Option<f64>,
+    /// Vehicle j's ground-station port is this + j.
+    pub gcs_port_base: u16,
+    /// Vehicle 0's system id.
+    pub sysid_base: u8,
+    /// "air" or "ground".
+    pub start: String,
+    /// The protocol the vehicles speak.
+    pub profile: skyhose::link::profile::Profile,
+    /// NAME=VALUE parameters.
+    pub params: Vec<String>,
+}
+
+/// The emulated fleet on UDP until its duration or Ctrl-C.
+pub fn emulate(a: &EmulateArgs) -> Result<()> {
     use skyhose::emulator::{Fleet, udp};
-    let sc = Scenario::load(path)?;
+    let (duration, gcs_port_base, sysid_base) = (a.duration, a.gcs_port_base, a.sysid_base);
+    let sc = Scenario::load(&a.scenario)?;
+    let mut params = std::collections::BTreeMap::new();
+    let defaults = skyhose::emulator::params::ParamTable::defaults(a.profile, 1);
+    for kv in &a.params {
+        let parsed = kv.split_once('=').and_then(|(k, v)| Some((k.trim(), v.trim().parse::<f64>().ok()?)));
+        let Some((name, value)) = parsed.filter(|(_, v)| v.is_finite()) else {
+            bail!("--param {kv:?}: expected NAME=VALUE with a finite number");
+        };
+        if defaults.get(name).is_none() {
+            bail!("--param {name}: not a parameter of the emulated {:?} vehicles", a.profile);
+        }
+        params.insert(name.to_string(), value);
+    }
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration {d}: must be finite and > 0");
@@ -166,7 +198,13 @@ pub fn emulate(path: &std::path::Path, duration: Option<f64>, gcs_port_base: u16
         Some(eq) => eq.state(&sc.system),
         None => sc.initial.clone(),
     };
-    let mut fleet = Fleet::new(&sc.plant, start, sysid_base, skyhose::control::DEFAULT_THRUST_FACTOR);
+    let thrust = skyhose::control::DEFAULT_THRUST_FACTOR;
+    let mut fleet = match a.start.as_str() {
+        "air" => Fleet::new(&sc.plant, start, sysid_base, thrust),
+        "ground" => Fleet::on_ground(&sc.plant, &start, 0.0, sysid_base, thrust),
+        other => bail!("--start {other:?}: air or ground"),
+    };
+    fleet.set_profile(a.profile, &params);
     // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
     fleet.set_sensors(sc.telemetry.clone());
     let n_q = sc.system.n_q();

@@ -3,6 +3,15 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
+/// `println!` that ignores a closed stdout (a parent that stopped reading must not make the
+/// service panic while it stops: found by heaptrack, the end-of-run summary panicking).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 use anyhow::{Context, Result, bail};
 use skyhose::config::Scenario;
 use skyhose::config::service::{DEFAULT_PATH, FleetStart, ServiceConfig};
@@ -158,7 +167,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         bail!("--emulate needs consecutive system ids (the emulated vehicle j is sysid {first_sysid} + j)");
     }
     for (j, v) in vehicles.iter().enumerate() {
-        println!("vehicle {j}: expecting sysid {} on udp {}", v.sysid, v.listen);
+        say!("vehicle {j}: expecting sysid {} on udp {}", v.sysid, v.listen);
     }
     let listen: Vec<SocketAddr> = vehicles.iter().map(|v| v.listen).collect();
     let (status_tx, status_rx) = tokio::sync::watch::channel(skyhose::api::Published::default());
@@ -198,10 +207,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
             Some(addr) => {
                 let (listener, bound) =
                     skyhose::api::bind(addr).await.with_context(|| format!("--api {addr}: cannot listen"))?;
-                println!("API on http://{bound}/api/v1/status");
-                println!("dashboard on http://{bound}/");
+                say!("API on http://{bound}/api/v1/status");
+                say!("dashboard on http://{bound}/");
                 if c.token.is_none() {
-                    println!("API token (commands need Authorization: Bearer <token>): {token}");
+                    say!("API token (commands need Authorization: Bearer <token>): {token}");
                 }
                 let state = skyhose::api::ApiState {
                     status: status_rx,
@@ -254,7 +263,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
                 let d = sc.trajectory.as_ref().and_then(|t| t.sample(&sc.system, fleet.time()).ok());
                 if let Some(d) = d {
                     let err = (fleet.state().x0 - d.x[0]).norm();
-                    println!(
+                    say!(
                         "emulator: {} frames sent, {} received; true |x0 - x0d| = {err:.3e} m",
                         stats.sent, stats.received
                     );
@@ -263,12 +272,12 @@ pub fn run(args: ServeArgs) -> Result<()> {
         }
         anyhow::Ok(report?)
     })?;
-    println!(
+    say!(
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
         report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
     );
     let m = &report.miss_causes;
-    println!(
+    say!(
         "control deadline: {} of {} ticks missed their {:.1} ms period (own work {}, CPU contention {}, not scheduled {}, unknown {}); longest {:.3} ms",
         m.total(),
         report.ticks,
@@ -280,16 +289,16 @@ pub fn run(args: ServeArgs) -> Result<()> {
         report.longest_tick.as_secs_f64() * 1e3
     );
     if let Some(path) = &c.tlog {
-        println!("tlog: {} frames in {}", report.tlog_records, path.display());
+        say!("tlog: {} frames in {}", report.tlog_records, path.display());
     }
     if let Some(path) = &c.journal {
-        println!("journal: {} lines in {}", report.journal_lines, path.display());
+        say!("journal: {} lines in {}", report.journal_lines, path.display());
     }
     for (j, (mode, armed)) in report.modes.iter().enumerate() {
         let acked = report.commands[j].len();
         let left =
             if report.held.get(j).copied().unwrap_or(false) { "holding (acknowledged)" } else { "to its own failsafe" };
-        println!(
+        say!(
             "vehicle {j}: last heartbeat mode {mode:?}, armed {armed:?}; {acked} commands ended; link lost at {:?}; left {left}",
             report.link_lost[j]
         );

@@ -94,11 +94,15 @@ pub struct Autopilot {
     sysid: u8,
     profile: Profile,
     params: ParamTable,
-    /// ArduPilot: the custom mode shown while holding (STABILIZE, ALT_HOLD, GUIDED, LOITER,
-    /// RTL, or GUIDED_NOGPS after its attitude timeout).
+    /// The mode shown while holding: ArduPilot's custom mode (STABILIZE, ALT_HOLD, GUIDED,
+    /// LOITER, BRAKE, RTL, or GUIDED_NOGPS after its attitude timeout); PX4's main mode in
+    /// the low byte and sub mode in the next (POSCTL, or AUTO.LOITER when asked or after a
+    /// take-off).
     hold_mode: u32,
     /// When the ground station's HEARTBEAT was last heard (ArduPilot's GCS failsafe).
     last_gcs_heartbeat: Option<f64>,
+    /// ArduPilot: the mode taking attitude targets (GUIDED_NOGPS, or GUIDED).
+    offboard_mode: u32,
     airframe: Airframe,
     armed: bool,
     /// Height at which it was armed (its ground; −∞ when it started armed in the air).
@@ -159,6 +163,8 @@ pub mod ardupilot_mode {
     pub const RTL: u32 = 6;
     /// LAND.
     pub const LAND: u32 = 9;
+    /// BRAKE (MAVSDK's hold on ArduPilot).
+    pub const BRAKE: u32 = 17;
     /// GUIDED_NOGPS.
     pub const GUIDED_NOGPS: u32 = 20;
 }
@@ -198,8 +204,9 @@ impl Autopilot {
             sysid,
             profile: Profile::Px4,
             params: ParamTable::defaults(Profile::Px4, sysid),
-            hold_mode: ap::STABILIZE,
+            hold_mode: u32::from(MAIN_MODE_POSCTL),
             last_gcs_heartbeat: None,
+            offboard_mode: ap::GUIDED_NOGPS,
             airframe,
             armed: false,
             armed_z: f64::NEG_INFINITY,
@@ -240,6 +247,10 @@ impl Autopilot {
     pub fn set_profile(&mut self, profile: Profile) {
         self.profile = profile;
         self.params = ParamTable::defaults(profile, self.sysid);
+        self.hold_mode = match profile {
+            Profile::Px4 => u32::from(MAIN_MODE_POSCTL),
+            Profile::ArduPilot => ap::STABILIZE,
+        };
     }
 
     /// Its autopilot family.
@@ -304,14 +315,14 @@ impl Autopilot {
         if self.profile == Profile::ArduPilot {
             let custom = match self.mode {
                 Mode::Hold => self.hold_mode,
-                Mode::Offboard => ap::GUIDED_NOGPS,
+                Mode::Offboard => self.offboard_mode,
                 Mode::Land => ap::LAND,
                 Mode::Takeoff { .. } => ap::GUIDED,
             };
             return crate::link::vehicle_messages::ardupilot_heartbeat(custom, self.armed);
         }
         let (main, sub) = match self.mode {
-            Mode::Hold => (MAIN_MODE_POSCTL, 0),
+            Mode::Hold => ((self.hold_mode & 0xff) as u8, (self.hold_mode >> 8) as u8),
             Mode::Offboard => (PX4_MAIN_MODE_OFFBOARD, 0),
             Mode::Land => (MAIN_MODE_AUTO, SUB_MODE_AUTO_LAND),
             Mode::Takeoff { .. } => (MAIN_MODE_AUTO, SUB_MODE_AUTO_TAKEOFF),
@@ -405,6 +416,11 @@ impl Autopilot {
         };
         self.last_setpoint = Some(t);
         self.setpoint = Some(setpoint);
+        // ArduPilot takes attitude targets in GUIDED as in GUIDED_NOGPS.
+        if self.profile == Profile::ArduPilot && self.mode == Mode::Hold && self.hold_mode == ap::GUIDED && self.armed {
+            self.mode = Mode::Offboard;
+            self.offboard_mode = ap::GUIDED;
+        }
     }
 
     fn command(&mut self, t: f64, c: &COMMAND_LONG_DATA, state: &VehicleState) -> MavResult {
@@ -432,9 +448,10 @@ impl Autopilot {
                 match mode {
                     ap::GUIDED_NOGPS => {
                         self.mode = Mode::Offboard;
+                        self.offboard_mode = ap::GUIDED_NOGPS;
                         self.failsafe_since = None;
                     }
-                    ap::STABILIZE | ap::ALT_HOLD | ap::GUIDED | ap::LOITER => {
+                    ap::STABILIZE | ap::ALT_HOLD | ap::GUIDED | ap::LOITER | ap::BRAKE => {
                         self.mode = Mode::Hold;
                         self.hold_mode = mode;
                         self.hold = state.x;
@@ -456,6 +473,11 @@ impl Autopilot {
                     || (main == i64::from(MAIN_MODE_AUTO) && c.param3.round() as i64 == i64::from(SUB_MODE_AUTO_LOITER))
                 {
                     self.mode = Mode::Hold;
+                    self.hold_mode = if main == i64::from(MAIN_MODE_POSCTL) {
+                        u32::from(MAIN_MODE_POSCTL)
+                    } else {
+                        u32::from(MAIN_MODE_AUTO) | (u32::from(SUB_MODE_AUTO_LOITER) << 8)
+                    };
                     self.hold = state.x;
                 } else if main == i64::from(MAIN_MODE_AUTO) && c.param3.round() as i64 == i64::from(SUB_MODE_AUTO_LAND)
                 {
@@ -479,7 +501,7 @@ impl Autopilot {
                 let z = if self.profile == Profile::ArduPilot {
                     self.armed_z + f64::from(c.param7)
                 } else if c.param7.is_nan() {
-                    state.x.z + DEFAULT_TAKEOFF_HEIGHT
+                    state.x.z + self.params.get("MIS_TAKEOFF_ALT").unwrap_or(DEFAULT_TAKEOFF_HEIGHT)
                 } else {
                     f64::from(c.param7) - super::fleet::HOME.2
                 };
@@ -512,6 +534,11 @@ impl Autopilot {
             self.hold.z = self.hold.z.min(z);
             if state.x.z >= z - 0.05 {
                 self.mode = Mode::Hold;
+                // PX4 ends a take-off in AUTO.LOITER; ArduPilot stays in GUIDED.
+                self.hold_mode = match self.profile {
+                    Profile::Px4 => u32::from(MAIN_MODE_AUTO) | (u32::from(SUB_MODE_AUTO_LOITER) << 8),
+                    Profile::ArduPilot => ap::GUIDED,
+                };
                 self.hold.z = z;
                 self.ramp = None;
             }
@@ -550,9 +577,10 @@ impl Autopilot {
         self.mode = Mode::Hold;
         self.hold = state.x;
         if self.profile == Profile::ArduPilot {
-            self.hold_mode = ap::GUIDED_NOGPS;
+            self.hold_mode = self.offboard_mode;
             return;
         }
+        self.hold_mode = u32::from(MAIN_MODE_POSCTL);
         match self.params.get("COM_OBL_RC_ACT").map_or(0, |a| a as i64) {
             4 => self.land(t, state),
             6 | 7 => self.disarm(),

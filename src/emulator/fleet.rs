@@ -365,6 +365,7 @@ impl Fleet {
                         None => continue,
                     },
                     Stream::Odometry => odometry(tv, &(v.x + dx), &(v.v + dv), &R, &Omega),
+                    Stream::AttitudeEuler => crate::link::vehicle_messages::attitude_euler(tv, &R, &Omega),
                 };
                 let due = t + self.draw_latency();
                 self.queue_downlink(due, j, msg);

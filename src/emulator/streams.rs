@@ -25,11 +25,13 @@ pub enum Stream {
     AttitudeTarget,
     /// ODOMETRY.
     Odometry,
+    /// ATTITUDE (Euler angles).
+    AttitudeEuler,
 }
 
 impl Stream {
     /// Every stream, in the order they are sent within one instant.
-    pub const ALL: [Stream; 9] = [
+    pub const ALL: [Stream; 10] = [
         Stream::Heartbeat,
         Stream::Attitude,
         Stream::LocalPosition,
@@ -39,6 +41,7 @@ impl Stream {
         Stream::GlobalPosition,
         Stream::AttitudeTarget,
         Stream::Odometry,
+        Stream::AttitudeEuler,
     ];
 
     /// The MAVLink message id.
@@ -53,6 +56,7 @@ impl Stream {
             Stream::GlobalPosition => 33,
             Stream::AttitudeTarget => 83,
             Stream::Odometry => 331,
+            Stream::AttitudeEuler => 30,
         }
     }
 
@@ -63,6 +67,8 @@ impl Stream {
             Stream::Attitude | Stream::LocalPosition | Stream::Imu | Stream::AttitudeTarget => 50.0,
             Stream::GlobalPosition => 10.0,
             Stream::Odometry => 30.0,
+            // PX4 streams it faster; a ground station's display needs no more.
+            Stream::AttitudeEuler => 10.0,
         }
     }
 
@@ -75,7 +81,7 @@ impl Stream {
 #[derive(Debug, Clone)]
 pub struct Schedule {
     /// Per stream: interval \[s\] (None: disabled) and next send time.
-    slots: [(Option<f64>, f64); 9],
+    slots: [(Option<f64>, f64); 10],
     /// Messages asked for once, sent at the next instant.
     requested: Vec<Stream>,
 }

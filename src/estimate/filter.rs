@@ -28,6 +28,10 @@ const GATED_FRACTION_DENOMINATOR: usize = 10;
 /// within this of it \[m\].
 const REANCHOR_TOLERANCE: f64 = 0.05;
 
+/// The most measurements waiting for [`HoseFilter::estimate`] (a minute of a three-vehicle
+/// team's telemetry); beyond, the oldest go.
+pub const MAX_PENDING: usize = 20_000;
+
 /// Residuals kept for [`HoseFilter::take_thrust_residuals`] between takes (older ones are
 /// dropped when nobody takes them).
 const MAX_THRUST_RESIDUALS: usize = 1024;
@@ -161,7 +165,25 @@ impl HoseFilter {
         u
     }
 
+    /// How many measurements wait for [`Self::estimate`], and how many inputs are kept.
+    pub fn waiting(&self) -> (usize, usize) {
+        (self.pending.len(), self.inputs.len())
+    }
+
+    /// Keeps the buffers bounded while the estimate is not advanced (the team on the ground,
+    /// or holding on its own: nothing calls [`Self::estimate`]): the measurements waiting and
+    /// the inputs older than `t` are dropped (the last inputs before `t` stay in force).
+    /// Returns how many measurements went.
+    pub fn discard_before(&mut self, t: f64) -> usize {
+        let before = self.pending.len();
+        self.pending.retain(|m| m.t >= t);
+        let keep_from = self.inputs.partition_point(|(s, ..)| *s <= t).saturating_sub(1);
+        self.inputs.drain(..keep_from);
+        before - self.pending.len()
+    }
+
     /// Offers a measurement; it is used at the next [`Self::estimate`] that reaches its time.
+    /// At most [`MAX_PENDING`] wait: beyond, the oldest is dropped (counted as rejected).
     pub fn push(&mut self, m: Measurement) -> Result<(), Rejection> {
         if let Err(e) = m.validate(&self.p) {
             self.rejected += 1;
@@ -178,6 +200,10 @@ impl HoseFilter {
         }
         let at = self.pending.partition_point(|x| x.t <= m.t);
         self.pending.insert(at, m);
+        if self.pending.len() > MAX_PENDING {
+            self.pending.remove(0);
+            self.rejected += 1;
+        }
         Ok(())
     }
 

@@ -142,6 +142,7 @@ impl Profile {
                 5 => "LOITER".into(),
                 6 => "RTL".into(),
                 9 => "LAND".into(),
+                17 => "BRAKE".into(),
                 20 => "GUIDED_NOGPS".into(),
                 m => format!("ArduCopter mode {m}"),
             },

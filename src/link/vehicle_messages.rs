@@ -11,6 +11,26 @@ use nalgebra::{Matrix3, Vector3};
 use super::codec::{PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
 use super::frames::{attitude_to_mavlink, flu_to_frd};
 
+/// ATTITUDE: the attitude as roll, pitch and yaw (NED/FRD, ZYX) and body rates (what
+/// MAVSDK's attitude_euler and MAVProxy's status read).
+pub fn attitude_euler(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> MavMessage {
+    let q = attitude_to_mavlink(R);
+    let (w, x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    let rates = flu_to_frd(Omega);
+    MavMessage::ATTITUDE(mavlink::dialects::common::ATTITUDE_DATA {
+        time_boot_ms: (t * 1e3).round() as u32,
+        roll: roll as f32,
+        pitch: pitch as f32,
+        yaw: yaw as f32,
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+    })
+}
+
 /// ATTITUDE_QUATERNION: attitude and body rates (model frames).
 pub fn attitude_quaternion(t: f64, R: &Matrix3<f64>, Omega: &Vector3<f64>) -> MavMessage {
     let q = attitude_to_mavlink(R);

@@ -265,6 +265,12 @@ impl ControlCore {
         (&self.trajectory, self.origin)
     }
 
+    /// Drops the telemetry and inputs waiting for the estimate from before `t` (while the
+    /// estimate is not advanced: on the ground, or with the vehicles on their own).
+    pub fn discard_telemetry_before(&mut self, t: f64) -> usize {
+        self.filter.discard_before(t)
+    }
+
     /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {

@@ -42,6 +42,8 @@ pub const TAKEOFF_SETTLE: f64 = 5.0;
 /// A take-off whose estimate has not settled this long after reaching its height ends in a
 /// team hold \[s\].
 pub const TAKEOFF_TIMEOUT: f64 = 30.0;
+/// Telemetry kept for the estimate while it is not advanced \[s\].
+pub const TELEMETRY_KEPT: f64 = 1.0;
 /// Between repeated arm, take-off, hold, land or disarm requests not yet shown by the
 /// vehicle's heartbeat \[s\].
 pub const REQUEST_RETRY: f64 = 1.0;
@@ -272,6 +274,12 @@ impl FlightManager {
             for s in &mut self.sessions {
                 s.stopped_streaming();
             }
+        }
+        // Nothing advances the estimate on the ground or with the vehicles on their own: keep
+        // its buffers to the last second (they grew without bound: 20 kB/s, found by heaptrack).
+        let advancing = self.mode == TeamMode::Flying || (self.mode == TeamMode::TakingOff && self.estimating);
+        if !advancing {
+            self.core.discard_telemetry_before(t - TELEMETRY_KEPT);
         }
         for (j, s) in self.sessions.iter_mut().enumerate() {
             out.extend(s.outgoing(t).into_iter().map(|m| (j, m)));
