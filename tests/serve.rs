@@ -32,6 +32,7 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
         udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: Some(seconds + 1.0), cut, signing: None };
     let vehicles = listen.iter().enumerate().map(|(j, &a)| VehicleEndpoint { listen: a, sysid: 1 + j as u8 }).collect();
     let serve_cfg = ServeConfig {
+        forward: Vec::new(),
         vehicles,
         duration: Some(seconds),
         rate,

@@ -185,6 +185,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "system": {"links": sc.system.n(), "quadrotors": n_q},
     });
     let cfg = ServeConfig {
+        forward: c.forward.clone(),
         vehicles,
         duration,
         rate,

@@ -49,6 +49,16 @@ struct ServiceFile {
     logs: LogsSection,
     #[serde(default)]
     safety: crate::safety::Limits,
+    #[serde(default)]
+    forward: Vec<ForwardSection>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ForwardSection {
+    url: String,
+    #[serde(default)]
+    allow_commands: bool,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -166,6 +176,8 @@ pub struct ServiceConfig {
     /// Parameters the emulated vehicles start with (`[fleet.params]`), over their profile's
     /// defaults.
     pub emulated_params: std::collections::BTreeMap<String, f64>,
+    /// Observers' endpoints (`[[forward]] url = "udp:127.0.0.1:14550"`, `allow_commands`).
+    pub forward: Vec<crate::link::forward::ForwardSpec>,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -193,6 +205,7 @@ impl ServiceConfig {
             token: None,
             signing_key: None,
             emulated_params: Default::default(),
+            forward: Vec::new(),
             // No site known: no geofence or ground to speak of.
             limits: crate::safety::Limits::unbounded(),
         }
@@ -216,7 +229,17 @@ impl ServiceConfig {
             })?),
             None => None,
         };
+        let mut forward = Vec::new();
+        for (k, f) in f.forward.iter().enumerate() {
+            let endpoint = f.url.parse().map_err(|reason| ConfigError::Invalid {
+                field: format!("forward[{k}].url"),
+                value: f.url.clone(),
+                reason,
+            })?;
+            forward.push(crate::link::forward::ForwardSpec { endpoint, allow_commands: f.allow_commands });
+        }
         let c = Self {
+            forward,
             signing_key,
             emulated_params: f.fleet.params.clone(),
             scenario: dir.join(&f.scenario),
@@ -316,6 +339,18 @@ mod tests {
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 120\n", &dir);
         let e = e.unwrap_err().to_string();
         assert!(e.contains("control.realtime_priority = 120") && e.contains("1..=99"), "{e}");
+    }
+
+    #[test]
+    fn forwarding_endpoints_are_read_and_bad_ones_named() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let text = "scenario = \"s.toml\"\n[[forward]]\nurl = \"udp:127.0.0.1:14550\"\n[[forward]]\nurl = \"tcpin:127.0.0.1:5760\"\nallow_commands = true\n";
+        let c = ServiceConfig::from_toml(text, &dir).unwrap();
+        assert_eq!(c.forward.len(), 2);
+        assert!(!c.forward[0].allow_commands && c.forward[1].allow_commands);
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[[forward]]\nurl = \"serial:/dev/x\"\n", &dir);
+        let e = e.unwrap_err().to_string();
+        assert!(e.contains("forward[0].url = serial:/dev/x") && e.contains("not udp or tcpin"), "{e}");
     }
 
     #[test]

@@ -331,7 +331,12 @@ impl Fleet {
             let tv = self.faults.clock(j, t);
             for stream in self.schedules[j].due(t) {
                 let v = self.vehicle(j);
-                let noisy = self.sensors.as_mut().map(|(cfg, rng)| {
+                // ATTITUDE is for ground stations' displays: it draws no random numbers, so
+                // the noise and loss of the streams the service estimates from stay as they
+                // were without it (measured: one seed of tests/faults.rs's 20 %-weaker row
+                // goes from 0.041 m to 0.313 m with 5 filter resets when it draws).
+                let display = stream == Stream::AttitudeEuler;
+                let noisy = self.sensors.as_mut().filter(|_| !display).map(|(cfg, rng)| {
                     let n = cfg.noise;
                     let (dx, dv, dr, dw, df) = (
                         rng.normal3(n.position),
@@ -367,7 +372,7 @@ impl Fleet {
                     Stream::Odometry => odometry(tv, &(v.x + dx), &(v.v + dv), &R, &Omega),
                     Stream::AttitudeEuler => crate::link::vehicle_messages::attitude_euler(tv, &R, &Omega),
                 };
-                let due = t + self.draw_latency();
+                let due = if display { t } else { t + self.draw_latency() };
                 self.queue_downlink(due, j, msg);
             }
         }

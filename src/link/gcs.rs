@@ -63,6 +63,8 @@ pub struct GcsLink {
     tap: Option<Vec<(u64, Vec<u8>)>>,
     /// MAVLink 2 signing: outgoing frames signed, unsigned or badly signed ones refused.
     signer: Option<super::signing::Signer>,
+    /// Where the receiving task also puts every datagram, unchanged, for observers.
+    forward: Arc<std::sync::OnceLock<tokio::sync::mpsc::Sender<Arc<[u8]>>>>,
 }
 
 impl GcsLink {
@@ -71,12 +73,17 @@ impl GcsLink {
         let socket = Arc::new(UdpSocket::bind(addr).await?);
         let (tx, inbound) = tokio::sync::mpsc::channel(DATAGRAM_CAPACITY);
         let overflow = Arc::new(AtomicU64::new(0));
+        let forward: Arc<std::sync::OnceLock<tokio::sync::mpsc::Sender<Arc<[u8]>>>> = Arc::default();
         let receiver = tokio::spawn({
-            let (socket, overflow) = (socket.clone(), overflow.clone());
+            let (socket, overflow, forward) = (socket.clone(), overflow.clone(), forward.clone());
             async move {
                 let mut buf = [0u8; MAX_DATAGRAM];
                 // Ends with the link: dropped, it aborts this task.
                 while let Ok((len, from)) = socket.recv_from(&mut buf).await {
+                    if let Some(f) = forward.get() {
+                        // Full: the observers lose it (counted there), the vehicle link does not wait.
+                        let _ = f.try_send(buf[..len].into());
+                    }
                     let d = Datagram {
                         at: Instant::now(),
                         unix_us: super::tlog::unix_us(),
@@ -100,7 +107,14 @@ impl GcsLink {
             health: LinkHealth::default(),
             tap: None,
             signer: None,
+            forward,
         })
+    }
+
+    /// Every datagram the vehicle sends is also put, unchanged, on `to` (the observers'
+    /// forwarder), from its arrival on; set once.
+    pub fn forward_to(&self, to: tokio::sync::mpsc::Sender<Arc<[u8]>>) {
+        let _ = self.forward.set(to);
     }
 
     /// Requires MAVLink 2 signing with `key` both ways from now on (this link's id `link_id`).

@@ -4,6 +4,7 @@
 
 pub mod codec;
 pub mod commands;
+pub mod forward;
 pub mod frames;
 pub mod gcs;
 pub mod health;

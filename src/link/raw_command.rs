@@ -66,6 +66,15 @@ fn frames_of(datagram: &[u8]) -> Vec<(usize, usize)> {
     out
 }
 
+/// How many bytes from the start of a stream are whole MAVLink 2 frames (or garbage before
+/// the next start marker): what a stream reader may hand to a frame parser now.
+pub fn whole_frames(stream: &[u8]) -> usize {
+    match frames_of(stream).last() {
+        Some(&(_, end)) => end,
+        None => stream.iter().position(|b| *b == 0xfd).unwrap_or(stream.len()),
+    }
+}
+
 fn message_id(frame: &[u8]) -> u32 {
     u32::from_le_bytes([frame[7], frame[8], frame[9], 0])
 }

@@ -73,6 +73,8 @@ pub struct ServeConfig {
     pub idle: bool,
     /// The safety limits.
     pub limits: crate::safety::Limits,
+    /// Observers' endpoints (`[[forward]]`): each vehicle's traffic forwarded to them.
+    pub forward: Vec<crate::link::forward::ForwardSpec>,
     /// The API's commands ([`COMMAND_CAPACITY`]), if any.
     pub commands: Option<tokio::sync::mpsc::Receiver<ApiRequest>>,
     /// MAVLink 2 signing key every link requires (None: unsigned).
@@ -252,6 +254,19 @@ pub async fn serve(
         }
         links.push(link);
     }
+    let mut forwarder = match (&cfg.forward[..], &cfg.background) {
+        ([], _) => None,
+        (specs, Some(rt)) => Some(crate::link::forward::Forwarder::start(specs, rt).await?),
+        (specs, None) => Some(crate::link::forward::Forwarder::start(specs, &tokio::runtime::Handle::current()).await?),
+    };
+    if let Some(f) = &forwarder {
+        for l in &links {
+            l.forward_to(f.frames.clone());
+        }
+        for spec in &cfg.forward {
+            tracing::info!(endpoint = %spec.endpoint, allow_commands = spec.allow_commands, "forwarding every vehicle's traffic to observers");
+        }
+    }
     let mut report = ServeReport { offboard_at: vec![None; n_q], link_lost: vec![None; n_q], ..Default::default() };
     // Logging runs in its own task; the files are created (or refused) here, before flying.
     let mut logger = Logger::spawn(cfg.tlog.as_deref(), cfg.journal.as_deref(), cfg.background.as_ref())?;
@@ -325,6 +340,16 @@ pub async fn serve(
         if let Some(rx) = &mut commands {
             requests.take(rx, &fm, t);
         }
+        // What observers may pass on (parameter reads; commands where allowed), by our links.
+        if let Some(f) = &mut forwarder {
+            while let Ok((target, msg)) = f.passed.try_recv() {
+                for (link, &sysid) in links.iter_mut().zip(&sysids) {
+                    if target == 0 || target == sysid {
+                        link.send(&msg).await?;
+                    }
+                }
+            }
+        }
         requests.apply(&mut fm, t).await;
         if !links.iter().all(GcsLink::connected) {
             requests.reply();
@@ -375,6 +400,7 @@ pub async fn serve(
             st.deadline_misses = deadline.misses.total();
             st.deadline_miss_causes = deadline.misses.clone();
             st.realtime_priority = realtime_priority;
+            st.forwarding = forwarder.as_ref().map(|f| f.status()).unwrap_or_default();
             if report.ticks % 10 == 0 || latency_figures.ticks == 0 {
                 latency_figures = TickLatency::of(latency.make_contiguous());
             }

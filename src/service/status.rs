@@ -196,6 +196,8 @@ pub struct Status {
     /// snapshots, which has the events themselves).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<EventStatus>,
+    /// Forwarding to observers (`[[forward]]`), per endpoint.
+    pub forwarding: Vec<crate::link::forward::ForwardStatus>,
 }
 
 /// How many events the status carries.
@@ -219,6 +221,7 @@ impl Default for Status {
             desired: None,
             tracking: None,
             events: Vec::new(),
+            forwarding: Vec::new(),
         }
     }
 }
@@ -312,6 +315,7 @@ impl Status {
             desired: desired.map(|d| d.x.iter().map(v3).collect()),
             tracking: tracking.filter(|k| k.x0.is_finite()),
             events: Vec::new(),
+            forwarding: Vec::new(),
         }
     }
 }

@@ -1,0 +1,75 @@
+//! Forwarding for observers: `[[forward]]` endpoints get every vehicle's traffic unchanged,
+//! with its own sysid, and the service's GCS heartbeat; an observer's commands are refused
+//! (COMMAND_ACK DENIED, counted) unless the endpoint allows them; parameter reads pass, so a
+//! ground station loads the list. pymavlink is the observer, as QGroundControl would be.
+
+mod common;
+
+use std::process::Command;
+
+/// Serves the emulated team (flying from the start) with one forwarding endpoint for 12 s;
+/// the observer's findings and the status at its end.
+fn observe(allow_commands: bool, port: u16) -> (serde_json::Value, serde_json::Value) {
+    let py = common::python().expect("checked by the caller");
+    let dir = std::env::temp_dir().join(format!("skyhose-forward-{}-{port}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenarios/setpoint-2quad.toml");
+    let config = dir.join("service.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "scenario = \"{scenario}\"\n[fleet]\nemulate = true\ngcs_port_base = {}\n[control]\nengage = true\n\
+             [api]\nlisten = \"127.0.0.1:0\"\n\
+             [safety]\ngeofence_min = [-6.0, -6.0, -2.5]\ngeofence_max = [6.0, 6.0, 4.0]\nground = -2.5\nmin_separation = 0.15\n[[forward]]\nurl = \"udp:127.0.0.1:{port}\"\nallow_commands = {allow_commands}\n",
+            port + 10
+        ),
+    )
+    .unwrap();
+    let (mut serve, addr) = common::spawn_serve(&["--config", config.to_str().unwrap(), "--duration", "14"]);
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/observer.py");
+    let out = Command::new(py).arg(script).arg(port.to_string()).arg("10").output().unwrap();
+    let status: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
+    let _ = serve.kill();
+    let _ = serve.wait();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let seen: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("observer saw: {seen}\nforwarding: {}\nteam: {}\nevents: {}", status["forwarding"], status["team"], status["events"]);
+    (seen, status)
+}
+
+#[test]
+fn an_observer_sees_every_vehicle_and_its_commands_are_refused() {
+    if common::python().is_none() {
+        return;
+    }
+    let (seen, status) = observe(false, 43000 + (std::process::id() % 500) as u16 * 40);
+    let systems = &seen["systems"];
+    for sysid in ["1", "2"] {
+        let v = &systems[sysid];
+        assert_eq!((v["type"].as_u64(), v["autopilot"].as_u64()), (Some(2), Some(12)), "vehicle {sysid}: {v}");
+        assert!(v["heartbeats"].as_u64().unwrap() >= 5, "{v}");
+        assert_eq!(v["mode"], "OFFBOARD", "its mode as the vehicle reports it: {v}");
+    }
+    assert_eq!(systems["255"]["type"], 6, "the service's GCS heartbeat (MAV_TYPE_GCS)");
+    assert_eq!(seen["disarm_ack"]["result"], 2, "the observer's force-disarm: MAV_RESULT_DENIED");
+    assert_eq!(seen["disarm_ack"]["from"], 1, "answered as vehicle 1");
+    assert!(systems["1"]["armed"].as_bool().unwrap(), "vehicle 1 still armed");
+    assert!(seen["param_set_echo"].is_null(), "the parameter write was refused");
+    let params = seen["param_values"]["1"].as_object().expect("the parameter list loads through the service");
+    assert_eq!(params.len(), 10, "{params:?}");
+    let f = &status["forwarding"][0];
+    assert!(f["forwarded"].as_u64().unwrap() > 1000 && f["refused"].as_u64() == Some(2), "{f}");
+    assert!(f["passed"].as_u64().unwrap() >= 1, "{f}");
+    assert!(status["vehicles"].as_array().unwrap().iter().all(|v| v["armed"] == true));
+}
+
+#[test]
+fn an_endpoint_that_allows_commands_passes_them_on() {
+    if common::python().is_none() {
+        return;
+    }
+    let (seen, status) = observe(true, 43020 + (std::process::id() % 500) as u16 * 40);
+    let echo = seen["param_set_echo"].as_f64().expect("the vehicle answers the write");
+    assert!((echo - 0.45).abs() < 1e-6, "{echo}");
+    assert_eq!(status["forwarding"][0]["refused"], 0);
+}
