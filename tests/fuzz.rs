@@ -175,6 +175,8 @@ fn api_bodies_get_documented_answers() {
         token: std::sync::Arc::from("fuzz-token"),
         config: std::sync::Arc::new(serde_json::json!({})),
         replay: None,
+        limits: Default::default(),
+        readers: Default::default(),
     };
     let app = skyhose::api::router(state);
     let mut fm = skyhose::fuzzing::MissionTarget::default();

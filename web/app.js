@@ -74,8 +74,15 @@ function show(st) {
 }
 
 const streamState = $('stream-state');
+let current = null;
 function connect(replay) {
-  const es = new EventSource('/api/v1/stream');
+  if (current) current.close();
+  // EventSource sends no headers: the token goes in the query (reads may need it when the
+  // API listens beyond loopback).
+  const t = token.value.trim();
+  const es = new EventSource('/api/v1/stream' + (t ? `?token=${encodeURIComponent(t)}` : ''));
+  current = es;
+  token.onchange = () => { sessionStorage.setItem(TOKEN_KEY, token.value.trim()); connect(replay); };
   es.addEventListener('status', (m) => {
     streamState.dataset.state = replay ? 'replay' : 'live';
     streamState.textContent = replay ? 'replay' : 'live';

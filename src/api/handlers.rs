@@ -46,15 +46,14 @@ fn authorize(headers: &HeaderMap, s: &ApiState) -> Result<(), ApiError> {
     if s.commands.is_none() {
         return Err(read_only());
     }
-    let Some(value) = headers.get(axum::http::header::AUTHORIZATION) else {
+    if headers.get(axum::http::header::AUTHORIZATION).is_none() {
         return Err(unauthorized("commands need the header Authorization: Bearer <token> (printed at start)"));
-    };
-    let given = value.to_str().ok().and_then(|v| v.strip_prefix("Bearer ")).map(str::trim);
-    // Compared in full whatever the first difference, not to leak it by timing.
-    let matches = given.is_some_and(|g| {
-        g.len() == s.token.len() && g.bytes().zip(s.token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
-    });
-    if matches { Ok(()) } else { Err(unauthorized("the bearer token is not the service's")) }
+    }
+    if super::token_matches(headers, None, &s.token) {
+        Ok(())
+    } else {
+        Err(unauthorized("the bearer token is not the service's"))
+    }
 }
 
 fn body<T: serde::de::DeserializeOwned>(bytes: Result<Bytes, BytesRejection>) -> Result<T, ApiError> {

@@ -6,6 +6,7 @@
 //! (`/api/v1/openapi.json`) is generated from the handlers and types ([`openapi`]); the live
 //! stream is Server-Sent Events at [`STREAM_RATE`] ([`stream`]).
 
+pub mod guard;
 mod handlers;
 pub mod openapi;
 pub mod published;
@@ -92,6 +93,46 @@ pub struct ApiState {
     pub config: Arc<serde_json::Value>,
     /// The recording being replayed (`skyhose replay`; None when live).
     pub replay: Option<Arc<replay::Replay>>,
+    /// The limits on readers: stream cap, stall, whether reads need the token.
+    pub limits: guard::ReadLimits,
+    /// What readers did (shared with the status).
+    pub readers: Arc<guard::ReadCounters>,
+}
+
+/// The token in `Authorization: Bearer` or (for EventSource, which sends no headers) the
+/// `token` query parameter, compared in full whatever the first difference.
+pub(crate) fn token_matches(headers: &axum::http::HeaderMap, query: Option<&str>, token: &str) -> bool {
+    let from_header = headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(str::trim);
+    let from_query = query.and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("token=")));
+    let same = |g: &str| g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0;
+    from_header.is_some_and(same) || from_query.is_some_and(same)
+}
+
+/// Reads need the token when so configured (the API listening beyond loopback); the
+/// liveness check, the OpenAPI document and the dashboard's files do not.
+async fn read_gate(
+    axum::extract::State(s): axum::extract::State<ApiState>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let path = req.uri().path();
+    let open = !path.starts_with("/api/v1/") || path == "/api/v1/health" || path == "/api/v1/openapi.json";
+    if s.limits.reads_need_token && req.method() == axum::http::Method::GET && !open {
+        if !token_matches(req.headers(), req.uri().query(), &s.token) {
+            s.readers.unauthorized_reads.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            return ApiError::new(
+                401,
+                "unauthorized",
+                "reads need the token here (the API listens beyond loopback): Authorization: Bearer <token>, or ?token= for the stream",
+            )
+            .into_response();
+        }
+    }
+    next.run(req).await
 }
 
 /// The API's router.
@@ -117,6 +158,7 @@ pub fn router(state: ApiState) -> Router {
         .route("/api/v1/replay/{action}", post(replay_action))
         .fallback(web::asset)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), read_gate))
         .with_state(state)
 }
 
@@ -134,7 +176,9 @@ pub async fn run(
     state: ApiState,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    axum::serve(listener, router(state)).with_graceful_shutdown(shutdown).await
+    let guarded =
+        guard::GuardedListener { inner: listener, stall: state.limits.stall, counters: state.readers.clone() };
+    axum::serve(guarded, router(state)).with_graceful_shutdown(shutdown).await
 }
 
 /// A fresh random token (128 bits from the process's hash keys and the clock).

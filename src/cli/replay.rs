@@ -96,6 +96,9 @@ pub fn run(args: ReplayArgs) -> Result<()> {
             token: Arc::from(""),
             config: Arc::new(config),
             replay: Some(replay.clone()),
+            // A replay has no token: its reads are open (bind it to loopback).
+            limits: Default::default(),
+            readers: Default::default(),
         };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let api = tokio::spawn(skyhose::api::run(listener, state, async {

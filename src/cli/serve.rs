@@ -114,6 +114,10 @@ impl ServeArgs {
         if self.vehicles.is_some() {
             c.vehicles = self.vehicles;
         }
+        if let Some(a) = self.api {
+            // Reads need the token beyond loopback, as for the file's own address.
+            c.read_limits.reads_need_token = !a.ip().is_loopback();
+        }
         c.api = self.api.or(c.api);
         c.rate = self.rate.unwrap_or(c.rate);
         c.realtime_priority = self.realtime_priority.unwrap_or(c.realtime_priority);
@@ -184,7 +188,9 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "tlog": c.tlog, "journal": c.journal, "safety": c.limits,
         "system": {"links": sc.system.n(), "quadrotors": n_q},
     });
+    let readers = std::sync::Arc::new(skyhose::service::readers::ReadCounters::default());
     let cfg = ServeConfig {
+        readers: Some((readers.clone(), c.read_limits.clone())),
         forward: c.forward.clone(),
         vehicles,
         duration,
@@ -219,7 +225,12 @@ pub fn run(args: ServeArgs) -> Result<()> {
                     token: token.clone(),
                     config: std::sync::Arc::new(running),
                     replay: None,
+                    limits: c.read_limits.clone(),
+                    readers: readers.clone(),
                 };
+                if c.read_limits.reads_need_token {
+                    say!("reads need the token too (the API listens beyond loopback)");
+                }
                 Some(tokio::spawn(skyhose::api::run(listener, state, async {
                     let _ = api_stop_rx.await;
                 })))

@@ -129,6 +129,15 @@ struct ApiSection {
     listen: SocketAddr,
     #[serde(default)]
     token: Option<String>,
+    /// Live-stream clients at once.
+    #[serde(default)]
+    max_streams: Option<usize>,
+    /// A connection whose peer stops reading is closed after this \[s\].
+    #[serde(default)]
+    stall_seconds: Option<f64>,
+    /// Reads need the token too (default: when `listen` is not a loopback address).
+    #[serde(default)]
+    reads_need_token: Option<bool>,
 }
 
 /// What `serve` runs, resolved (paths absolute or relative to the working directory).
@@ -176,6 +185,10 @@ pub struct ServiceConfig {
     /// Parameters the emulated vehicles start with (`[fleet.params]`), over their profile's
     /// defaults.
     pub emulated_params: std::collections::BTreeMap<String, f64>,
+    /// The limits on the API's readers (`[api] max_streams`, `stall_seconds`,
+    /// `reads_need_token`: by default, reads need the token when the API listens beyond
+    /// loopback).
+    pub read_limits: crate::service::readers::ReadLimits,
     /// Observers' endpoints (`[[forward]] url = "udp:127.0.0.1:14550"`, `allow_commands`).
     pub forward: Vec<crate::link::forward::ForwardSpec>,
 }
@@ -206,6 +219,7 @@ impl ServiceConfig {
             signing_key: None,
             emulated_params: Default::default(),
             forward: Vec::new(),
+            read_limits: Default::default(),
             // No site known: no geofence or ground to speak of.
             limits: crate::safety::Limits::unbounded(),
         }
@@ -238,7 +252,30 @@ impl ServiceConfig {
             })?;
             forward.push(crate::link::forward::ForwardSpec { endpoint, allow_commands: f.allow_commands });
         }
+        let mut read_limits = crate::service::readers::ReadLimits::default();
+        if let Some(a) = &f.api {
+            read_limits.max_streams = a.max_streams.unwrap_or(read_limits.max_streams);
+            if let Some(s) = a.stall_seconds {
+                if !(s.is_finite() && (0.5..=3600.0).contains(&s)) {
+                    return Err(ConfigError::Invalid {
+                        field: "api.stall_seconds".into(),
+                        value: s.to_string(),
+                        reason: "must be within 0.5..=3600 s".into(),
+                    });
+                }
+                read_limits.stall = std::time::Duration::from_secs_f64(s);
+            }
+            read_limits.reads_need_token = a.reads_need_token.unwrap_or(!a.listen.ip().is_loopback());
+        }
+        if read_limits.max_streams == 0 || read_limits.max_streams > 100_000 {
+            return Err(ConfigError::Invalid {
+                field: "api.max_streams".into(),
+                value: read_limits.max_streams.to_string(),
+                reason: "must be within 1..=100000".into(),
+            });
+        }
         let c = Self {
+            read_limits,
             forward,
             signing_key,
             emulated_params: f.fleet.params.clone(),
@@ -339,6 +376,19 @@ mod tests {
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 120\n", &dir);
         let e = e.unwrap_err().to_string();
         assert!(e.contains("control.realtime_priority = 120") && e.contains("1..=99"), "{e}");
+    }
+
+    #[test]
+    fn reads_need_the_token_beyond_loopback_unless_told_otherwise() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let read = |api: &str| ServiceConfig::from_toml(&format!("scenario = \"s.toml\"\n[api]\n{api}\n"), &dir);
+        assert!(!read("listen = \"127.0.0.1:8080\"").unwrap().read_limits.reads_need_token);
+        assert!(read("listen = \"0.0.0.0:8080\"").unwrap().read_limits.reads_need_token);
+        assert!(!read("listen = \"0.0.0.0:8080\"\nreads_need_token = false").unwrap().read_limits.reads_need_token);
+        let l = read("listen = \"127.0.0.1:8080\"\nmax_streams = 8\nstall_seconds = 2").unwrap().read_limits;
+        assert_eq!((l.max_streams, l.stall), (8, std::time::Duration::from_secs(2)));
+        let e = read("listen = \"127.0.0.1:8080\"\nmax_streams = 0").unwrap_err().to_string();
+        assert!(e.contains("api.max_streams = 0"), "{e}");
     }
 
     #[test]

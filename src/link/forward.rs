@@ -40,12 +40,11 @@ impl std::str::FromStr for Endpoint {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (kind, addr) = s.split_once(':').ok_or_else(|| format!("{s:?}: expected udp:HOST:PORT or tcpin:HOST:PORT"))?;
-        let addr: SocketAddr = addr.parse().map_err(|e| format!("{s:?}: {addr:?} is not HOST:PORT ({e})"))?;
-        match kind {
-            "udp" | "udpout" => Ok(Endpoint::Udp(addr)),
-            "tcpin" => Ok(Endpoint::TcpListen(addr)),
-            other => Err(format!("{s:?}: {other:?} is not udp or tcpin")),
+        if !matches!(kind, "udp" | "udpout" | "tcpin") {
+            return Err(format!("{s:?}: {kind:?} is not udp or tcpin"));
         }
+        let addr: SocketAddr = addr.parse().map_err(|e| format!("{s:?}: {addr:?} is not HOST:PORT ({e})"))?;
+        Ok(if kind == "tcpin" { Endpoint::TcpListen(addr) } else { Endpoint::Udp(addr) })
     }
 }
 

@@ -7,6 +7,7 @@ pub mod deadline;
 pub mod flight;
 pub mod journal;
 pub mod logger;
+pub mod readers;
 mod requests;
 pub mod serve;
 pub mod session;

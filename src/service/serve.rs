@@ -73,6 +73,8 @@ pub struct ServeConfig {
     pub idle: bool,
     /// The safety limits.
     pub limits: crate::safety::Limits,
+    /// The API's readers: their limits and counts, reported in the status.
+    pub readers: Option<(std::sync::Arc<super::readers::ReadCounters>, super::readers::ReadLimits)>,
     /// Observers' endpoints (`[[forward]]`): each vehicle's traffic forwarded to them.
     pub forward: Vec<crate::link::forward::ForwardSpec>,
     /// The API's commands ([`COMMAND_CAPACITY`]), if any.
@@ -401,6 +403,7 @@ pub async fn serve(
             st.deadline_miss_causes = deadline.misses.clone();
             st.realtime_priority = realtime_priority;
             st.forwarding = forwarder.as_ref().map(|f| f.status()).unwrap_or_default();
+            st.readers = cfg.readers.as_ref().map(|(c, l)| c.status(l));
             if report.ticks % 10 == 0 || latency_figures.ticks == 0 {
                 latency_figures = TickLatency::of(latency.make_contiguous());
             }

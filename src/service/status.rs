@@ -196,6 +196,8 @@ pub struct Status {
     /// snapshots, which has the events themselves).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<EventStatus>,
+    /// The API's readers: live streams and the cap, refusals, stalled connections.
+    pub readers: Option<super::readers::ReadersStatus>,
     /// Forwarding to observers (`[[forward]]`), per endpoint.
     pub forwarding: Vec<crate::link::forward::ForwardStatus>,
 }
@@ -222,6 +224,7 @@ impl Default for Status {
             tracking: None,
             events: Vec::new(),
             forwarding: Vec::new(),
+            readers: None,
         }
     }
 }
@@ -316,6 +319,7 @@ impl Status {
             tracking: tracking.filter(|k| k.x0.is_finite()),
             events: Vec::new(),
             forwarding: Vec::new(),
+            readers: None,
         }
     }
 }
