@@ -171,6 +171,20 @@ fn the_demo_takes_off_flies_hold_move_track_lands_and_the_run_reads_back() {
         tlog.to_str().unwrap(),
     ]);
     std::thread::sleep(Duration::from_secs(2));
+    // Before take-off: the hose lies on the ground the vehicles stand on, flagged so, not the
+    // filter's hanging shape below the ground.
+    let lying = |st: &serde_json::Value| {
+        let e = &st["estimate"];
+        let z: Vec<f64> = e["points"].as_array().unwrap().iter().map(|p| p[2].as_f64().unwrap()).collect();
+        let stand: Vec<f64> = st["vehicles"].as_array().unwrap().iter().map(|v| v["position"][2].as_f64().unwrap()).collect();
+        let lowest = z.iter().copied().fold(f64::INFINITY, f64::min);
+        let ground = stand.iter().copied().fold(f64::INFINITY, f64::min);
+        (e["on_ground"].as_bool(), lowest - ground)
+    };
+    let (_, body) = request(&addr, "GET", "/api/v1/status", None, "");
+    let (on_ground, below) = lying(&json(&body));
+    assert_eq!(on_ground, Some(true), "before take-off");
+    assert!(below > -1e-6, "no hose point below the vehicles' ground: {below} m");
     let url = format!("http://{addr}");
     let run = Command::new(&py)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mission.py"))
@@ -188,6 +202,8 @@ fn the_demo_takes_off_flies_hold_move_track_lands_and_the_run_reads_back() {
     let st = json(&body);
     assert_eq!(st["team"]["mode"], "idle");
     assert!(st["vehicles"].as_array().unwrap().iter().all(|v| v["armed"] == false));
+    let (on_ground, below) = lying(&st);
+    assert!(on_ground == Some(true) && below > -1e-6, "after landing: on the ground again ({below} m)");
     let _ = child.kill();
     let _ = child.wait();
     // The run read back: the journal's mission events, the tlog through pymavlink.

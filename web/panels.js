@@ -49,7 +49,10 @@ export class FleetPanel {
     });
     this.tbody.replaceChildren(...rows);
     const e = st.estimate;
-    if (e) {
+    if (e && e.on_ground) {
+      // What the service knows on the ground: where the vehicles stand, not the hose's shape.
+      this.estimator.textContent = 'estimator: on the ground, the hose lying between the vehicles (its shape not estimated: the filter runs in flight)';
+    } else if (e) {
       const s = Number.isFinite(e.sigma_x0) ? `σ(x₀) ${(100 * e.sigma_x0).toFixed(1)} cm` : '';
       this.estimator.textContent = `estimator: NIS/dof ${e.mean_nis.toFixed(2)}, ${e.resets} resets, ${e.rejected} measurements refused ${s ? '· ' + s : ''}`;
     }

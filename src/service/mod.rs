@@ -7,6 +7,7 @@ pub mod deadline;
 pub mod flight;
 pub mod journal;
 pub mod logger;
+pub mod lying;
 pub mod readers;
 mod requests;
 pub mod serve;

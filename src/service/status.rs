@@ -130,8 +130,11 @@ pub struct TrackingStatus {
 /// The hose estimate and the estimator's health.
 #[derive(Debug, Clone, Serialize, PartialEq, utoipa::ToSchema)]
 pub struct EstimateStatus {
-    /// Estimated hose points x_0..x_n \[m\].
+    /// Estimated hose points x_0..x_n \[m\] (on the ground: laid between the vehicles).
     pub points: Vec<[f64; 3]>,
+    /// Every vehicle stands disarmed: the hose lies on the ground, its shape between them
+    /// not estimated (the filter runs in flight; `service::lying`).
+    pub on_ground: bool,
     /// Estimated ‖x_0 − x_0d‖ \[m\].
     pub x0_error: f64,
     /// Filter resets so far.
@@ -246,7 +249,12 @@ impl Status {
         let core = fm.core();
         let p = core.system();
         let x = &core.filter().belief().x;
-        let points = x.positions(p);
+        let on_ground = fm.sessions().iter().all(|s| s.armed() == Some(false));
+        let mut points = x.positions(p);
+        if on_ground {
+            let measured: Vec<_> = core.measured_positions().iter().map(|m| m.map(|(_, x)| x)).collect();
+            points = super::lying::lying_points(p, &measured, &points);
+        }
         let vehicles = fm
             .sessions()
             .iter()
@@ -283,6 +291,7 @@ impl Status {
         let x0_error = desired.map_or(f64::NAN, |d| (x.x0 - d.x[0]).norm());
         let estimate = EstimateStatus {
             points: points.iter().map(v3).collect(),
+            on_ground,
             x0_error,
             resets: health.resets,
             rejected: health.rejected,
@@ -315,7 +324,8 @@ impl Status {
             team: TeamStatus { mode, since, reason: reason.to_string() },
             mission: fm.active_mission().cloned(),
             breach: fm.breach().cloned(),
-            desired: desired.map(|d| d.x.iter().map(v3).collect()),
+            // On the ground nothing is desired of the hose: no ghost hanging below the ground.
+            desired: desired.filter(|_| !on_ground).map(|d| d.x.iter().map(v3).collect()),
             tracking: tracking.filter(|k| k.x0.is_finite()),
             events: Vec::new(),
             forwarding: Vec::new(),
