@@ -13,7 +13,7 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
     let p = &sc.system;
     let start = sc.equilibrium.clone().unwrap().state(p);
     let mut fleet = Fleet::new(p, start.clone(), 1, 2.5);
-    let mut counts = [[0usize; 9]; 2];
+    let mut counts = [[0usize; 10]; 2];
     let mut last_battery = [100i8; 2];
     for _ in 0..10_000 {
         for (j, msg) in fleet.telemetry() {
@@ -41,6 +41,10 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
                     7
                 }
                 (_, Telemetry::Odometry { .. }) => 8,
+                (MavMessage::ATTITUDE(a), _) => {
+                    assert!(a.yaw.is_finite() && a.roll.abs() < 0.2, "{a:?}");
+                    9
+                }
                 (other, _) => panic!("unexpected {other:?}"),
             };
             counts[j][k] += 1;
@@ -48,13 +52,13 @@ fn the_fleet_holds_its_formation_and_streams_telemetry() {
         assert!(fleet.step(1e-3));
     }
     eprintln!(
-        "per vehicle in 10 s [heartbeat, attitude, position, imu, sys, battery, global, attitude target, odometry]: {counts:?}; battery {last_battery:?}%"
+        "per vehicle in 10 s [heartbeat, attitude, position, imu, sys, battery, global, attitude target, odometry, euler]: {counts:?}; battery {last_battery:?}%"
     );
     for c in counts {
         let at = |k: usize, lo: usize, hi: usize| (lo..=hi).contains(&c[k]);
         assert!(at(0, 10, 11) && at(1, 499, 501) && at(2, 499, 501) && at(3, 499, 501), "{c:?}");
         assert!(at(4, 10, 11) && at(5, 10, 11) && at(6, 99, 101) && at(7, 499, 501), "{c:?}");
-        assert!(at(8, 299, 301), "{c:?}");
+        assert!(at(8, 299, 301) && at(9, 99, 101), "{c:?}");
     }
     assert!(
         last_battery.iter().all(|&b| b < 100 && b > 90),
