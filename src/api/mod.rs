@@ -9,7 +9,6 @@
 pub mod guard;
 mod handlers;
 pub mod openapi;
-pub mod published;
 pub mod replay;
 mod stream;
 mod web;
@@ -25,7 +24,7 @@ use axum::{Json, Router};
 use serde::Serialize;
 use tokio::sync::{mpsc, watch};
 
-pub use published::Published;
+pub use crate::service::published::Published;
 pub use stream::STREAM_RATE;
 
 use crate::service::serve::ApiRequest;

@@ -34,6 +34,28 @@ use crate::link::profile::Profile;
 /// CPU for a period.
 pub const DEFAULT_REALTIME_PRIORITY: u8 = 50;
 
+/// The default cap on live-stream clients.
+pub const DEFAULT_MAX_STREAMS: usize = 64;
+/// The default stall after which a connection whose peer does not read is closed.
+pub const DEFAULT_STALL: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// The limits on readers (`[api]` in the service file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReadLimits {
+    /// Live-stream clients at once.
+    pub max_streams: usize,
+    /// A connection whose writes make no progress for this long is closed.
+    pub stall: std::time::Duration,
+    /// Reads (status, stream, missions, ...) need the bearer token too.
+    pub reads_need_token: bool,
+}
+
+impl Default for ReadLimits {
+    fn default() -> Self {
+        Self { max_streams: DEFAULT_MAX_STREAMS, stall: DEFAULT_STALL, reads_need_token: false }
+    }
+}
+
 /// The file as written.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -188,7 +210,7 @@ pub struct ServiceConfig {
     /// The limits on the API's readers (`[api] max_streams`, `stall_seconds`,
     /// `reads_need_token`: by default, reads need the token when the API listens beyond
     /// loopback).
-    pub read_limits: crate::service::readers::ReadLimits,
+    pub read_limits: ReadLimits,
     /// Observers' endpoints (`[[forward]] url = "udp:127.0.0.1:14550"`, `allow_commands`).
     pub forward: Vec<crate::link::forward::ForwardSpec>,
 }
@@ -252,7 +274,7 @@ impl ServiceConfig {
             })?;
             forward.push(crate::link::forward::ForwardSpec { endpoint, allow_commands: f.allow_commands });
         }
-        let mut read_limits = crate::service::readers::ReadLimits::default();
+        let mut read_limits = ReadLimits::default();
         if let Some(a) = &f.api {
             read_limits.max_streams = a.max_streams.unwrap_or(read_limits.max_streams);
             if let Some(s) = a.stall_seconds {

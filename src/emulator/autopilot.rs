@@ -9,6 +9,7 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
+pub use super::params::{DEFAULT_TAKEOFF_HEIGHT, LAND_SPEED, TAKEOFF_SPEED};
 use super::params::ParamTable;
 use crate::estimate::AttitudeServo;
 use crate::link::profile::Profile;
@@ -49,17 +50,8 @@ pub enum Mode {
     },
 }
 
-/// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED, set low on a hose team: measured in
-/// virtual time on setpoint-2quad, a 1 m/s climb leaves the hose swinging 10–20° off its
-/// hanging shape at 0.3–1 m/s and the filter resetting every second; 0.3 m/s leaves 5–10°
-/// and no reset; tests/takeoff_mission.rs).
-pub const TAKEOFF_SPEED: f64 = 0.3;
-/// Descent rate when landing \[m/s\] (PX4 MPC_LAND_SPEED).
-pub const LAND_SPEED: f64 = 0.5;
 /// Landed once not descending for this long while landing \[s\].
 pub const LANDED_AFTER: f64 = 1.0;
-/// Take-off height above the current position when none is given (PX4 MIS_TAKEOFF_ALT) \[m\].
-pub const DEFAULT_TAKEOFF_HEIGHT: f64 = 2.5;
 /// PX4 AUTO sub mode TAKEOFF.
 pub const SUB_MODE_AUTO_TAKEOFF: u8 = 2;
 /// ARM_DISARM param2 that disarms in flight (an emergency stop).
@@ -503,7 +495,7 @@ impl Autopilot {
                 } else if c.param7.is_nan() {
                     state.x.z + self.params.get("MIS_TAKEOFF_ALT").unwrap_or(DEFAULT_TAKEOFF_HEIGHT)
                 } else {
-                    f64::from(c.param7) - super::fleet::HOME.2
+                    f64::from(c.param7) - super::status::HOME.2
                 };
                 if !self.armed || !z.is_finite() || z <= state.x.z {
                     return MavResult::MAV_RESULT_DENIED;

@@ -20,9 +20,7 @@ use crate::model::{
 };
 use crate::sim::{DEFAULT_HOSE_DAMPING, Ground, HoseDamping, Rkmk4, lying_on_ground};
 
-/// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
-/// AMSL \[m\].
-pub const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
+pub use super::status::HOME;
 
 /// The fleet and its plant.
 pub struct Fleet {

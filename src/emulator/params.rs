@@ -28,6 +28,16 @@ pub struct ParamTable {
     params: Vec<Param>,
 }
 
+/// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED, set low on a hose team: measured in
+/// virtual time on setpoint-2quad, a 1 m/s climb leaves the hose swinging 10–20° off its
+/// hanging shape at 0.3–1 m/s and the filter resetting every second; 0.3 m/s leaves 5–10°
+/// and no reset; tests/takeoff_mission.rs).
+pub const TAKEOFF_SPEED: f64 = 0.3;
+/// Descent rate when landing \[m/s\] (PX4 MPC_LAND_SPEED).
+pub const LAND_SPEED: f64 = 0.5;
+/// Take-off height above the current position when none is given (PX4 MIS_TAKEOFF_ALT) \[m\].
+pub const DEFAULT_TAKEOFF_HEIGHT: f64 = 2.5;
+
 const INT: MavParamType = MavParamType::MAV_PARAM_TYPE_INT32;
 const REAL: MavParamType = MavParamType::MAV_PARAM_TYPE_REAL32;
 
@@ -43,9 +53,9 @@ impl ParamTable {
                 p("COM_DISARM_LAND", REAL, 2.0),
                 p("NAV_DLL_ACT", INT, 0.0),
                 p("MPC_THR_HOVER", REAL, 0.5),
-                p("MPC_TKO_SPEED", REAL, super::autopilot::TAKEOFF_SPEED),
-                p("MPC_LAND_SPEED", REAL, super::autopilot::LAND_SPEED),
-                p("MIS_TAKEOFF_ALT", REAL, super::autopilot::DEFAULT_TAKEOFF_HEIGHT),
+                p("MPC_TKO_SPEED", REAL, TAKEOFF_SPEED),
+                p("MPC_LAND_SPEED", REAL, LAND_SPEED),
+                p("MIS_TAKEOFF_ALT", REAL, DEFAULT_TAKEOFF_HEIGHT),
                 p("MAV_SYS_ID", INT, f64::from(sysid)),
                 p("SYS_AUTOSTART", INT, 4001.0),
             ],

@@ -9,7 +9,10 @@ use mavlink::dialects::common::{
 use nalgebra::{Matrix3, Vector3};
 
 use super::battery::Battery;
-use super::fleet::HOME;
+
+/// The home of the local frame (PX4 SITL's default): latitude, longitude \[deg\], altitude
+/// AMSL \[m\].
+pub const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
 use crate::link::frames::{attitude_to_mavlink, enu_to_ned};
 
 /// Mean Earth radius for the local tangent-plane offsets \[m\].

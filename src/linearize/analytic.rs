@@ -140,18 +140,3 @@ pub fn constraint(p: &SystemParams, d: &FlatSample, L: &Layout) -> DMatrix<f64> 
     C
 }
 
-/// Largest |d/dt (C δx)| = |(Ċ + C A) δx + C B δu| over unit admissible δx and unit δu at `t`
-/// along `traj` (Ċ by central differences of C(t)): zero when the linear flow preserves the
-/// constraint (Wu et al. 2015, Lemma 1). A check for tests and diagnostics.
-pub fn constraint_rate_check(p: &SystemParams, traj: &crate::flatness::FlatTrajectory, t: f64) -> f64 {
-    const H: f64 = 1e-5;
-    let sample = |t: f64| traj.sample(p, t).expect("trajectory validated");
-    let d = sample(t);
-    let lin = linearize(p, &d);
-    let L = lin.layout;
-    let C_dot = (constraint(p, &sample(t + H), &L) - constraint(p, &sample(t - H), &L)) / (2.0 * H);
-    let T = super::reduce(&lin, &d, None).T;
-    let drift = (C_dot + &lin.C * &lin.A) * T;
-    let input = &lin.C * &lin.B;
-    drift.abs().max().max(input.abs().max())
-}

@@ -11,9 +11,9 @@ pub mod numeric;
 mod operating;
 pub mod reduced;
 
-pub use analytic::{Linearization, constraint_rate_check, linearize};
+pub use analytic::{Linearization, linearize};
 pub use error::{error_from, error_state, psi_R, psi_q, retract, retract_from};
 pub use layout::Layout;
 pub use numeric::numeric_jacobian;
 pub use operating::operating_point;
-pub use reduced::{Reduced, ZLayout, pbh_margin, reduce, reference_axis};
+pub use reduced::{Reduced, ZLayout, constraint_rate_check, pbh_margin, reduce, reference_axis};

@@ -11,12 +11,8 @@ use super::frames::{attitude_from_mavlink, attitude_to_mavlink, flu_to_frd, frd_
 pub use super::vehicle_messages::{attitude_quaternion, highres_imu, local_position, odometry, px4_heartbeat};
 use crate::estimate::{Measurement, Observation};
 
-/// PX4 keeps its main mode in bits 16–23 of HEARTBEAT.custom_mode.
-pub(crate) const PX4_MAIN_MODE_SHIFT: u32 = 16;
-/// PX4 custom_mode: sub mode in bits 24–31.
-pub(crate) const PX4_SUB_MODE_SHIFT: u32 = 24;
-/// PX4's OFFBOARD main mode.
-pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
+/// PX4's OFFBOARD main mode (defined with PX4's other mode facts in `profile`).
+pub use super::profile::PX4_MAIN_MODE_OFFBOARD;
 
 /// A message that cannot be turned into domain data.
 #[derive(Debug, Clone, PartialEq, Error)]

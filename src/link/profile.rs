@@ -9,7 +9,12 @@
 
 use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
 
-use super::codec::{PX4_MAIN_MODE_OFFBOARD, PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
+/// PX4 keeps its main mode in bits 16–23 of HEARTBEAT.custom_mode.
+pub(crate) const PX4_MAIN_MODE_SHIFT: u32 = 16;
+/// PX4 custom_mode: sub mode in bits 24–31.
+pub(crate) const PX4_SUB_MODE_SHIFT: u32 = 24;
+/// PX4's OFFBOARD main mode.
+pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
 
 /// ArduPilot Copter's GUIDED_NOGPS mode number.
 pub const ARDUPILOT_GUIDED_NOGPS: u32 = 20;

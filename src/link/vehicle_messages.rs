@@ -8,7 +8,7 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
-use super::codec::{PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
+use super::profile::{PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
 use super::frames::{attitude_to_mavlink, flu_to_frd};
 
 /// ATTITUDE: the attitude as roll, pitch and yaw (NED/FRD, ZYX) and body rates (what

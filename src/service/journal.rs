@@ -128,3 +128,9 @@ impl EventTracker {
         out
     }
 }
+
+impl From<super::flight::FlightEvent> for Entry {
+    fn from(e: super::flight::FlightEvent) -> Self {
+        Entry::Event { t: e.t, vehicle: e.vehicle, event: e.event, detail: e.detail }
+    }
+}

@@ -3,31 +3,11 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
 
-/// The default cap on live-stream clients.
-pub const DEFAULT_MAX_STREAMS: usize = 64;
-/// The default stall after which a connection whose peer does not read is closed.
-pub const DEFAULT_STALL: Duration = Duration::from_secs(10);
 /// Seconds a refused stream client is told to wait.
 pub const STREAM_RETRY_AFTER: u32 = 5;
 
-/// The limits on readers (`[api]` in the service file).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReadLimits {
-    /// Live-stream clients at once.
-    pub max_streams: usize,
-    /// A connection whose writes make no progress for this long is closed.
-    pub stall: Duration,
-    /// Reads (status, stream, missions, ...) need the bearer token too.
-    pub reads_need_token: bool,
-}
-
-impl Default for ReadLimits {
-    fn default() -> Self {
-        Self { max_streams: DEFAULT_MAX_STREAMS, stall: DEFAULT_STALL, reads_need_token: false }
-    }
-}
+pub use crate::config::service::{DEFAULT_MAX_STREAMS, DEFAULT_STALL, ReadLimits};
 
 /// What readers did, for the status.
 #[derive(Debug, Default)]

@@ -8,7 +8,29 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use super::flight::{CommandError, FlightManager, MissionRecord};
-use super::serve::ApiRequest;
+
+/// A command from the API and where its answer goes.
+#[derive(Debug)]
+pub struct ApiRequest {
+    /// The command.
+    pub command: super::flight::TeamCommand,
+    /// The answer.
+    pub reply: tokio::sync::oneshot::Sender<Result<serde_json::Value, super::flight::CommandError>>,
+    /// Set once the control task has handed it to planning (the API then tells a client
+    /// that times out "busy, retry" rather than "not connected").
+    pub planning: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+/// What [`ApiRequest::new`] gives the asker: where the answer arrives.
+pub type AnswerReceiver = tokio::sync::oneshot::Receiver<Result<serde_json::Value, super::flight::CommandError>>;
+
+impl ApiRequest {
+    /// A request for `command`, and where its answer will arrive.
+    pub fn new(command: super::flight::TeamCommand) -> (Self, AnswerReceiver) {
+        let (reply, answer) = tokio::sync::oneshot::channel();
+        (Self { command, reply, planning: Default::default() }, answer)
+    }
+}
 
 type Answer = Result<serde_json::Value, CommandError>;
 type Reply = tokio::sync::oneshot::Sender<Answer>;

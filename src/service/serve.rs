@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use super::core::{ControlCore, CoreError};
 use super::deadline::DeadlineMonitor;
-use super::flight::{CommandError, FlightManager, TeamCommand, TeamMode};
+use super::flight::{FlightManager, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
 use super::session::Session;
@@ -28,28 +28,7 @@ pub const DEFAULT_RATE: f64 = 100.0;
 /// How many API commands may wait for the control task.
 pub const COMMAND_CAPACITY: usize = 16;
 
-/// A command from the API and where its answer goes.
-#[derive(Debug)]
-pub struct ApiRequest {
-    /// The command.
-    pub command: TeamCommand,
-    /// The answer.
-    pub reply: tokio::sync::oneshot::Sender<Result<serde_json::Value, CommandError>>,
-    /// Set once the control task has handed it to planning (the API then tells a client
-    /// that times out "busy, retry" rather than "not connected").
-    pub planning: std::sync::Arc<std::sync::atomic::AtomicBool>,
-}
-
-/// What [`ApiRequest::new`] gives the asker: where the answer arrives.
-pub type AnswerReceiver = tokio::sync::oneshot::Receiver<Result<serde_json::Value, CommandError>>;
-
-impl ApiRequest {
-    /// A request for `command`, and where its answer will arrive.
-    pub fn new(command: TeamCommand) -> (Self, AnswerReceiver) {
-        let (reply, answer) = tokio::sync::oneshot::channel();
-        (Self { command, reply, planning: Default::default() }, answer)
-    }
-}
+pub use super::requests::{AnswerReceiver, ApiRequest};
 
 /// Where the vehicles are.
 #[derive(Debug, Default)]
@@ -67,7 +46,7 @@ pub struct ServeConfig {
     /// Where to write a `.tlog` of all MAVLink traffic, if anywhere.
     pub tlog: Option<std::path::PathBuf>,
     /// Where to publish the status at every tick (the API reads it), if anywhere.
-    pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<crate::api::Published>>>,
+    pub status: Option<std::sync::Arc<tokio::sync::watch::Sender<super::published::Published>>>,
     /// Start idle (vehicles on the ground, or on their own) rather than taking the team on
     /// the LQR at once, holding the scenario's formation.
     pub idle: bool,
@@ -373,7 +352,7 @@ pub async fn serve(
         // The desired state now, sampled once for the journal and the status.
         let desired = if logger.journal || cfg.status.is_some() { fm.core().desired(t) } else { None };
         let resets = fm.core().filter().health(t).resets;
-        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
+        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from)) {
             if let Entry::Event { t, vehicle, event, detail } = &e {
                 if recent.len() == RECENT_EVENTS {
                     recent.pop_front();
@@ -414,7 +393,7 @@ pub async fn serve(
             if let Some(tx) = &cfg.status {
                 st.events = recent.iter().cloned().collect();
                 let missions = requests.missions(&fm, report.ticks % status_every == 0);
-                tx.send_replace(crate::api::Published::live_with(st, missions));
+                tx.send_replace(super::published::Published::live_with(st, missions));
             }
         }
         requests.reply();
@@ -470,7 +449,7 @@ pub async fn serve(
     if logger.journal {
         let t = start.elapsed().as_secs_f64();
         let resets = fm.core().filter().health(t).resets;
-        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events()) {
+        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from)) {
             logger.entry(e);
         }
         let detail = format!("team {mode:?}; hold requested: {must_hold}");

@@ -23,7 +23,6 @@ pub use missions::{CommandError, MissionRecord, MissionState, TeamCommand};
 pub use monitor::Breach;
 
 use super::core::{ControlCore, CoreError};
-use super::journal::Entry;
 use super::session::Session;
 use crate::flatness::{Equilibrium, FlatTrajectory, Signal, VectorSignal};
 use crate::link::codec::Telemetry;
@@ -47,6 +46,19 @@ pub const TELEMETRY_KEPT: f64 = 1.0;
 /// Between repeated arm, take-off, hold, land or disarm requests not yet shown by the
 /// vehicle's heartbeat \[s\].
 pub const REQUEST_RETRY: f64 = 1.0;
+
+/// Something the flight manager did or saw (the journal and the status carry it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightEvent {
+    /// Ground time \[s\].
+    pub t: f64,
+    /// The vehicle concerned, if one.
+    pub vehicle: Option<usize>,
+    /// What: `team_mode`, `mission`, `safety`, `takeoff`, `rebooted`, ...
+    pub event: &'static str,
+    /// Details for a person.
+    pub detail: String,
+}
 
 /// The team's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
@@ -101,7 +113,7 @@ pub struct FlightManager {
     missions: Vec<MissionRecord>,
     /// Bumped at every change to `missions` (see `missions_version`).
     missions_version: u64,
-    events: Vec<Entry>,
+    events: Vec<FlightEvent>,
     /// Per vehicle: home altitude AMSL (GLOBAL_POSITION_INT alt − relative_alt) \[m\].
     home_amsl: Vec<Option<f64>>,
     /// Per vehicle: battery fraction left (SYS_STATUS).
@@ -505,11 +517,11 @@ impl FlightManager {
     }
 
     fn event(&mut self, t: f64, vehicle: Option<usize>, event: &'static str, detail: String) {
-        self.events.push(Entry::Event { t, vehicle, event, detail });
+        self.events.push(FlightEvent { t, vehicle, event, detail });
     }
 
     /// The events since the last call (for the journal).
-    pub fn take_events(&mut self) -> Vec<Entry> {
+    pub fn take_events(&mut self) -> Vec<FlightEvent> {
         std::mem::take(&mut self.events)
     }
 

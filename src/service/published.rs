@@ -13,8 +13,8 @@ use axum::body::Bytes;
 use serde_json::Value;
 use tokio::sync::watch;
 
-use crate::service::flight::MissionRecord;
-use crate::service::status::Status;
+use super::flight::MissionRecord;
+use super::status::Status;
 
 /// One published version of the status: the control task's, live, or a recorded one replayed.
 #[derive(Debug, Clone)]
