@@ -120,8 +120,9 @@ async fn read_gate(
 ) -> Response {
     let path = req.uri().path();
     let open = !path.starts_with("/api/v1/") || path == "/api/v1/health" || path == "/api/v1/openapi.json";
-    if s.limits.reads_need_token && req.method() == axum::http::Method::GET && !open {
-        if !token_matches(req.headers(), req.uri().query(), &s.token) {
+    let gated = s.limits.reads_need_token && req.method() == axum::http::Method::GET && !open;
+    if gated && !token_matches(req.headers(), req.uri().query(), &s.token) {
+        {
             s.readers.unauthorized_reads.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             return ApiError::new(
                 401,
