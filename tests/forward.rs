@@ -11,6 +11,20 @@ use std::process::Command;
 /// the observer's findings and the status at its end.
 fn observe(allow_commands: bool, port: u16) -> (serde_json::Value, serde_json::Value) {
     let py = common::python().expect("checked by the caller");
+    let (mut serve, addr) = serve_forwarding(&format!("udp:127.0.0.1:{port}"), allow_commands, port);
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/observer.py");
+    let out = Command::new(py).arg(script).arg(port.to_string()).arg("10").output().unwrap();
+    let status: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
+    let _ = serve.kill();
+    let _ = serve.wait();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let seen: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("observer saw: {seen}\nforwarding: {}\nteam: {}", status["forwarding"], status["team"]);
+    (seen, status)
+}
+
+/// `serve` of the emulated team (flying from the start) with one forwarding endpoint `url`.
+fn serve_forwarding(url: &str, allow_commands: bool, port: u16) -> (std::process::Child, String) {
     let dir = std::env::temp_dir().join(format!("skyhose-forward-{}-{port}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenarios/setpoint-2quad.toml");
@@ -20,21 +34,12 @@ fn observe(allow_commands: bool, port: u16) -> (serde_json::Value, serde_json::V
         format!(
             "scenario = \"{scenario}\"\n[fleet]\nemulate = true\ngcs_port_base = {}\n[control]\nengage = true\n\
              [api]\nlisten = \"127.0.0.1:0\"\n\
-             [safety]\ngeofence_min = [-6.0, -6.0, -2.5]\ngeofence_max = [6.0, 6.0, 4.0]\nground = -2.5\nmin_separation = 0.15\n[[forward]]\nurl = \"udp:127.0.0.1:{port}\"\nallow_commands = {allow_commands}\n",
+             [safety]\ngeofence_min = [-6.0, -6.0, -2.5]\ngeofence_max = [6.0, 6.0, 4.0]\nground = -2.5\nmin_separation = 0.15\n[[forward]]\nurl = \"{url}\"\nallow_commands = {allow_commands}\n",
             port + 10
         ),
     )
     .unwrap();
-    let (mut serve, addr) = common::spawn_serve(&["--config", config.to_str().unwrap(), "--duration", "14"]);
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peers/observer.py");
-    let out = Command::new(py).arg(script).arg(port.to_string()).arg("10").output().unwrap();
-    let status: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
-    let _ = serve.kill();
-    let _ = serve.wait();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let seen: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    eprintln!("observer saw: {seen}\nforwarding: {}\nteam: {}\nevents: {}", status["forwarding"], status["team"], status["events"]);
-    (seen, status)
+    common::spawn_serve(&["--config", config.to_str().unwrap(), "--duration", "14"])
 }
 
 #[test]
@@ -72,4 +77,42 @@ fn an_endpoint_that_allows_commands_passes_them_on() {
     let echo = seen["param_set_echo"].as_f64().expect("the vehicle answers the write");
     assert!((echo - 0.45).abs() < 1e-6, "{echo}");
     assert_eq!(status["forwarding"][0]["refused"], 0);
+}
+
+#[test]
+fn a_tcp_observer_gets_every_vehicle_and_the_gcs_heartbeat() {
+    use std::io::Read;
+    let port = 43040 + (std::process::id() % 500) as u16 * 40;
+    let (mut serve, _addr) = serve_forwarding(&format!("tcpin:127.0.0.1:{port}"), false, port);
+    let mut stream = None;
+    for _ in 0..50 {
+        if let Ok(s) = std::net::TcpStream::connect(("127.0.0.1", port)) {
+            stream = Some(s);
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let mut s = stream.expect("the tcpin endpoint listens");
+    s.set_read_timeout(Some(std::time::Duration::from_millis(200))).unwrap();
+    let (mut bytes, mut buf) = (Vec::new(), [0u8; 4096]);
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(3);
+    while std::time::Instant::now() < until {
+        if let Ok(n) = s.read(&mut buf) {
+            bytes.extend_from_slice(&buf[..n]);
+        }
+    }
+    let _ = serve.kill();
+    let _ = serve.wait();
+    let mut reader = mavlink::MavlinkReader::new(&bytes[..]);
+    let mut heartbeats = std::collections::BTreeMap::new();
+    let mut frames = 0;
+    while let Ok((h, msg)) = reader.read_message::<mavlink::dialects::common::MavMessage>(mavlink::MavlinkVersion::V2) {
+        frames += 1;
+        if let mavlink::dialects::common::MavMessage::HEARTBEAT(_) = msg {
+            *heartbeats.entry(h.system_id).or_insert(0) += 1;
+        }
+    }
+    eprintln!("{frames} frames over TCP; heartbeats per sysid {heartbeats:?}");
+    assert!(frames > 300, "{frames} frames");
+    assert!([1, 2, 255].iter().all(|s| heartbeats.get(s).is_some_and(|k| *k >= 2)), "{heartbeats:?}");
 }
