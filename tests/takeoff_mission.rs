@@ -73,7 +73,7 @@ fn a_mission_takes_off_from_the_ground_flies_and_lands() {
     );
     assert_eq!((rec.state, rec.reason.as_deref()), (MissionState::Completed, Some("landed")));
     assert_eq!(fm.mode().0, TeamMode::Idle);
-    assert!(fm.sessions().iter().all(|s| s.armed() == Some(false)));
+    assert!(fm.sessions().all(|s| s.armed() == Some(false)));
     assert_eq!(resets_flying, 0, "the filter held from the hand-over on");
     assert!(worst < 0.15, "true |x0 - x0d| {worst} m");
     let lowest = fleet.state().positions(&p).iter().map(|x| x.z).fold(f64::INFINITY, f64::min);

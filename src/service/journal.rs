@@ -101,7 +101,12 @@ pub struct EventTracker {
 
 impl EventTracker {
     /// The events since the last call, at ground time `t`.
-    pub fn events(&mut self, t: f64, sessions: &[super::session::Session], filter_resets: usize) -> Vec<Entry> {
+    pub fn events<'a>(
+        &mut self,
+        t: f64,
+        sessions: impl ExactSizeIterator<Item = &'a super::session::Session>,
+        filter_resets: usize,
+    ) -> Vec<Entry> {
         let n = sessions.len();
         self.offboard.resize(n, false);
         self.outcomes.resize(n, 0);
@@ -109,7 +114,7 @@ impl EventTracker {
         let mut event = |vehicle: Option<usize>, event: &'static str, detail: String| {
             out.push(Entry::Event { t, vehicle, event, detail });
         };
-        for (j, s) in sessions.iter().enumerate() {
+        for (j, s) in sessions.enumerate() {
             let offboard = s.offboard_at().is_some();
             if offboard != self.offboard[j] {
                 let what = if offboard { "offboard" } else { "left_offboard" };

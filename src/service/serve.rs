@@ -11,7 +11,6 @@ use super::deadline::DeadlineMonitor;
 use super::flight::{FlightManager, TeamMode};
 use super::journal::{CommandEntry, Entry, EventTracker};
 use super::logger::{LogRecord, Logger};
-use super::session::Session;
 use super::status::{EventStatus, RECENT_EVENTS, Status, TICK_WINDOW, TickLatency};
 use crate::config::Scenario;
 pub use crate::config::vehicles::VehicleEndpoint;
@@ -308,7 +307,7 @@ pub async fn serve(
         for (j, link) in links.iter_mut().enumerate() {
             for (arrival, msg, tel) in link.poll(t) {
                 fm.heard(j, arrival, &msg, &tel);
-                report.offboard_at[j] = report.offboard_at[j].or(fm.sessions()[j].offboard_at());
+                report.offboard_at[j] = report.offboard_at[j].or(fm.vehicles()[j].session.offboard_at());
                 report.telemetry += 1;
             }
         }
@@ -418,29 +417,29 @@ pub async fn serve(
     let stop_at = start.elapsed().as_secs_f64();
     let (mode, _, _) = fm.mode();
     let must_hold = matches!(mode, TeamMode::Flying | TeamMode::TakingOff | TeamMode::Holding);
-    let sessions = fm.sessions_mut();
+    let vehicles = fm.vehicles_mut();
     if must_hold {
         for (j, link) in links.iter_mut().enumerate() {
-            let hold = sessions[j].request_hold(stop_at);
+            let hold = vehicles[j].session.request_hold(stop_at);
             link.send(&hold).await?;
         }
     }
     while must_hold
         && start.elapsed().as_secs_f64() - stop_at < SAFE_STOP
-        && !sessions.iter().all(Session::hold_accepted)
+        && !vehicles.iter().all(|v| v.session.hold_accepted())
     {
         tokio::time::sleep(Duration::from_millis(10)).await;
         let t = start.elapsed().as_secs_f64();
         for (j, link) in links.iter_mut().enumerate() {
             for (arrival, msg, tel) in link.poll(t) {
-                sessions[j].heard(arrival, &msg, &tel);
+                vehicles[j].session.heard(arrival, &msg, &tel);
             }
-            for msg in sessions[j].outgoing(t) {
+            for msg in vehicles[j].session.outgoing(t) {
                 link.send(&msg).await?;
             }
         }
     }
-    report.held = sessions.iter().map(|s| !must_hold || s.hold_accepted()).collect();
+    report.held = vehicles.iter().map(|v| !must_hold || v.session.hold_accepted()).collect();
     for (j, held) in report.held.iter().enumerate() {
         if !held {
             tracing::warn!(vehicle = j, "did not acknowledge the hold request: its own failsafe takes over");
@@ -467,8 +466,7 @@ pub async fn serve(
     report.journal_lines = logged.journal_lines;
     report.log_dropped = logged.dropped;
     report.log_error = logged.error;
-    let sessions = fm.sessions();
-    report.commands = sessions.iter().map(|s| s.outcomes().to_vec()).collect();
-    report.modes = sessions.iter().map(|s| (s.mode_name(), s.armed())).collect();
+    report.commands = fm.sessions().map(|s| s.outcomes().to_vec()).collect();
+    report.modes = fm.sessions().map(|s| (s.mode_name(), s.armed())).collect();
     Ok(report)
 }

@@ -249,7 +249,7 @@ impl Status {
         let core = fm.core();
         let p = core.system();
         let x = &core.filter().belief().x;
-        let on_ground = fm.sessions().iter().all(|s| s.armed() == Some(false));
+        let on_ground = fm.sessions().all(|s| s.armed() == Some(false));
         let mut points = x.positions(p);
         if on_ground {
             let measured: Vec<_> = core.measured_positions().iter().map(|m| m.map(|(_, x)| x)).collect();
@@ -257,7 +257,6 @@ impl Status {
         }
         let vehicles = fm
             .sessions()
-            .iter()
             .zip(links)
             .enumerate()
             .map(|(j, (s, (sysid, h)))| {
@@ -275,7 +274,7 @@ impl Status {
                     refused: h.refused,
                     position: v3(&points[p.quads()[j].index]),
                     attitude: [q.w, q.i, q.j, q.k],
-                    battery: fm.battery().get(j).copied().flatten(),
+                    battery: fm.vehicles().get(j).and_then(|v| v.battery),
                     thrust: core.inputs().f[j],
                     max_thrust: core.max_thrust()[j] * core.thrust_effectiveness(j),
                     thrust_effectiveness: core.thrust_effectiveness(j),

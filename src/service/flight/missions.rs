@@ -216,13 +216,13 @@ impl FlightManager {
                     return conflict(format!("the team is {:?}: arm only when idle", self.mode));
                 }
                 self.settings_refusal(t).map_or(Ok(()), Err)?;
-                for j in 0..self.sessions.len() {
+                for j in 0..self.vehicles.len() {
                     let arm = COMMAND_LONG_DATA {
                         command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
                         param1: 1.0,
                         ..Default::default()
                     };
-                    let m = self.sessions[j].send_command(t, arm);
+                    let m = self.vehicles[j].session.send_command(t, arm);
                     self.outbox.push((j, m));
                 }
                 Ok(json!({ "accepted": true }))
@@ -241,7 +241,7 @@ impl FlightManager {
                 Ok(json!({ "accepted": true }))
             }
             TeamCommand::Land => {
-                if self.mode == TeamMode::Idle && self.sessions.iter().all(|s| s.armed() != Some(true)) {
+                if self.mode == TeamMode::Idle && self.sessions().all(|s| s.armed() != Some(true)) {
                     return conflict("every vehicle is already disarmed".into());
                 }
                 self.finish_mission(t, MissionState::Aborted, "land commanded by the operator");
@@ -262,7 +262,7 @@ impl FlightManager {
             }
             TeamCommand::Estop => {
                 self.finish_mission(t, MissionState::Aborted, "emergency stop");
-                self.last_request.iter_mut().for_each(|r| *r = None);
+                self.vehicles.iter_mut().for_each(|v| v.last_request = None);
                 self.set_mode(t, TeamMode::Estopped, "emergency stop commanded");
                 Ok(json!({ "accepted": true }))
             }
@@ -291,7 +291,7 @@ impl FlightManager {
         match (plan.takeoff, self.mode) {
             (Some(h), _) => self.begin_takeoff(t, h)?,
             (None, TeamMode::Flying) => {}
-            (None, TeamMode::Holding) if self.sessions.iter().all(|s| s.armed() == Some(true)) => {
+            (None, TeamMode::Holding) if self.sessions().all(|s| s.armed() == Some(true)) => {
                 self.core.set_reference(self.hold_trajectory(plan.start), 0.0);
                 self.engage(t, "mission start: the LQR takes the holding team");
             }
@@ -304,7 +304,7 @@ impl FlightManager {
         // From flight the plan starts where the team is; τ = 0 at the next tick.
         let origin = if plan.takeoff.is_none()
             && self.mode == TeamMode::Flying
-            && self.sessions.iter().all(|s| s.offboard_at().is_some())
+            && self.sessions().all(|s| s.offboard_at().is_some())
         {
             self.core.set_reference(plan.trajectory.clone(), t);
             Some(t)
@@ -322,20 +322,20 @@ impl FlightManager {
     }
 
     fn begin_takeoff(&mut self, t: f64, height: f64) -> Result<(), CommandError> {
-        if self.mode != TeamMode::Idle || self.sessions.iter().any(|s| s.armed() == Some(true)) {
+        if self.mode != TeamMode::Idle || self.sessions().any(|s| s.armed() == Some(true)) {
             return Err(CommandError::Conflict(format!(
                 "the team is {:?}: take-off starts idle, on the ground, disarmed",
                 self.mode
             )));
         }
         self.settings_refusal(t).map_or(Ok(()), Err)?;
-        if let Some(j) = self.home_amsl.iter().position(Option::is_none) {
+        if let Some(j) = self.vehicles.iter().position(|v| v.home_amsl.is_none()) {
             return Err(CommandError::Conflict(format!(
                 "vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown"
             )));
         }
         self.takeoff = Some(Takeoff { z: self.limits.ground + height, reached_since: None });
-        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.vehicles.iter_mut().for_each(|v| v.last_request = None);
         self.set_mode(t, TeamMode::TakingOff, &format!("take-off to {height} m"));
         Ok(())
     }
@@ -362,7 +362,7 @@ impl FlightManager {
             mission: m.clone(),
             limits: self.limits.clone(),
             max_thrust: self.core.max_thrust().to_vec(),
-            battery: self.battery.iter().flatten().copied().reduce(f64::min),
+            battery: self.vehicles.iter().filter_map(|v| v.battery).reduce(f64::min),
         }
     }
 

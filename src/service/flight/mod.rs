@@ -15,12 +15,14 @@
 
 mod missions;
 mod monitor;
+mod vehicle;
 
 use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use serde::Serialize;
 
 pub use missions::{CommandError, MissionRecord, MissionState, TeamCommand};
 pub use monitor::Breach;
+pub use vehicle::Vehicle;
 
 use super::core::{ControlCore, CoreError};
 use super::session::Session;
@@ -100,8 +102,8 @@ struct Takeoff {
 /// The flight manager.
 pub struct FlightManager {
     core: ControlCore,
-    sessions: Vec<Session>,
-    sysids: Vec<u8>,
+    /// The team, one record per vehicle.
+    vehicles: Vec<Vehicle>,
     profile: Profile,
     limits: Limits,
     shape: Equilibrium,
@@ -114,18 +116,6 @@ pub struct FlightManager {
     /// Bumped at every change to `missions` (see `missions_version`).
     missions_version: u64,
     events: Vec<FlightEvent>,
-    /// Per vehicle: home altitude AMSL (GLOBAL_POSITION_INT alt − relative_alt) \[m\].
-    home_amsl: Vec<Option<f64>>,
-    /// Per vehicle: battery fraction left (SYS_STATUS).
-    battery: Vec<Option<f64>>,
-    /// Per vehicle: when the current mode's request was last sent.
-    last_request: Vec<Option<f64>>,
-    /// Per vehicle: whether the link is lost now.
-    /// Per vehicle: armed at the last tick (a disarm in flight is a failsafe).
-    was_armed: Vec<bool>,
-    /// Per vehicle: reboots seen so far.
-    reboots: Vec<usize>,
-    lost: Vec<bool>,
     nonfinite: usize,
     withheld: usize,
     resets_seen: usize,
@@ -162,11 +152,9 @@ impl FlightManager {
         limits: Limits,
         engage: bool,
     ) -> Self {
-        let n = sysids.len();
         Self {
             core,
-            sessions: sysids.iter().map(|&s| Session::new(profile, s, true)).collect(),
-            sysids,
+            vehicles: sysids.iter().map(|&s| Vehicle::new(s, profile)).collect(),
             profile,
             limits,
             shape,
@@ -178,12 +166,6 @@ impl FlightManager {
             missions: Vec::new(),
             missions_version: 0,
             events: Vec::new(),
-            home_amsl: vec![None; n],
-            battery: vec![None; n],
-            last_request: vec![None; n],
-            lost: vec![false; n],
-            was_armed: vec![false; n],
-            reboots: vec![0; n],
             nonfinite: 0,
             withheld: 0,
             resets_seen: 0,
@@ -202,21 +184,21 @@ impl FlightManager {
 
     /// A message from vehicle `j` (and its decoding) heard at ground time `t`.
     pub fn heard(&mut self, j: usize, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
-        let Some(s) = self.sessions.get_mut(j) else { return };
+        let Some(s) = self.vehicles.get_mut(j).map(|v| &mut v.session) else { return };
         s.heard(t, msg, telemetry);
         match msg {
             MavMessage::GLOBAL_POSITION_INT(g) => {
-                self.home_amsl[j] = Some(f64::from(g.alt) * 1e-3 - f64::from(g.relative_alt) * 1e-3);
+                self.vehicles[j].home_amsl = Some(f64::from(g.alt) * 1e-3 - f64::from(g.relative_alt) * 1e-3);
             }
             MavMessage::SYS_STATUS(s) if s.battery_remaining >= 0 => {
-                self.battery[j] = Some(f64::from(s.battery_remaining) / 100.0);
+                self.vehicles[j].battery = Some(f64::from(s.battery_remaining) / 100.0);
             }
             _ => {}
         }
         self.core.ingest(j, telemetry, t);
         let reboots = self.core.clock(j).map_or(0, |c| c.reboots());
-        if reboots > self.reboots[j] {
-            self.reboots[j] = reboots;
+        if reboots > self.vehicles[j].reboots {
+            self.vehicles[j].reboots = reboots;
             self.event(
                 t,
                 Some(j),
@@ -229,7 +211,7 @@ impl FlightManager {
     /// Everything to send at ground time `t` (vehicle index, message), given each link's
     /// health: setpoints, commands, heartbeats, TIMESYNC.
     pub fn tick(&mut self, t: f64, health: &[HealthReport]) -> Vec<(usize, MavMessage)> {
-        let mut out = self.core.timesync_requests(t, &self.sysids);
+        let mut out = self.core.timesync_requests(t, &self.sysids());
         out.append(&mut self.outbox);
         self.watch_links(t, health);
         self.watch_disarms(t);
@@ -246,7 +228,7 @@ impl FlightManager {
                     |s| s.hold_accepted() || s.mode_name().as_deref() == Some(name),
                     |s, t| s.request_hold(t),
                 );
-                let lost = self.lost.iter().any(|l| *l);
+                let lost = self.vehicles.iter().any(|v| v.lost);
                 if lost && self.link_hold && t - self.mode_since > self.limits.land_after_link_loss {
                     self.begin_landing(t, &format!("link not back within {} s", self.limits.land_after_link_loss));
                 }
@@ -259,7 +241,7 @@ impl FlightManager {
                     |s| s.armed() == Some(false) || s.hold_accepted() || s.mode_name().as_deref() == Some(name),
                     |s, t| s.request_land(t),
                 );
-                if self.sessions.iter().all(|s| s.armed() == Some(false)) {
+                if self.sessions().all(|s| s.armed() == Some(false)) {
                     self.finish_mission(t, MissionState::Completed, "landed");
                     self.set_mode(t, TeamMode::Idle, "landed: every vehicle disarmed");
                 }
@@ -283,8 +265,8 @@ impl FlightManager {
             TeamMode::Idle => {}
         }
         if !matches!(self.mode, TeamMode::Flying) {
-            for s in &mut self.sessions {
-                s.stopped_streaming();
+            for v in &mut self.vehicles {
+                v.session.stopped_streaming();
             }
         }
         // Nothing advances the estimate on the ground or with the vehicles on their own: keep
@@ -293,8 +275,8 @@ impl FlightManager {
         if !advancing {
             self.core.discard_telemetry_before(t - TELEMETRY_KEPT);
         }
-        for (j, s) in self.sessions.iter_mut().enumerate() {
-            out.extend(s.outgoing(t).into_iter().map(|m| (j, m)));
+        for (j, v) in self.vehicles.iter_mut().enumerate() {
+            out.extend(v.session.outgoing(t).into_iter().map(|m| (j, m)));
         }
         out
     }
@@ -305,10 +287,10 @@ impl FlightManager {
         if !matches!(self.mode, TeamMode::Flying | TeamMode::TakingOff) {
             return;
         }
-        let refused = self.sessions.iter().enumerate().find_map(|(j, s)| match s.settings(t) {
-            super::session::Settings::Unsafe(e) => Some(format!("vehicle {j} (sysid {}): {e}", self.sysids[j])),
+        let refused = self.vehicles.iter().enumerate().find_map(|(j, v)| match v.session.settings(t) {
+            super::session::Settings::Unsafe(e) => Some(format!("vehicle {j} (sysid {}): {e}", v.sysid)),
             super::session::Settings::Unanswered { param } => {
-                Some(format!("vehicle {j} (sysid {}): {param} not answered", self.sysids[j]))
+                Some(format!("vehicle {j} (sysid {}): {param} not answered", v.sysid))
             }
             _ => None,
         });
@@ -325,24 +307,25 @@ impl FlightManager {
         done: impl Fn(&Session) -> bool,
         request: impl Fn(&mut Session, f64) -> MavMessage,
     ) {
-        for (j, s) in self.sessions.iter_mut().enumerate() {
-            if done(s) || self.last_request[j].is_some_and(|l| t - l < REQUEST_RETRY) {
+        for (j, v) in self.vehicles.iter_mut().enumerate() {
+            if done(&v.session) || v.last_request.is_some_and(|l| t - l < REQUEST_RETRY) {
                 continue;
             }
-            self.last_request[j] = Some(t);
-            out.push((j, request(s, t)));
+            v.last_request = Some(t);
+            out.push((j, request(&mut v.session, t)));
         }
     }
 
     fn takeoff_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
         let Some(mut to) = self.takeoff else { return };
-        for (j, s) in self.sessions.iter_mut().enumerate() {
-            if self.last_request[j].is_some_and(|l| t - l < REQUEST_RETRY) {
+        for (j, v) in self.vehicles.iter_mut().enumerate() {
+            let s = &mut v.session;
+            if v.last_request.is_some_and(|l| t - l < REQUEST_RETRY) {
                 continue;
             }
             let below = self.core.measured_positions()[j].is_none_or(|(_, x)| x.z < to.z - TAKEOFF_REACHED);
             if s.armed() != Some(true) {
-                self.last_request[j] = Some(t);
+                v.last_request = Some(t);
                 let arm = COMMAND_LONG_DATA {
                     command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
                     param1: 1.0,
@@ -353,8 +336,8 @@ impl FlightManager {
                 && s.mode_name().as_deref() != Some("AUTO.TAKEOFF")
                 && !s.pending(MavCmd::MAV_CMD_NAV_TAKEOFF)
             {
-                if let Some(home) = self.home_amsl[j] {
-                    self.last_request[j] = Some(t);
+                if let Some(home) = v.home_amsl {
+                    v.last_request = Some(t);
                     let cmd = COMMAND_LONG_DATA {
                         command: MavCmd::MAV_CMD_NAV_TAKEOFF,
                         param4: f32::NAN,
@@ -416,11 +399,11 @@ impl FlightManager {
     }
 
     fn fly_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
-        match self.core.tick(t, &self.sysids) {
+        match self.core.tick(t, &self.sysids()) {
             Ok(setpoints) => {
                 self.nonfinite = 0;
                 for (j, sp) in setpoints.iter().enumerate() {
-                    self.sessions[j].streaming(t);
+                    self.vehicles[j].session.streaming(t);
                     out.push((j, sp.clone()));
                 }
                 self.last_setpoints = setpoints;
@@ -442,7 +425,7 @@ impl FlightManager {
         if self.mode != TeamMode::Flying {
             return;
         }
-        let all_offboard = self.sessions.iter().all(|s| s.offboard_at().is_some());
+        let all_offboard = self.sessions().all(|s| s.offboard_at().is_some());
         if all_offboard && !self.all_offboard {
             // The hand-over (own hold → OFFBOARD) jolts the filter: not a divergence.
             self.estimate_since = t;
@@ -481,8 +464,8 @@ impl FlightManager {
     }
 
     fn engage(&mut self, t: f64, why: &str) {
-        for s in &mut self.sessions {
-            s.engage();
+        for v in &mut self.vehicles {
+            v.session.engage();
         }
         self.set_mode(t, TeamMode::Flying, why);
     }
@@ -493,7 +476,7 @@ impl FlightManager {
             return;
         }
         self.finish_mission(t, MissionState::Aborted, why);
-        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.vehicles.iter_mut().for_each(|v| v.last_request = None);
         self.link_hold = false;
         self.set_mode(t, TeamMode::Holding, why);
     }
@@ -502,7 +485,7 @@ impl FlightManager {
         if matches!(self.mode, TeamMode::Landing | TeamMode::Estopped) {
             return;
         }
-        self.last_request.iter_mut().for_each(|r| *r = None);
+        self.vehicles.iter_mut().for_each(|v| v.last_request = None);
         self.set_mode(t, TeamMode::Landing, why);
     }
 
@@ -535,14 +518,24 @@ impl FlightManager {
         &self.core
     }
 
-    /// The sessions with the vehicles.
-    pub fn sessions(&self) -> &[Session] {
-        &self.sessions
+    /// The team's vehicles.
+    pub fn vehicles(&self) -> &[Vehicle] {
+        &self.vehicles
     }
 
-    /// The mutable sessions (the end-of-run hold).
-    pub fn sessions_mut(&mut self) -> &mut [Session] {
-        &mut self.sessions
+    /// The sessions with the vehicles, in order.
+    pub fn sessions(&self) -> impl ExactSizeIterator<Item = &Session> + Clone {
+        self.vehicles.iter().map(|v| &v.session)
+    }
+
+    /// The team's vehicles, to change (the end-of-run hold).
+    pub fn vehicles_mut(&mut self) -> &mut [Vehicle] {
+        &mut self.vehicles
+    }
+
+    /// The vehicles' system ids, in order.
+    pub fn sysids(&self) -> Vec<u8> {
+        self.vehicles.iter().map(|v| v.sysid).collect()
     }
 
     /// Ticks whose commands were withheld (not finite).
@@ -560,16 +553,12 @@ impl FlightManager {
         &self.limits
     }
 
-    /// Per vehicle: battery fraction left, as reported.
-    pub fn battery(&self) -> &[Option<f64>] {
-        &self.battery
-    }
 
     /// Why the team may not be armed or flown at `t`: the first vehicle whose safety
     /// settings are unread, unanswered or unsafe, named with the parameter and its value.
     pub fn settings_refusal(&self, t: f64) -> Option<CommandError> {
-        self.sessions.iter().enumerate().find_map(|(j, s)| {
-            s.refusal(t).map(|why| CommandError::Conflict(format!("vehicle {j} (sysid {}): {why}", self.sysids[j])))
+        self.vehicles.iter().enumerate().find_map(|(j, v)| {
+            v.session.refusal(t).map(|why| CommandError::Conflict(format!("vehicle {j} (sysid {}): {why}", v.sysid)))
         })
     }
 }

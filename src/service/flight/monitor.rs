@@ -35,9 +35,9 @@ pub struct Breach {
 
 impl FlightManager {
     pub(super) fn watch_links(&mut self, t: f64, health: &[HealthReport]) {
-        for (j, h) in health.iter().enumerate().take(self.lost.len()) {
+        for (j, h) in health.iter().enumerate().take(self.vehicles.len()) {
             let lost = h.silent && h.since_heard.is_finite();
-            if lost && !self.lost[j] {
+            if lost && !self.vehicles[j].lost {
                 let detail = format!("nothing heard for {:.2} s", h.since_heard);
                 self.event(t, Some(j), "link_lost", detail.clone());
                 self.breach = Some(Breach { t, kind: "link_lost", vehicle: Some(j), detail });
@@ -55,21 +55,21 @@ impl FlightManager {
                     }
                     _ => {}
                 }
-            } else if !lost && self.lost[j] {
+            } else if !lost && self.vehicles[j].lost {
                 self.event(t, Some(j), "link_back", format!("heard again after {:.2} s", h.since_heard));
             }
-            self.lost[j] = lost;
+            self.vehicles[j].lost = lost;
         }
     }
 
     /// A vehicle that disarms in flight (a reboot, its own failsafe, someone's stick) no
     /// longer carries its share of the hose: the team lands.
     pub(super) fn watch_disarms(&mut self, t: f64) {
-        for j in 0..self.sessions.len() {
-            let armed = self.sessions[j].armed() == Some(true);
-            let was = std::mem::replace(&mut self.was_armed[j], armed);
+        for j in 0..self.vehicles.len() {
+            let armed = self.vehicles[j].session.armed() == Some(true);
+            let was = std::mem::replace(&mut self.vehicles[j].was_armed, armed);
             let airborne = matches!(self.mode, TeamMode::Flying | TeamMode::Holding | TeamMode::TakingOff);
-            if was && !armed && airborne && self.sessions[j].armed().is_some() {
+            if was && !armed && airborne && self.vehicles[j].session.armed().is_some() {
                 let detail = "disarmed in flight".to_string();
                 self.event(t, Some(j), "safety", format!("vehicle {j} {detail}: the team lands"));
                 self.breach = Some(Breach { t, kind: "disarmed", vehicle: Some(j), detail });
