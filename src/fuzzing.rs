@@ -60,7 +60,14 @@ impl MavlinkTarget {
         for c in crate::link::raw_command::unknown_commands(bytes) {
             let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
             let result = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED;
-            let f = crate::link::raw_command::ack_frame(header, c.command, result, c.from, crate::link::codec::to_frame, |_| {});
+            let f = crate::link::raw_command::ack_frame(
+                header,
+                c.command,
+                result,
+                c.from,
+                crate::link::codec::to_frame,
+                |_| {},
+            );
             assert_eq!(u16::from_le_bytes([f[10], f[11]]), c.command, "the ACK echoes the command id");
             let len = usize::from(f[1]);
             let crc = mavlink::calculate_crc(&f[1..10 + len], 143);

@@ -77,8 +77,16 @@ fn before_take_off_the_dashboard_shows_the_hose_lying_on_the_ground() {
     let Some(modules) = common::web_modules() else { return };
     let base = (46600 + (std::process::id() % 500) as u16 * 2).to_string();
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml");
-    let (mut serve, addr) =
-        common::spawn_serve(&["--config", config, "--api", "127.0.0.1:0", "--gcs-port-base", &base, "--duration", "40"]);
+    let (mut serve, addr) = common::spawn_serve(&[
+        "--config",
+        config,
+        "--api",
+        "127.0.0.1:0",
+        "--gcs-port-base",
+        &base,
+        "--duration",
+        "40",
+    ]);
     let out = artifacts();
     let seen = browse(&modules, "ground.mjs", &[&format!("http://{addr}/"), out.to_str().unwrap()]);
     let st: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();

@@ -148,7 +148,11 @@ fn validation_samples_adaptively_and_agrees_with_dense_sampling() {
     m.steps.insert(5, Step::Move { formation: Formation { x0: None, offset: Some([0.0, 2.0, 0.0]) }, duration: 120.0 });
     m.steps.insert(
         6,
-        Step::Track { trajectory: TrackTrajectory::Paper { scale: 0.25, speed: 0.2 }, duration: 300.0, ramp: Some(5.0) },
+        Step::Track {
+            trajectory: TrackTrajectory::Paper { scale: 0.25, speed: 0.2 },
+            duration: 300.0,
+            ramp: Some(5.0),
+        },
     );
     let plan = compile(p, &eq, start, &m).unwrap();
     let times = sample_times(&plan).unwrap();

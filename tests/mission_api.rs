@@ -176,7 +176,8 @@ fn the_demo_takes_off_flies_hold_move_track_lands_and_the_run_reads_back() {
     let lying = |st: &serde_json::Value| {
         let e = &st["estimate"];
         let z: Vec<f64> = e["points"].as_array().unwrap().iter().map(|p| p[2].as_f64().unwrap()).collect();
-        let stand: Vec<f64> = st["vehicles"].as_array().unwrap().iter().map(|v| v["position"][2].as_f64().unwrap()).collect();
+        let stand: Vec<f64> =
+            st["vehicles"].as_array().unwrap().iter().map(|v| v["position"][2].as_f64().unwrap()).collect();
         let lowest = z.iter().copied().fold(f64::INFINITY, f64::min);
         let ground = stand.iter().copied().fold(f64::INFINITY, f64::min);
         (e["on_ground"].as_bool(), lowest - ground)

@@ -11,7 +11,10 @@ use std::time::{Duration, Instant};
 
 fn rss_kib(pid: u32) -> u64 {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
 }
 
 fn config(dir: &std::path::Path, api: &str, offset: u16) -> std::path::PathBuf {
@@ -79,7 +82,10 @@ fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory(
     }
     let st: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
     let r = &st["readers"];
-    eprintln!("accepted {ok}, refused {refused} ({retry_after} with Retry-After); RSS {rss0} → peak {peak} KiB; readers {r}; deadline misses {}", st["deadline_misses"]);
+    eprintln!(
+        "accepted {ok}, refused {refused} ({retry_after} with Retry-After); RSS {rss0} → peak {peak} KiB; readers {r}; deadline misses {}",
+        st["deadline_misses"]
+    );
     let _ = serve.kill();
     let _ = serve.wait();
     drop(flood);
@@ -88,7 +94,11 @@ fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory(
     assert!(r["stalled"].as_u64().unwrap() >= 32, "every unread stream closed once stalled: {r}");
     assert_eq!(r["streams"], 0, "their places are free again: {r}");
     assert!(peak < rss0 + 64 * 1024, "memory stays within 64 MiB of its start: {rss0} → {peak} KiB");
-    assert!(st["deadline_misses"].as_u64().unwrap() <= 5, "the control loop keeps its deadlines: {}", st["deadline_misses"]);
+    assert!(
+        st["deadline_misses"].as_u64().unwrap() <= 5,
+        "the control loop keeps its deadlines: {}",
+        st["deadline_misses"]
+    );
     assert_eq!(st["team"]["mode"], "flying");
 }
 
@@ -108,7 +118,11 @@ fn reads_need_the_token_when_configured_so() {
     std::thread::sleep(Duration::from_millis(500));
     let st: serde_json::Value = {
         let mut s = TcpStream::connect(&addr).unwrap();
-        write!(s, "GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\nConnection: close\r\n\r\n").unwrap();
+        write!(
+            s,
+            "GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
         let mut raw = String::new();
         let _ = s.read_to_string(&mut raw);
         serde_json::from_str(raw.split("\r\n\r\n").nth(1).unwrap()).unwrap()
@@ -119,5 +133,12 @@ fn reads_need_the_token_when_configured_so() {
     assert!(with.starts_with("HTTP/1.1 200"), "{with}");
     assert!(stream.starts_with("HTTP/1.1 200") && stream.contains("text/event-stream"), "{stream}");
     assert!(health.starts_with("HTTP/1.1 200") && page.starts_with("HTTP/1.1 200"), "{health}\n{page}");
-    assert_eq!((st["readers"]["reads_need_token"].as_bool(), st["readers"]["unauthorized_reads"].as_u64()), (Some(true), Some(1)), "{} at t = {} ({} ticks)", st["readers"], st["t"], st["ticks"]);
+    assert_eq!(
+        (st["readers"]["reads_need_token"].as_bool(), st["readers"]["unauthorized_reads"].as_u64()),
+        (Some(true), Some(1)),
+        "{} at t = {} ({} ticks)",
+        st["readers"],
+        st["t"],
+        st["ticks"]
+    );
 }

@@ -117,4 +117,3 @@ impl axum::serve::Listener for GuardedListener {
         self.inner.local_addr()
     }
 }
-

@@ -107,7 +107,8 @@ pub(crate) fn token_matches(headers: &axum::http::HeaderMap, query: Option<&str>
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::trim);
     let from_query = query.and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("token=")));
-    let same = |g: &str| g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0;
+    let same =
+        |g: &str| g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0;
     from_header.is_some_and(same) || from_query.is_some_and(same)
 }
 

@@ -82,7 +82,9 @@ pub fn validation_table() -> Vec<ValidationRow> {
 
 /// The table as Markdown.
 pub fn validation_report(rows: &[ValidationRow]) -> String {
-    let mut out = String::from("| mission | flown [s] | samples | compile + validate [ms] | outcome |\n| --- | ---: | ---: | ---: | --- |\n");
+    let mut out = String::from(
+        "| mission | flown [s] | samples | compile + validate [ms] | outcome |\n| --- | ---: | ---: | ---: | --- |\n",
+    );
     for r in rows {
         out += &format!(
             "| {} | {:.0} | {} | {:.1} | {} |\n",

@@ -277,7 +277,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
                     let err = (fleet.state().x0 - d.x[0]).norm();
                     say!(
                         "emulator: {} frames sent, {} received; true |x0 - x0d| = {err:.3e} m",
-                        stats.sent, stats.received
+                        stats.sent,
+                        stats.received
                     );
                 }
             }
@@ -286,7 +287,11 @@ pub fn run(args: ServeArgs) -> Result<()> {
     })?;
     say!(
         "serve stopped: {} ticks ({} withheld: non-finite), {} telemetry messages, {} setpoints, OFFBOARD at {:?}",
-        report.ticks, report.withheld, report.telemetry, report.setpoints, report.offboard_at
+        report.ticks,
+        report.withheld,
+        report.telemetry,
+        report.setpoints,
+        report.offboard_at
     );
     let m = &report.miss_causes;
     say!(

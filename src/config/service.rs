@@ -382,7 +382,10 @@ mod tests {
         let ok = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nGUID_OPTIONS = 8\n"), &dir).unwrap();
         assert_eq!(ok.emulated_params.get("GUID_OPTIONS"), Some(&8.0));
         let e = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nCOM_OF_LOSS_T = 1\n"), &dir).unwrap_err();
-        assert!(e.to_string().contains("fleet.params.COM_OF_LOSS_T = 1: not a parameter of the emulated ArduPilot"), "{e}");
+        assert!(
+            e.to_string().contains("fleet.params.COM_OF_LOSS_T = 1: not a parameter of the emulated ArduPilot"),
+            "{e}"
+        );
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[api]\nlisten = \"everywhere\"\n", &dir);
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);

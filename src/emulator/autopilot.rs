@@ -9,13 +9,13 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
-pub use super::params::{DEFAULT_TAKEOFF_HEIGHT, LAND_SPEED, TAKEOFF_SPEED};
 use super::params::ParamTable;
+pub use super::params::{DEFAULT_TAKEOFF_HEIGHT, LAND_SPEED, TAKEOFF_SPEED};
 use crate::estimate::AttitudeServo;
-use crate::link::profile::Profile;
 use crate::flatness::attitude_from_thrust;
 use crate::link::codec::{PX4_MAIN_MODE_OFFBOARD, px4_heartbeat};
 use crate::link::frames::attitude_from_mavlink;
+use crate::link::profile::Profile;
 
 /// Without setpoints for this long PX4 leaves OFFBOARD (COM_OF_LOSS_T's default) \[s\]. The
 /// same freshness makes OFFBOARD available (PX4's offboard check): one setpoint younger than

@@ -107,7 +107,11 @@ impl Fleet {
 
     /// Every vehicle speaks `profile`'s protocol, with its default parameters and then
     /// `params` set (names not of that profile are skipped: the configuration checks them).
-    pub fn set_profile(&mut self, profile: crate::link::profile::Profile, params: &std::collections::BTreeMap<String, f64>) {
+    pub fn set_profile(
+        &mut self,
+        profile: crate::link::profile::Profile,
+        params: &std::collections::BTreeMap<String, f64>,
+    ) {
         for a in &mut self.autopilots {
             a.set_profile(profile);
             for (name, value) in params {

@@ -163,7 +163,12 @@ mod tests {
         let id = v.iter().find(|p| name_of(&p.param_id[..]) == "MAV_SYS_ID").unwrap();
         assert_eq!((id.param_type, id.param_value.to_bits()), (INT, 3));
         let read = |t: &mut ParamTable, name: &str| {
-            let r = PARAM_REQUEST_READ_DATA { param_index: -1, target_system: 3, param_id: name.into(), ..Default::default() };
+            let r = PARAM_REQUEST_READ_DATA {
+                param_index: -1,
+                target_system: 3,
+                param_id: name.into(),
+                ..Default::default()
+            };
             t.handle(3, &MavMessage::PARAM_REQUEST_READ(r)).unwrap()
         };
         let loss = read(&mut px4, "COM_OF_LOSS_T");
@@ -180,7 +185,13 @@ mod tests {
         assert_eq!(values(&echo)[0].param_value.to_bits(), 4);
         assert_eq!(px4.get("COM_OBL_RC_ACT"), Some(4.0));
         // Another vehicle's request is not ours; other messages are not parameter messages.
-        assert_eq!(px4.handle(2, &MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 3, ..Default::default() })), None);
+        assert_eq!(
+            px4.handle(
+                2,
+                &MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 3, ..Default::default() })
+            ),
+            None
+        );
         // ArduPilot casts: GUID_OPTIONS = 8 is 8.0 in the float.
         let mut ap = ParamTable::defaults(Profile::ArduPilot, 1);
         let set = PARAM_SET_DATA {

@@ -98,7 +98,14 @@ impl Endpoint {
             self.sequence = self.sequence.wrapping_add(1);
             let result = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED;
             let frame = match &self.signer {
-                Some(s) => crate::link::raw_command::ack_frame(header, c.command, result, c.from, |h, m| s.frame(h, m), |f| s.reseal(f)),
+                Some(s) => crate::link::raw_command::ack_frame(
+                    header,
+                    c.command,
+                    result,
+                    c.from,
+                    |h, m| s.frame(h, m),
+                    |f| s.reseal(f),
+                ),
                 None => crate::link::raw_command::ack_frame(header, c.command, result, c.from, to_frame, |_| {}),
             };
             if self.socket.send_to(&frame, to).await.is_ok() {

@@ -139,4 +139,3 @@ pub fn constraint(p: &SystemParams, d: &FlatSample, L: &Layout) -> DMatrix<f64> 
     }
     C
 }
-

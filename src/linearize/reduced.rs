@@ -181,10 +181,11 @@ pub fn constraint_rate_check(p: &crate::model::SystemParams, traj: &crate::flatn
     let d = sample(t);
     let lin = super::analytic::linearize(p, &d);
     let L = lin.layout;
-    let C_dot = (super::analytic::constraint(p, &sample(t + H), &L) - super::analytic::constraint(p, &sample(t - H), &L)) / (2.0 * H);
+    let C_dot = (super::analytic::constraint(p, &sample(t + H), &L)
+        - super::analytic::constraint(p, &sample(t - H), &L))
+        / (2.0 * H);
     let T = reduce(&lin, &d, None).T;
     let drift = (C_dot + &lin.C * &lin.A) * T;
     let input = &lin.C * &lin.B;
     drift.abs().max().max(input.abs().max())
 }
-

@@ -39,7 +39,8 @@ pub enum Endpoint {
 impl std::str::FromStr for Endpoint {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let (kind, addr) = s.split_once(':').ok_or_else(|| format!("{s:?}: expected udp:HOST:PORT or tcpin:HOST:PORT"))?;
+        let (kind, addr) =
+            s.split_once(':').ok_or_else(|| format!("{s:?}: expected udp:HOST:PORT or tcpin:HOST:PORT"))?;
         if !matches!(kind, "udp" | "udpout" | "tcpin") {
             return Err(format!("{s:?}: {kind:?} is not udp or tcpin"));
         }
@@ -341,7 +342,10 @@ mod tests {
         let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 1, ..Default::default() });
         let set = MavMessage::PARAM_SET(PARAM_SET_DATA { target_system: 1, ..Default::default() });
         assert_eq!((sort(&arm, false), sort(&arm, true)), (Sorted::Refuse(2), Sorted::Pass(2)));
-        assert_eq!((sort(&list, false), sort(&set, false), sort(&set, true)), (Sorted::Pass(1), Sorted::Refuse(1), Sorted::Pass(1)));
+        assert_eq!(
+            (sort(&list, false), sort(&set, false), sort(&set, true)),
+            (Sorted::Pass(1), Sorted::Refuse(1), Sorted::Pass(1))
+        );
         assert_eq!(sort(&gcs_heartbeat(), true), Sorted::Ignore);
     }
 }

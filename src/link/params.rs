@@ -112,7 +112,12 @@ mod tests {
         assert_eq!(r.outgoing(0.0).len(), 2);
         assert!(r.outgoing(0.2).is_empty(), "not again before the retry interval");
         let value = |name: &str, kind, raw: f32| {
-            MavMessage::PARAM_VALUE(PARAM_VALUE_DATA { param_id: name.into(), param_type: kind, param_value: raw, ..Default::default() })
+            MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+                param_id: name.into(),
+                param_type: kind,
+                param_value: raw,
+                ..Default::default()
+            })
         };
         r.heard(&value("COM_OBL_RC_ACT", MavParamType::MAV_PARAM_TYPE_INT32, f32::from_bits(4)));
         r.heard(&value("SOMETHING_ELSE", MavParamType::MAV_PARAM_TYPE_REAL32, 1.0));
@@ -124,6 +129,13 @@ mod tests {
         let mut a = ParamReader::new(Profile::ArduPilot, 1, vec!["GUID_OPTIONS"]);
         a.heard(&value("GUID_OPTIONS", MavParamType::MAV_PARAM_TYPE_INT32, 8.0));
         assert_eq!(a.values().get("GUID_OPTIONS"), Some(&8.0));
-        assert_eq!(decode(Profile::Px4, MavParamType::MAV_PARAM_TYPE_INT32, encode(Profile::Px4, MavParamType::MAV_PARAM_TYPE_INT32, -7.0)), -7.0);
+        assert_eq!(
+            decode(
+                Profile::Px4,
+                MavParamType::MAV_PARAM_TYPE_INT32,
+                encode(Profile::Px4, MavParamType::MAV_PARAM_TYPE_INT32, -7.0)
+            ),
+            -7.0
+        );
     }
 }

@@ -158,8 +158,12 @@ impl Profile {
     /// and checks them: `safety::vehicle_params`).
     pub fn requirement(self) -> &'static str {
         match self {
-            Profile::Px4 => "PX4: COM_OF_LOSS_T within (0, 2] s and COM_OBL_RC_ACT Position, Altitude, Land or Hold are read from each vehicle before it is flown",
-            Profile::ArduPilot => "ArduPilot: GUID_OPTIONS = 8 (thrust is thrust) and FS_GCS_ENABLE = 5 (Land) are read from each vehicle before it is flown",
+            Profile::Px4 => {
+                "PX4: COM_OF_LOSS_T within (0, 2] s and COM_OBL_RC_ACT Position, Altitude, Land or Hold are read from each vehicle before it is flown"
+            }
+            Profile::ArduPilot => {
+                "ArduPilot: GUID_OPTIONS = 8 (thrust is thrust) and FS_GCS_ENABLE = 5 (Land) are read from each vehicle before it is flown"
+            }
         }
     }
 }

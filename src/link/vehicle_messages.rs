@@ -8,8 +8,8 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
-use super::profile::{PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
 use super::frames::{attitude_to_mavlink, flu_to_frd};
+use super::profile::{PX4_MAIN_MODE_SHIFT, PX4_SUB_MODE_SHIFT};
 
 /// ATTITUDE: the attitude as roll, pitch and yaw (NED/FRD, ZYX) and body rates (what
 /// MAVSDK's attitude_euler and MAVProxy's status read).

@@ -140,7 +140,6 @@ pub fn validate(
     Ok(a)
 }
 
-
 /// The battery the mission needs (its duration, take-off and landing included) against what
 /// is left, less the reserve.
 fn battery_check(
@@ -194,7 +193,11 @@ pub fn sample_times(plan: &Plan) -> Result<Vec<(f64, usize, &'static str)>, Miss
             "hold" => vec![(s.start, s.end, 1)],
             "track" => {
                 let (r, f) = (s.ramp.min(len / 2.0), s.max_frequency);
-                let dt = if f > 0.0 { (1.0 / (SAMPLES_PER_PERIOD * f)).clamp(SAMPLE_DT, MAX_SAMPLE_DT) } else { MAX_SAMPLE_DT };
+                let dt = if f > 0.0 {
+                    (1.0 / (SAMPLES_PER_PERIOD * f)).clamp(SAMPLE_DT, MAX_SAMPLE_DT)
+                } else {
+                    MAX_SAMPLE_DT
+                };
                 let (a, b) = (s.start + r, s.end - r);
                 let middle = ((b - a) / dt).ceil().max(1.0) as usize;
                 vec![(s.start, a, moving(s.start, a)), (a, b, middle), (b, s.end, moving(b, s.end))]

@@ -70,7 +70,9 @@ pub fn check(profile: Profile, values: &BTreeMap<String, f64>) -> Result<(), Uns
                 return refuse(
                     name,
                     v,
-                    format!("the vehicle would fly its last setpoint for {v} s after losing the ground; set it within (0, {MAX_OFFBOARD_LOSS_TIMEOUT}] s"),
+                    format!(
+                        "the vehicle would fly its last setpoint for {v} s after losing the ground; set it within (0, {MAX_OFFBOARD_LOSS_TIMEOUT}] s"
+                    ),
                 );
             }
             (Profile::Px4, "COM_OBL_RC_ACT") if !matches!(v as i64, 0 | 1 | 4 | 5) || v.fract() != 0.0 => {

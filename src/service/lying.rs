@@ -12,7 +12,11 @@ use crate::model::SystemParams;
 /// Hose points x_0..x_n on the ground, given each vehicle's measured position (where it
 /// stands is the ground; None if not heard: its point falls back on the filter's
 /// `fallback`).
-pub fn lying_points(p: &SystemParams, vehicles: &[Option<Vector3<f64>>], fallback: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+pub fn lying_points(
+    p: &SystemParams,
+    vehicles: &[Option<Vector3<f64>>],
+    fallback: &[Vector3<f64>],
+) -> Vec<Vector3<f64>> {
     let n = p.n();
     let on_ground = |x: Vector3<f64>| x;
     let anchors: Vec<(usize, Vector3<f64>)> = p

@@ -351,7 +351,9 @@ pub async fn serve(
         // The desired state now, sampled once for the journal and the status.
         let desired = if logger.journal || cfg.status.is_some() { fm.core().desired(t) } else { None };
         let resets = fm.core().filter().health(t).resets;
-        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from)) {
+        for e in
+            events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from))
+        {
             if let Entry::Event { t, vehicle, event, detail } = &e {
                 if recent.len() == RECENT_EVENTS {
                     recent.pop_front();
@@ -448,7 +450,9 @@ pub async fn serve(
     if logger.journal {
         let t = start.elapsed().as_secs_f64();
         let resets = fm.core().filter().health(t).resets;
-        for e in events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from)) {
+        for e in
+            events.events(t, fm.sessions(), resets).into_iter().chain(fm.take_events().into_iter().map(Entry::from))
+        {
             logger.entry(e);
         }
         let detail = format!("team {mode:?}; hold requested: {must_hold}");

@@ -10,8 +10,8 @@ use crate::link::codec::Telemetry;
 use crate::link::commands::{CommandOutcome, CommandTracker};
 use crate::link::gcs::gcs_heartbeat;
 use crate::link::params::ParamReader;
-use crate::safety::vehicle_params::{UnsafeSetting, check, required};
 use crate::link::profile::Profile;
+use crate::safety::vehicle_params::{UnsafeSetting, check, required};
 
 /// Setpoints streamed before asking for the mode (PX4 wants ~1 s of steady stream) \[s\].
 pub const PREROLL: f64 = 1.2;
@@ -283,7 +283,11 @@ mod tests {
         s.heard(0.0, &m, &t);
         s.streaming(0.0);
         for (name, value) in [("GUID_OPTIONS", 0.0), ("FS_GCS_ENABLE", 5.0)] {
-            let v = mavlink::dialects::common::PARAM_VALUE_DATA { param_id: name.into(), param_value: value, ..Default::default() };
+            let v = mavlink::dialects::common::PARAM_VALUE_DATA {
+                param_id: name.into(),
+                param_value: value,
+                ..Default::default()
+            };
             s.heard(0.1, &MavMessage::PARAM_VALUE(v), &Telemetry::Other);
         }
         assert!(matches!(s.settings(0.2), Settings::Unsafe(ref e) if e.param == "GUID_OPTIONS"));

@@ -553,7 +553,6 @@ impl FlightManager {
         &self.limits
     }
 
-
     /// Why the team may not be armed or flown at `t`: the first vehicle whose safety
     /// settings are unread, unanswered or unsafe, named with the parameter and its value.
     pub fn settings_refusal(&self, t: f64) -> Option<CommandError> {
