@@ -18,12 +18,11 @@ pub fn lying_points(
     fallback: &[Vector3<f64>],
 ) -> Vec<Vector3<f64>> {
     let n = p.n();
-    let on_ground = |x: Vector3<f64>| x;
     let anchors: Vec<(usize, Vector3<f64>)> = p
         .quads()
         .iter()
         .enumerate()
-        .map(|(j, q)| (q.index, on_ground(vehicles.get(j).copied().flatten().unwrap_or(fallback[q.index]))))
+        .map(|(j, q)| (q.index, vehicles.get(j).copied().flatten().unwrap_or(fallback[q.index])))
         .collect();
     let mut x = vec![Vector3::zeros(); n + 1];
     for w in anchors.windows(2) {
