@@ -20,7 +20,8 @@
 //! - [`estimate`]: the hose-state estimator (EKF, buffering, quasi-static, observability).
 //! - [`scenario`]: closed-loop flights of a scenario with simulated telemetry.
 //! - [`config`]: the TOML schema, validated into model types (no sockets, no tasks).
-//! - [`trace`], [`export`], [`plot`], [`bench`]: edges (CSV, JSON, SVG, timing).
+//! - [`trace`], [`export`], [`plot`], [`bench`], [`realtime`]: edges (CSV, JSON, SVG, timing,
+//!   real-time threads).
 //!
 //! The core (`math` .. `scenario`) performs no I/O and reads no clock: time is an argument.
 
@@ -41,6 +42,7 @@ pub mod math;
 pub mod mission;
 pub mod model;
 pub mod plot;
+pub mod realtime;
 pub mod safety;
 pub mod scenario;
 pub mod service;

@@ -54,11 +54,16 @@ fn a_stopped_process_misses_its_deadline_for_not_being_scheduled() {
     flying(&addr);
     let before = status(&addr);
     let stop = Duration::from_millis(150);
+    // The process stood at least from the STOP's return to the CONT's start, and at most
+    // from the STOP's start to the CONT's return (each `kill` is a process of its own, slow
+    // to start on a loaded machine).
+    let before_stop = Instant::now();
     signal(&child, "-STOP");
     let t0 = Instant::now();
     std::thread::sleep(stop);
+    let stood_least = t0.elapsed();
     signal(&child, "-CONT");
-    let stood = t0.elapsed();
+    let stood_most = before_stop.elapsed();
     std::thread::sleep(Duration::from_millis(500));
     let after = status(&addr);
     let _ = child.kill();
@@ -76,11 +81,11 @@ fn a_stopped_process_misses_its_deadline_for_not_being_scheduled() {
         .expect("the stall's miss is listed");
     let late = miss["late_ms"].as_f64().unwrap();
     let asleep = miss["not_scheduled_ms"].as_f64().unwrap();
-    let stood_ms = stood.as_secs_f64() * 1e3;
-    eprintln!("stood {stood_ms:.1} ms; the miss: {miss}");
+    let (least, most) = (stood_least.as_secs_f64() * 1e3, stood_most.as_secs_f64() * 1e3);
+    eprintln!("stood {least:.1} to {most:.1} ms; the miss: {miss}");
     assert_eq!(miss["cause"], "not_scheduled", "{miss}");
     // Stopped at any phase of a 10-ms period, the tick due next waits for the rest.
-    assert!(late > stood_ms - 12.0 && late < stood_ms + 30.0, "late {late} ms, stood {stood_ms} ms");
+    assert!(late > least - 12.0 && late < most + 30.0, "late {late} ms, stood {least:.1} to {most:.1} ms");
     assert!(asleep > 0.8 * late && asleep <= late + 1.0, "asleep {asleep} of {late} ms");
     assert!(miss["own_work_ms"].as_f64().unwrap() < 5.0, "{miss}");
 }

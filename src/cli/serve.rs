@@ -257,8 +257,14 @@ pub fn run(args: ServeArgs) -> Result<()> {
             fleet.set_profile(profile, &c.emulated_params);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
-            tokio::spawn(udp::run(fleet, emu, async {
-                let _ = stop_rx.await;
+            // The emulated vehicles stand in for autopilots on hardware of their own: a thread
+            // of their own, on SCHED_FIFO one below the control thread (normal scheduling when
+            // it is), so that a loaded ground machine does not starve them into a lost link.
+            let priority = c.realtime_priority.saturating_sub(1);
+            tokio::spawn(skyhose::realtime::on_own_thread("emulator", priority, move || {
+                udp::run(fleet, emu, async {
+                    let _ = stop_rx.await;
+                })
             }))
         });
         let ctrl_c = async {
@@ -271,7 +277,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
             let _ = t.await;
         }
         if let Some(handle) = emulator {
-            if let Ok(Ok((stats, fleet))) = handle.await {
+            if let Ok(Ok(Ok((stats, fleet)))) = handle.await {
                 let d = sc.trajectory.as_ref().and_then(|t| t.sample(&sc.system, fleet.time()).ok());
                 if let Some(d) = d {
                     let err = (fleet.state().x0 - d.x[0]).norm();

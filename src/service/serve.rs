@@ -152,36 +152,6 @@ pub enum ServeError {
     },
 }
 
-/// The calling thread's SCHED_FIFO (or SCHED_RR) priority, as the kernel has it; 0 on the
-/// normal scheduler.
-fn realtime_priority_now() -> u8 {
-    use thread_priority::{ThreadSchedulePolicy, thread_native_id, thread_schedule_policy_param};
-    match thread_schedule_policy_param(thread_native_id()) {
-        Ok((ThreadSchedulePolicy::Realtime(_), p)) => p.sched_priority.clamp(0, 99) as u8,
-        _ => 0,
-    }
-}
-
-/// Puts the calling thread on SCHED_FIFO at `priority` (1..=99), or says why it could not.
-fn realtime(priority: u8) {
-    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
-    let set = ThreadPriorityValue::try_from(priority).map_err(|e| e.to_string()).and_then(|v| {
-        thread_priority::set_thread_priority_and_policy(
-            thread_priority::thread_native_id(),
-            ThreadPriority::Crossplatform(v),
-            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
-        )
-        .map_err(|e| format!("{e:?}"))
-    });
-    match set {
-        Ok(()) => tracing::info!(priority, "control thread on SCHED_FIFO"),
-        Err(e) => tracing::warn!(
-            priority,
-            "control.realtime_priority: SCHED_FIFO refused ({e}; needs CAP_SYS_NICE or root): normal priority"
-        ),
-    }
-}
-
 /// [`serve`] on a thread of its own ("control", with a single-threaded runtime of its own:
 /// its own timer and socket driver), the log writer on the caller's runtime. The API, the
 /// emulator and the log writer then never delay a tick's wake-up or lengthen its work by
@@ -193,20 +163,8 @@ pub async fn serve_on_control_thread(
 ) -> Result<ServeReport, ServeError> {
     cfg.background.get_or_insert_with(tokio::runtime::Handle::current);
     let sc = sc.clone();
-    let (tx, rx) = tokio::sync::oneshot::channel();
     let priority = cfg.realtime_priority;
-    std::thread::Builder::new().name("control".into()).spawn(move || {
-        if priority > 0 {
-            realtime(priority);
-        }
-        let result = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(ServeError::from)
-            .and_then(|rt| rt.block_on(serve(&sc, cfg, shutdown)));
-        let _ = tx.send(result);
-    })?;
-    rx.await.unwrap_or_else(|_| Err(ServeError::Io(std::io::Error::other("the control thread ended without a report"))))
+    crate::realtime::on_own_thread("control", priority, move || async move { serve(&sc, cfg, shutdown).await }).await?
 }
 
 /// Runs the loop until `duration` or `shutdown`.
@@ -275,7 +233,7 @@ pub async fn serve(
     // Each tick's timing and the thread's accounting, to say where a missed deadline's
     // time went.
     let mut deadline = DeadlineMonitor::new(period.as_secs_f64());
-    let realtime_priority = realtime_priority_now();
+    let realtime_priority = crate::realtime::priority_now();
     let ground = |i: tokio::time::Instant| i.saturating_duration_since(start).as_secs_f64();
     loop {
         let scheduled = tokio::select! {

@@ -6,7 +6,8 @@ use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use super::{Active, FlightManager, Takeoff, TeamMode};
+use super::state::{Active, Takeoff, TeamState};
+use super::{FlightManager, TeamMode};
 use crate::mission::{Assessment, Mission, MissionError, Plan, PlanRequest, Planned, Step, formation_x0};
 
 /// A mission's state.
@@ -128,7 +129,9 @@ impl FlightManager {
         match c {
             TeamCommand::Validate(m) | TeamCommand::Create(m) => Some(self.plan_request(m, t)),
             TeamCommand::Start(id) => {
-                let r = self.record(*id).filter(|r| r.state == MissionState::Validated && self.active.is_none())?;
+                let r = self
+                    .record(*id)
+                    .filter(|r| r.state == MissionState::Validated && self.state.mission().is_none())?;
                 Some(self.plan_request(&r.mission, t))
             }
             _ => None,
@@ -181,11 +184,12 @@ impl FlightManager {
             }
             TeamCommand::Resume(id) => {
                 self.running(id)?;
-                let Some(a) = self.active.as_mut() else { return Err(CommandError::NotFound(id)) };
+                let mode = self.state.mode();
+                let Some(a) = self.state.mission_mut() else { return Err(CommandError::NotFound(id)) };
                 let Some(tau) = a.paused.take() else { return conflict(format!("mission {id} is not paused")) };
-                if self.mode != TeamMode::Flying {
+                if mode != TeamMode::Flying {
                     a.paused = Some(tau);
-                    return conflict(format!("the team is {:?}, not flying", self.mode));
+                    return conflict(format!("the team is {mode:?}, not flying"));
                 }
                 a.origin = Some(t - tau);
                 let tr = a.plan.trajectory.clone();
@@ -198,10 +202,10 @@ impl FlightManager {
                 if self.record(id).is_none() {
                     return Err(CommandError::NotFound(id));
                 }
-                if self.active.as_ref().is_none_or(|a| a.id != id) {
+                if self.state.mission().is_none_or(|a| a.id != id) {
                     return conflict(format!("mission {id} is not running"));
                 }
-                match self.mode {
+                match self.state.mode() {
                     TeamMode::Flying => {
                         self.freeze(t);
                         self.finish_mission(t, MissionState::Aborted, "aborted by the operator; holding the formation");
@@ -212,8 +216,8 @@ impl FlightManager {
                 Ok(json!(self.record(id)))
             }
             TeamCommand::Arm => {
-                if self.mode != TeamMode::Idle {
-                    return conflict(format!("the team is {:?}: arm only when idle", self.mode));
+                if self.state.mode() != TeamMode::Idle {
+                    return conflict(format!("the team is {:?}: arm only when idle", self.state.mode()));
                 }
                 self.settings_refusal(t).map_or(Ok(()), Err)?;
                 for j in 0..self.vehicles.len() {
@@ -241,7 +245,7 @@ impl FlightManager {
                 Ok(json!({ "accepted": true }))
             }
             TeamCommand::Land => {
-                if self.mode == TeamMode::Idle && self.sessions().all(|s| s.armed() != Some(true)) {
+                if self.state.mode() == TeamMode::Idle && self.sessions().all(|s| s.armed() != Some(true)) {
                     return conflict("every vehicle is already disarmed".into());
                 }
                 self.finish_mission(t, MissionState::Aborted, "land commanded by the operator");
@@ -249,7 +253,7 @@ impl FlightManager {
                 Ok(json!({ "accepted": true }))
             }
             TeamCommand::Hold => {
-                match self.mode {
+                match self.state.mode() {
                     TeamMode::Flying => {
                         if !self.pause_active(t, Some("hold commanded by the operator")) {
                             self.freeze(t);
@@ -263,7 +267,7 @@ impl FlightManager {
             TeamCommand::Estop => {
                 self.finish_mission(t, MissionState::Aborted, "emergency stop");
                 self.vehicles.iter_mut().for_each(|v| v.last_request = None);
-                self.set_mode(t, TeamMode::Estopped, "emergency stop commanded");
+                self.set_state(t, TeamState::Estopped, "emergency stop commanded");
                 Ok(json!({ "accepted": true }))
             }
         }
@@ -277,7 +281,7 @@ impl FlightManager {
                 r.state
             )));
         }
-        if let Some(a) = &self.active {
+        if let Some(a) = self.state.mission() {
             return Err(CommandError::Conflict(format!("mission {} is running", a.id)));
         }
         let m = r.mission.clone();
@@ -288,7 +292,7 @@ impl FlightManager {
                 return Err(CommandError::Invalid(e));
             }
         };
-        match (plan.takeoff, self.mode) {
+        match (plan.takeoff, self.state.mode()) {
             (Some(h), _) => self.begin_takeoff(t, h)?,
             (None, TeamMode::Flying) => {}
             (None, TeamMode::Holding) if self.sessions().all(|s| s.armed() == Some(true)) => {
@@ -303,7 +307,7 @@ impl FlightManager {
         }
         // From flight the plan starts where the team is; τ = 0 at the next tick.
         let origin = if plan.takeoff.is_none()
-            && self.mode == TeamMode::Flying
+            && self.state.mode() == TeamMode::Flying
             && self.sessions().all(|s| s.offboard_at().is_some())
         {
             self.core.set_reference(plan.trajectory.clone(), t);
@@ -311,7 +315,10 @@ impl FlightManager {
         } else {
             None
         };
-        self.active = Some(Active { id, plan, origin, paused: None });
+        if let Err(mode) = self.state.fly_mission(Active { id, plan, origin, paused: None }) {
+            // Not reached: the match above left the team taking off or flying.
+            return Err(CommandError::Conflict(format!("the team is {mode:?}: mission {id} cannot be flown")));
+        }
         if let Some(r) = self.record_mut(id) {
             r.state = MissionState::Running;
             r.started = Some(t);
@@ -322,10 +329,10 @@ impl FlightManager {
     }
 
     fn begin_takeoff(&mut self, t: f64, height: f64) -> Result<(), CommandError> {
-        if self.mode != TeamMode::Idle || self.sessions().any(|s| s.armed() == Some(true)) {
+        if self.state.mode() != TeamMode::Idle || self.sessions().any(|s| s.armed() == Some(true)) {
             return Err(CommandError::Conflict(format!(
                 "the team is {:?}: take-off starts idle, on the ground, disarmed",
-                self.mode
+                self.state.mode()
             )));
         }
         self.settings_refusal(t).map_or(Ok(()), Err)?;
@@ -334,9 +341,9 @@ impl FlightManager {
                 "vehicle {j}: no GLOBAL_POSITION_INT yet, its home altitude is unknown"
             )));
         }
-        self.takeoff = Some(Takeoff { z: self.limits.ground + height, reached_since: None });
         self.vehicles.iter_mut().for_each(|v| v.last_request = None);
-        self.set_mode(t, TeamMode::TakingOff, &format!("take-off to {height} m"));
+        let takeoff = Takeoff::to(self.limits.ground + height);
+        self.set_state(t, TeamState::TakingOff(takeoff, None), &format!("take-off to {height} m"));
         Ok(())
     }
 
@@ -350,7 +357,7 @@ impl FlightManager {
         let p = self.core.system();
         let start = match m.steps.first() {
             Some(Step::Takeoff { height }) => self.takeoff_start(*height),
-            _ if self.mode == TeamMode::Flying => {
+            _ if self.state.mode() == TeamMode::Flying => {
                 Ok(self.core.desired_x0(t).unwrap_or(self.core.filter().belief().x.x0))
             }
             _ => Ok(self.core.filter().belief().x.x0),
@@ -384,7 +391,7 @@ impl FlightManager {
     /// Pauses the running mission (hold on the LQR where its reference is); false when
     /// there is none to pause.
     pub(super) fn pause_active(&mut self, t: f64, why: Option<&str>) -> bool {
-        let Some(a) = &mut self.active else { return false };
+        let Some(a) = self.state.mission_mut() else { return false };
         let (Some(origin), None) = (a.origin, a.paused) else { return false };
         a.paused = Some(t - origin);
         let id = a.id;
@@ -402,7 +409,7 @@ impl FlightManager {
 
     /// Ends the running mission in `state`.
     pub(super) fn finish_mission(&mut self, t: f64, state: MissionState, why: &str) {
-        let Some(a) = self.active.take() else { return };
+        let Some(a) = self.state.take_mission() else { return };
         if let Some(r) = self.record_mut(a.id) {
             r.state = state;
             r.reason = Some(why.to_string());
@@ -415,7 +422,7 @@ impl FlightManager {
         if self.record(id).is_none() {
             return Err(CommandError::NotFound(id));
         }
-        match &self.active {
+        match self.state.mission() {
             Some(a) if a.id == id => Ok(()),
             _ => Err(CommandError::Conflict(format!("mission {id} is not running"))),
         }
@@ -439,7 +446,7 @@ impl FlightManager {
 
     /// The running mission's record, if any.
     pub fn active_mission(&self) -> Option<&MissionRecord> {
-        self.active.as_ref().and_then(|a| self.record(a.id))
+        self.state.mission().and_then(|a| self.record(a.id))
     }
 
     /// Every stored mission.

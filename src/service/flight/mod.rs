@@ -15,6 +15,7 @@
 
 mod missions;
 mod monitor;
+mod state;
 mod vehicle;
 
 use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
@@ -22,6 +23,7 @@ use serde::Serialize;
 
 pub use missions::{CommandError, MissionRecord, MissionState, TeamCommand};
 pub use monitor::Breach;
+use state::{Flight, TeamState};
 pub use vehicle::Vehicle;
 
 use super::core::{ControlCore, CoreError};
@@ -30,7 +32,6 @@ use crate::flatness::{Equilibrium, FlatTrajectory, Signal, VectorSignal};
 use crate::link::codec::Telemetry;
 use crate::link::health::HealthReport;
 use crate::link::profile::Profile;
-use crate::mission::Plan;
 use crate::safety::Limits;
 
 /// Consecutive ticks with non-finite commands before the team is put on hold.
@@ -80,25 +81,6 @@ pub enum TeamMode {
     Estopped,
 }
 
-/// The mission being flown.
-#[derive(Debug, Clone)]
-struct Active {
-    id: u32,
-    plan: Plan,
-    /// Ground time of τ = 0 (None until every vehicle is in OFFBOARD).
-    origin: Option<f64>,
-    /// τ at which it was paused.
-    paused: Option<f64>,
-}
-
-/// The take-off under way.
-#[derive(Debug, Clone, Copy)]
-struct Takeoff {
-    /// Target height of the vehicles (model frame) \[m\].
-    z: f64,
-    reached_since: Option<f64>,
-}
-
 /// The flight manager.
 pub struct FlightManager {
     core: ControlCore,
@@ -107,11 +89,10 @@ pub struct FlightManager {
     profile: Profile,
     limits: Limits,
     shape: Equilibrium,
-    mode: TeamMode,
+    /// The team's state, the mission flown inside it.
+    state: TeamState,
     mode_since: f64,
     reason: String,
-    takeoff: Option<Takeoff>,
-    active: Option<Active>,
     missions: Vec<MissionRecord>,
     /// Bumped at every change to `missions` (see `missions_version`).
     missions_version: u64,
@@ -128,16 +109,8 @@ pub struct FlightManager {
     outbox: Vec<(usize, MavMessage)>,
     /// When the estimate was last started over.
     estimate_since: f64,
-    /// Whether the estimate was trusted at the last check.
-    estimate_settled: bool,
-    /// Whether the filter runs during a take-off (from when the height is reached).
-    estimating: bool,
     /// When the recent divergences happened.
     divergences: Vec<f64>,
-    /// Whether every vehicle was in OFFBOARD at the last flying tick.
-    all_offboard: bool,
-    /// Whether the team holds because a link was lost (it lands if the link stays lost).
-    link_hold: bool,
 }
 
 impl FlightManager {
@@ -158,11 +131,9 @@ impl FlightManager {
             profile,
             limits,
             shape,
-            mode: if engage { TeamMode::Flying } else { TeamMode::Idle },
+            state: if engage { TeamState::Flying(Flight::default()) } else { TeamState::Idle },
             mode_since: 0.0,
             reason: if engage { "engaged at start".into() } else { String::new() },
-            takeoff: None,
-            active: None,
             missions: Vec::new(),
             missions_version: 0,
             events: Vec::new(),
@@ -174,11 +145,7 @@ impl FlightManager {
             saturated_since: None,
             outbox: Vec::new(),
             estimate_since: 0.0,
-            estimate_settled: false,
-            estimating: false,
             divergences: Vec::new(),
-            all_offboard: false,
-            link_hold: false,
         }
     }
 
@@ -217,7 +184,7 @@ impl FlightManager {
         self.watch_disarms(t);
         self.watch_settings(t);
         self.last_setpoints.clear();
-        match self.mode {
+        match self.state.mode() {
             TeamMode::TakingOff => self.takeoff_tick(t, &mut out),
             TeamMode::Flying => self.fly_tick(t, &mut out),
             TeamMode::Holding => {
@@ -229,7 +196,10 @@ impl FlightManager {
                     |s, t| s.request_hold(t),
                 );
                 let lost = self.vehicles.iter().any(|v| v.lost);
-                if lost && self.link_hold && t - self.mode_since > self.limits.land_after_link_loss {
+                if let TeamState::Holding { lands_at: Some(at) } = self.state
+                    && lost
+                    && t > at
+                {
                     self.begin_landing(t, &format!("link not back within {} s", self.limits.land_after_link_loss));
                 }
             }
@@ -243,7 +213,7 @@ impl FlightManager {
                 );
                 if self.sessions().all(|s| s.armed() == Some(false)) {
                     self.finish_mission(t, MissionState::Completed, "landed");
-                    self.set_mode(t, TeamMode::Idle, "landed: every vehicle disarmed");
+                    self.set_state(t, TeamState::Idle, "landed: every vehicle disarmed");
                 }
             }
             TeamMode::Estopped => {
@@ -264,15 +234,14 @@ impl FlightManager {
             }
             TeamMode::Idle => {}
         }
-        if !matches!(self.mode, TeamMode::Flying) {
+        if self.state.mode() != TeamMode::Flying {
             for v in &mut self.vehicles {
                 v.session.stopped_streaming();
             }
         }
         // Nothing advances the estimate on the ground or with the vehicles on their own: keep
         // its buffers to the last second (they grew without bound: 20 kB/s, found by heaptrack).
-        let advancing = self.mode == TeamMode::Flying || (self.mode == TeamMode::TakingOff && self.estimating);
-        if !advancing {
+        if !self.state.estimating() {
             self.core.discard_telemetry_before(t - TELEMETRY_KEPT);
         }
         for (j, v) in self.vehicles.iter_mut().enumerate() {
@@ -284,7 +253,7 @@ impl FlightManager {
     /// A team in the air, or taking off, whose vehicle turns out unsafe to fly (its
     /// settings read and refused, or never answered) is put on hold with the reason.
     fn watch_settings(&mut self, t: f64) {
-        if !matches!(self.mode, TeamMode::Flying | TeamMode::TakingOff) {
+        if !matches!(self.state.mode(), TeamMode::Flying | TeamMode::TakingOff) {
             return;
         }
         let refused = self.vehicles.iter().enumerate().find_map(|(j, v)| match v.session.settings(t) {
@@ -317,7 +286,7 @@ impl FlightManager {
     }
 
     fn takeoff_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
-        let Some(mut to) = self.takeoff else { return };
+        let TeamState::TakingOff(mut to, _) = self.state else { return };
         for (j, v) in self.vehicles.iter_mut().enumerate() {
             let s = &mut v.session;
             if v.last_request.is_some_and(|l| t - l < REQUEST_RETRY) {
@@ -362,9 +331,11 @@ impl FlightManager {
             to.reached_since = Some(t);
             self.event(t, None, "takeoff", format!("every vehicle within {TAKEOFF_REACHED} m of {:.2} m", to.z));
         }
-        self.takeoff = Some(to);
+        if let TeamState::TakingOff(now, _) = &mut self.state {
+            *now = to;
+        }
         let Some(reached) = to.reached_since else { return };
-        if !self.estimating {
+        if !to.estimating {
             // The hose hangs free: start the estimate over from the hanging shape the
             // vehicles' positions imply, and let it follow the (still swinging) hose while
             // the vehicles hold on their own.
@@ -375,7 +346,9 @@ impl FlightManager {
             self.core.reset_estimate(t, x);
             self.estimate_since = t;
             self.resets_seen = 0;
-            self.estimating = true;
+            if let TeamState::TakingOff(now, _) = &mut self.state {
+                now.estimating = true;
+            }
             return;
         }
         self.core.update_estimate(t);
@@ -388,12 +361,10 @@ impl FlightManager {
         let settled = t - reached >= TAKEOFF_SETTLE && t - self.estimate_since >= TAKEOFF_SETTLE;
         if settled {
             let x0 = self.core.filter().belief().x.x0;
-            let hold = self.active.as_ref().map_or(x0, |a| a.plan.start);
+            let hold = self.state.mission().map_or(x0, |a| a.plan.start);
             self.core.set_reference(self.hold_trajectory(hold), 0.0);
-            self.estimating = false;
             self.engage(t, "take-off complete: the hose hangs free and the estimate has settled");
         } else if t - reached > TAKEOFF_TIMEOUT {
-            self.estimating = false;
             self.team_hold(t, &format!("take-off: the hose estimate did not settle within {TAKEOFF_TIMEOUT} s"));
         }
     }
@@ -422,23 +393,21 @@ impl FlightManager {
             }
         }
         self.monitor(t);
-        if self.mode != TeamMode::Flying {
-            return;
-        }
         let all_offboard = self.sessions().all(|s| s.offboard_at().is_some());
-        if all_offboard && !self.all_offboard {
+        let TeamState::Flying(flight) = &mut self.state else { return };
+        if all_offboard && !flight.all_offboard {
             // The hand-over (own hold → OFFBOARD) jolts the filter: not a divergence.
             self.estimate_since = t;
         }
-        self.all_offboard = all_offboard;
-        let Some(a) = &mut self.active else { return };
+        flight.all_offboard = all_offboard;
+        let Some(a) = &mut flight.mission else { return };
         if a.origin.is_none() && all_offboard {
             a.origin = Some(t);
             self.core.set_reference(a.plan.trajectory.clone(), t);
             let id = a.id;
             self.event(t, None, "mission", format!("mission {id}: every vehicle in OFFBOARD, τ = 0"));
         }
-        let Some(a) = &self.active else { return };
+        let Some(a) = self.state.mission() else { return };
         let (Some(origin), None) = (a.origin, a.paused) else { return };
         let tau = t - origin;
         let step = a.plan.segment_at(tau).map(|s| s.step);
@@ -463,38 +432,42 @@ impl FlightManager {
         tr
     }
 
+    /// The LQR takes the team; a mission under way (its take-off done) goes on in flight.
     fn engage(&mut self, t: f64, why: &str) {
         for v in &mut self.vehicles {
             v.session.engage();
         }
-        self.set_mode(t, TeamMode::Flying, why);
+        let mission = self.state.take_mission();
+        self.set_state(t, TeamState::Flying(Flight { mission, ..Flight::default() }), why);
     }
 
     /// Every vehicle holds on its own; a running mission is aborted.
     pub(crate) fn team_hold(&mut self, t: f64, why: &str) {
-        if matches!(self.mode, TeamMode::Holding | TeamMode::Landing | TeamMode::Estopped) {
+        if matches!(self.state.mode(), TeamMode::Holding | TeamMode::Landing | TeamMode::Estopped) {
             return;
         }
         self.finish_mission(t, MissionState::Aborted, why);
         self.vehicles.iter_mut().for_each(|v| v.last_request = None);
-        self.link_hold = false;
-        self.set_mode(t, TeamMode::Holding, why);
+        self.set_state(t, TeamState::Holding { lands_at: None }, why);
     }
 
+    /// Every vehicle lands on its own; a mission whose last step this is stays with it.
     fn begin_landing(&mut self, t: f64, why: &str) {
-        if matches!(self.mode, TeamMode::Landing | TeamMode::Estopped) {
+        if matches!(self.state.mode(), TeamMode::Landing | TeamMode::Estopped) {
             return;
         }
         self.vehicles.iter_mut().for_each(|v| v.last_request = None);
-        self.set_mode(t, TeamMode::Landing, why);
+        let mission = self.state.take_mission();
+        self.set_state(t, TeamState::Landing(mission), why);
     }
 
-    fn set_mode(&mut self, t: f64, mode: TeamMode, why: &str) {
-        if mode != self.mode {
+    fn set_state(&mut self, t: f64, state: TeamState, why: &str) {
+        let mode = state.mode();
+        if mode != self.state.mode() {
             tracing::info!(t, ?mode, "team: {why}");
             self.event(t, None, "team_mode", format!("{mode:?}: {why}"));
         }
-        self.mode = mode;
+        self.state = state;
         self.mode_since = t;
         self.reason = why.to_string();
     }
@@ -510,7 +483,7 @@ impl FlightManager {
 
     /// The team's mode, since when, and why.
     pub fn mode(&self) -> (TeamMode, f64, &str) {
-        (self.mode, self.mode_since, &self.reason)
+        (self.state.mode(), self.mode_since, &self.reason)
     }
 
     /// The control core.

@@ -5,6 +5,7 @@
 use nalgebra::Vector3;
 use serde::Serialize;
 
+use super::state::TeamState;
 use super::{FlightManager, TeamMode};
 use crate::link::health::HealthReport;
 
@@ -42,18 +43,17 @@ impl FlightManager {
                 self.event(t, Some(j), "link_lost", detail.clone());
                 self.breach = Some(Breach { t, kind: "link_lost", vehicle: Some(j), detail });
                 let why = format!("link lost: vehicle {j}");
-                match self.mode {
-                    TeamMode::Flying | TeamMode::TakingOff => {
-                        self.team_hold(t, &why);
-                        self.link_hold = true;
-                    }
+                match self.state.mode() {
+                    TeamMode::Flying | TeamMode::TakingOff => self.team_hold(t, &why),
                     TeamMode::Holding => {
-                        // The land timer starts now.
                         self.mode_since = t;
                         self.reason = why;
-                        self.link_hold = true;
                     }
                     _ => {}
+                }
+                // The land timer starts now.
+                if let TeamState::Holding { lands_at } = &mut self.state {
+                    *lands_at = Some(t + self.limits.land_after_link_loss);
                 }
             } else if !lost && self.vehicles[j].lost {
                 self.event(t, Some(j), "link_back", format!("heard again after {:.2} s", h.since_heard));
@@ -68,7 +68,7 @@ impl FlightManager {
         for j in 0..self.vehicles.len() {
             let armed = self.vehicles[j].session.armed() == Some(true);
             let was = std::mem::replace(&mut self.vehicles[j].was_armed, armed);
-            let airborne = matches!(self.mode, TeamMode::Flying | TeamMode::Holding | TeamMode::TakingOff);
+            let airborne = self.state.airborne();
             if was && !armed && airborne && self.vehicles[j].session.armed().is_some() {
                 let detail = "disarmed in flight".to_string();
                 self.event(t, Some(j), "safety", format!("vehicle {j} {detail}: the team lands"));
@@ -87,7 +87,10 @@ impl FlightManager {
         // The estimate is trusted once the filter is past its grace period and a while has
         // passed since it was last started over.
         let settled = self.core.filter().settled(t) && t - self.estimate_since > DIVERGENCE_GRACE;
-        let was_settled = std::mem::replace(&mut self.estimate_settled, settled && !fresh_resets);
+        let was_settled = match &mut self.state {
+            TeamState::Flying(f) => std::mem::replace(&mut f.estimate_settled, settled && !fresh_resets),
+            _ => false,
+        };
         let [fence_slack, tilt_slack] = self.limits.monitor_slack;
         let mut breach: Option<(&'static str, Option<usize>, String)> = None;
         if settled {

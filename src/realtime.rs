@@ -1,0 +1,79 @@
+//! Threads of their own at real-time priority (an edge: it asks the kernel): the control
+//! loop, and the emulated fleet standing in for vehicles that would fly on hardware of
+//! their own. Each gets a single-threaded tokio runtime (its own timer and socket driver),
+//! so that nothing else the process runs delays its wake-ups.
+
+use std::future::Future;
+
+/// The calling thread's SCHED_FIFO (or SCHED_RR) priority, as the kernel has it; 0 on the
+/// normal scheduler.
+pub fn priority_now() -> u8 {
+    use thread_priority::{ThreadSchedulePolicy, thread_native_id, thread_schedule_policy_param};
+    match thread_schedule_policy_param(thread_native_id()) {
+        Ok((ThreadSchedulePolicy::Realtime(_), p)) => p.sched_priority.clamp(0, 99) as u8,
+        _ => 0,
+    }
+}
+
+/// Puts the calling thread (`what`, for the log) on SCHED_FIFO at `priority` (1..=99), or
+/// says why it could not and leaves it on the normal scheduler.
+pub fn set_fifo(priority: u8, what: &str) {
+    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
+    let set = ThreadPriorityValue::try_from(priority).map_err(|e| e.to_string()).and_then(|v| {
+        thread_priority::set_thread_priority_and_policy(
+            thread_priority::thread_native_id(),
+            ThreadPriority::Crossplatform(v),
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}"))
+    });
+    match set {
+        Ok(()) => tracing::info!(priority, "{what} thread on SCHED_FIFO"),
+        Err(e) => {
+            tracing::warn!(priority, "{what}: SCHED_FIFO refused ({e}; needs CAP_SYS_NICE or root): normal priority")
+        }
+    }
+}
+
+/// Runs the future `make` builds to its end on a thread of its own named `name`, with a
+/// single-threaded runtime, on SCHED_FIFO at `priority` (0: the normal scheduler); resolves
+/// to its output.
+pub async fn on_own_thread<F, T>(
+    name: &str,
+    priority: u8,
+    make: impl FnOnce() -> F + Send + 'static,
+) -> std::io::Result<T>
+where
+    F: Future<Output = T>,
+    T: Send + 'static,
+{
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let what = name.to_string();
+    std::thread::Builder::new().name(what.clone()).spawn(move || {
+        if priority > 0 {
+            set_fifo(priority, &what);
+        }
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build();
+        let _ = tx.send(rt.map(|rt| rt.block_on(make())));
+    })?;
+    rx.await.unwrap_or_else(|_| Err(std::io::Error::other(format!("the {name} thread ended without a result"))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_future_runs_to_its_end_on_its_own_named_thread_at_normal_priority() {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        let (name, priority) = rt
+            .block_on(on_own_thread("worker", 0, || async {
+                tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+                (std::thread::current().name().map(str::to_string), priority_now())
+            }))
+            .unwrap();
+        assert_eq!(name.as_deref(), Some("worker"));
+        assert_eq!(priority, 0, "0 leaves it on the normal scheduler");
+        assert_ne!(std::thread::current().name(), Some("worker"));
+    }
+}
