@@ -5,6 +5,7 @@
 #   needs none; MAVSDK 4 is the C++ library through its Python binding, no server process);
 # - schemathesis (PyPI) for the API's contract against its OpenAPI document;
 # - Debian's Chromium and playwright-core (npm) for the dashboard's browser tests;
+# - Debian's slurm-wlm and munge for a one-node cluster (the sharded rehearsal test);
 # - then every Rust test in release mode (the integrator tests simulate tens of seconds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,6 +28,12 @@ export SKYHOSE_SCHEMATHESIS="$PWD/$schema/bin/schemathesis"
 if ! command -v chromium >/dev/null; then
   sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
   $sudo apt-get update -qq && $sudo apt-get install -y -qq chromium >/dev/null
+fi
+# A one-node Slurm cluster for the sharded rehearsal test (tests/slurm.rs starts it):
+# Debian's slurm-wlm and munge.
+if ! command -v sbatch >/dev/null || [ ! -x /usr/sbin/munged ]; then
+  sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq && $sudo apt-get install -y -qq slurm-wlm munge >/dev/null
 fi
 web=target/web-test
 if ! cmp -s tests/web/package-lock.json "$web/package-lock.json" || [ ! -d "$web/node_modules/playwright-core" ]; then

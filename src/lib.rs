@@ -43,6 +43,7 @@ pub mod mission;
 pub mod model;
 pub mod plot;
 pub mod realtime;
+pub mod rehearsal;
 pub mod safety;
 pub mod scenario;
 pub mod service;

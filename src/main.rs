@@ -66,6 +66,10 @@ enum Command {
     /// Fly the scenario's formation: listen for each vehicle's telemetry on UDP, estimate the
     /// hose, stream cascaded-LQR attitude + thrust setpoints, switch the vehicles to OFFBOARD.
     Serve(cli::serve::ServeArgs),
+    /// Rehearse a mission before it flies: the service's flight manager flies it in virtual
+    /// time against the emulated fleet, once per seed, under the conditions of the day; a
+    /// report with go/no-go (`rehearse merge` combines shards).
+    Rehearse(cli::rehearse::RehearseArgs),
     /// Serve a recorded run's journal to the API (and the dashboard) as if live.
     Replay(cli::replay::ReplayArgs),
     /// Print benchmark figures.
@@ -134,6 +138,12 @@ enum BenchCommand {
     },
     /// Mission validation's wall time against the mission's length (bounded by its samples).
     Validation,
+    /// Rehearsal speed: the README demo mission flown in virtual time on one thread.
+    Rehearsal {
+        /// Flights to time.
+        #[arg(long, default_value_t = 4)]
+        seeds: u64,
+    },
     /// Telemetry-in to setpoint-out latency of the 100 Hz tick: 3 emulated vehicles, n = 10, EKF on.
     Latency {
         /// Seconds of flight to measure.
@@ -145,12 +155,16 @@ enum BenchCommand {
 fn main() -> ExitCode {
     // Events (link loss, failsafes, resets) to stderr; results stay on stdout.
     use std::io::IsTerminal;
+    let cli = Cli::parse();
+    // A rehearsal flies hundreds of flights: their team events would drown the report.
+    let quiet = matches!(cli.command, Command::Rehearse(_) | Command::Bench { which: BenchCommand::Rehearsal { .. } });
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_target(false)
         .with_ansi(std::io::stderr().is_terminal())
+        .with_max_level(if quiet { tracing::Level::ERROR } else { tracing::Level::INFO })
         .init();
-    let result = match Cli::parse().command {
+    let result = match cli.command {
         Command::Sim(args) => cli::sim::run(args),
         Command::Equilibrium { scenario } => cli::inspect::equilibrium(&scenario),
         Command::Plan { scenario, times, out } => cli::inspect::plan(&scenario, times.as_deref(), &out),
@@ -167,6 +181,7 @@ fn main() -> ExitCode {
         }),
         Command::Serve(args) => cli::serve::run(args),
         Command::Replay(args) => cli::replay::run(args),
+        Command::Rehearse(args) => cli::rehearse::run(args),
         Command::Bench { which } => match which {
             BenchCommand::All => cli::bench_all::run(),
             BenchCommand::Load(args) => cli::bench_load::run(args),
@@ -178,6 +193,7 @@ fn main() -> ExitCode {
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
             BenchCommand::Latency { seconds } => cli::inspect::bench_latency(seconds),
+            BenchCommand::Rehearsal { seeds } => cli::rehearse::bench(seeds),
             BenchCommand::Validation => {
                 print!("{}", skyhose::bench::mission::validation_report(&skyhose::bench::mission::validation_table()));
                 Ok(())

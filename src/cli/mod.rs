@@ -4,6 +4,7 @@ pub mod bench_all;
 pub mod bench_load;
 pub mod inspect;
 pub mod progress;
+pub mod rehearse;
 pub mod replay;
 pub mod serve;
 pub mod sim;

@@ -216,6 +216,11 @@ impl Autopilot {
         }
     }
 
+    /// Its motors' first-order time constant \[s\] (0: instantaneous).
+    pub fn set_motor_tau(&mut self, tau: f64) {
+        self.airframe.motor_tau = tau.max(0.0);
+    }
+
     /// An armed vehicle already flying in position hold at `position` (the emulator's start
     /// when the fleet begins in the air).
     pub fn flying(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {

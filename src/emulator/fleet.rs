@@ -131,6 +131,11 @@ impl Fleet {
         self.damping = damping;
     }
 
+    /// Every vehicle's motor time constant \[s\] (default [`DEFAULT_MOTOR_TAU`]).
+    pub fn set_motor_tau(&mut self, tau: f64) {
+        self.autopilots.iter_mut().for_each(|a| a.set_motor_tau(tau));
+    }
+
     /// Injects `faults` (replacing any before).
     pub fn set_faults(&mut self, faults: Faults) {
         self.rebooted = vec![false; faults.reboots.len()];

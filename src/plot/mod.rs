@@ -1,6 +1,8 @@
 //! SVG figures of flights, like the paper's: error plots and hose snapshots (an edge: writes
 //! files; uses `plotters`' SVG backend, which needs no fonts).
 
+pub mod rehearsal;
+
 use std::path::Path;
 
 use plotters::coord::Shift;

@@ -3,6 +3,8 @@
 //! plant's clock for the wall clock. Deterministic: missions, take-offs and safety responses
 //! can be judged over tens of seconds in a test, and a fault found in a real run replayed.
 
+use std::ops::ControlFlow;
+
 use mavlink::MavHeader;
 
 use super::flight::FlightManager;
@@ -23,6 +25,23 @@ pub fn fly_manager(
     tick_every: usize,
     mut each_tick: impl FnMut(f64, &mut FlightManager, &Fleet),
 ) {
+    fly_manager_until(fleet, fm, first_sysid, seconds, dt, tick_every, |t, fm, fleet| {
+        each_tick(t, fm, fleet);
+        ControlFlow::Continue(())
+    });
+}
+
+/// [`fly_manager`], ended early when `each_tick` breaks (which may also change the fleet:
+/// a fault injected at a moment of the mission); returns the plant time it stopped.
+pub fn fly_manager_until(
+    fleet: &mut Fleet,
+    fm: &mut FlightManager,
+    first_sysid: u8,
+    seconds: f64,
+    dt: f64,
+    tick_every: usize,
+    mut each_tick: impl FnMut(f64, &mut FlightManager, &mut Fleet) -> ControlFlow<()>,
+) -> f64 {
     let n_q = fleet.autopilots().len();
     let gcs = MavHeader { system_id: u32::from(GCS_SYSID), component_id: GCS_COMPID, sequence: 0 };
     let mut health = vec![LinkHealth::default(); n_q];
@@ -53,8 +72,11 @@ pub fn fly_manager(
                     inbox.push((j, to_frame(header, &reply)));
                 }
             }
-            each_tick(t, fm, fleet);
+            if each_tick(t, fm, fleet).is_break() {
+                return t;
+            }
         }
         fleet.step(dt);
     }
+    fleet.time()
 }

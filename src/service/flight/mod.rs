@@ -516,6 +516,11 @@ impl FlightManager {
         self.withheld
     }
 
+    /// The setpoints sent at the last tick (none unless the team flies on the LQR).
+    pub fn last_setpoints(&self) -> &[MavMessage] {
+        &self.last_setpoints
+    }
+
     /// The last safety breach, if any.
     pub fn breach(&self) -> Option<&Breach> {
         self.breach.as_ref()

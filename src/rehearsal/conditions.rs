@@ -1,0 +1,431 @@
+//! The conditions of the day (a TOML file): each a fixed number or a distribution, drawn per
+//! seed, and the thresholds a rehearsal's report is judged against. Every field is
+//! optional; what is left out keeps the scenario's own value. Errors name the field and
+//! the value.
+//!
+//! ```toml
+//! [sensors]
+//! noise_scale = { uniform = [0.5, 2.0] }   # × the scenario's [sensors] noise
+//! latency = { uniform = [0.01, 0.05] }     # each way [s]
+//! jitter = 0.005                            # extra latency, uniform in [0, jitter] [s]
+//! loss = { uniform = [0.0, 0.1] }           # probability a message is lost
+//! [plant]
+//! hose_mass_scale = { normal = [1.0, 0.05] }  # mean, standard deviation
+//! link_length_scale = 1.0
+//! thrust_effectiveness = { uniform = [0.9, 1.0] }  # per vehicle, each drawn; or a list by vehicle
+//! motor_lag = { uniform = [0.01, 0.02] }    # [s]
+//! [gusts]
+//! count = 1                                  # gusts per flight, at uniform times in the mission
+//! peak = { uniform = [0.0, 1.0] }           # horizontal, in a uniform direction [m/s²]
+//! duration = { uniform = [1.0, 3.0] }       # [s]
+//! tau = 4.0                                  # start in mission time [s] (default: uniform)
+//! heading = 90.0                             # degrees from east towards north (default: uniform)
+//! [thresholds]
+//! min_completion = 0.95
+//! max_p95_error = 0.10                      # p95 of the flights' worst true |x0 - x0d| [m]
+//! max_worst_error = 0.30                    # [m]
+//! ```
+//!
+//! A `[wind]` table (steady wind and turbulence) is reserved for the plant that models it.
+
+use serde::{Deserialize, Serialize};
+
+use super::RehearsalError;
+use crate::math::rng::Rng;
+
+/// A value per seed: fixed, uniform between two bounds, or normal (mean, standard
+/// deviation; draws kept within the field's range).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum Dist {
+    /// Always this.
+    Fixed(f64),
+    /// Uniform in [lo, hi].
+    Uniform {
+        /// \[lo, hi\].
+        uniform: [f64; 2],
+    },
+    /// Normal, \[mean, standard deviation\].
+    Normal {
+        /// \[mean, sd\].
+        normal: [f64; 2],
+    },
+}
+
+impl Dist {
+    fn check(&self, field: &str, range: (f64, f64)) -> Result<(), RehearsalError> {
+        let (lo, hi) = range;
+        let within = |v: f64| v.is_finite() && v >= lo && v <= hi;
+        let bad =
+            |value: String, reason: String| Err(RehearsalError::Conditions { field: field.into(), value, reason });
+        match *self {
+            Self::Fixed(v) if !within(v) => bad(v.to_string(), format!("must be within [{lo}, {hi}]")),
+            Self::Uniform { uniform: [a, b] } if !(within(a) && within(b) && a <= b) => {
+                bad(format!("uniform [{a}, {b}]"), format!("needs lo <= hi, both within [{lo}, {hi}]"))
+            }
+            Self::Normal { normal: [m, sd] } if !(within(m) && sd.is_finite() && sd >= 0.0) => {
+                bad(format!("normal [{m}, {sd}]"), format!("needs a mean within [{lo}, {hi}] and a finite sd >= 0"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// A draw, kept within `range`. Always takes two numbers from `rng` (the draws of
+    /// the fields after it do not depend on this one's kind).
+    fn draw(&self, rng: &mut Rng, range: (f64, f64)) -> f64 {
+        let (u, z) = (rng.uniform(), rng.uniform());
+        let v = match *self {
+            Self::Fixed(v) => v,
+            Self::Uniform { uniform: [a, b] } => a + (b - a) * u,
+            // Box–Muller from the same two numbers.
+            Self::Normal { normal: [m, sd] } => {
+                m + sd * (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * z).cos()
+            }
+        };
+        v.clamp(range.0, range.1)
+    }
+}
+
+/// One value for every vehicle (each drawn on its own), or one per vehicle.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum PerVehicle {
+    /// Every vehicle draws from this.
+    Each(Dist),
+    /// Vehicle j draws from entry j (vehicles beyond the list: 1).
+    List(Vec<Dist>),
+}
+
+/// `[sensors]`.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConditions {
+    /// × the scenario's sensor noise.
+    pub noise_scale: Option<Dist>,
+    /// Latency each way \[s\].
+    pub latency: Option<Dist>,
+    /// Extra latency, uniform in \[0, jitter\] \[s\].
+    pub jitter: Option<Dist>,
+    /// Probability that a message is lost.
+    pub loss: Option<Dist>,
+}
+
+/// `[plant]`: the real system against the configured one.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConditions {
+    /// The hose's point masses × this.
+    pub hose_mass_scale: Option<Dist>,
+    /// The hose's link lengths × this.
+    pub link_length_scale: Option<Dist>,
+    /// Thrust produced per unit asked, per vehicle (each drawn), or a list by vehicle.
+    pub thrust_effectiveness: Option<PerVehicle>,
+    /// The motors' first-order time constant \[s\].
+    pub motor_lag: Option<Dist>,
+}
+
+/// `[gusts]`: ½(1 − cos) gusts on every point of hose and team.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GustConditions {
+    /// How many per flight (0..=16).
+    pub count: usize,
+    /// Peak horizontal acceleration \[m/s²\].
+    pub peak: Dist,
+    /// How long each lasts \[s\].
+    pub duration: Dist,
+    /// When each starts, in mission time \[s\] (default: uniform over the mission).
+    pub tau: Option<Dist>,
+    /// Where each blows to, in degrees from east towards north (default: uniform).
+    pub heading: Option<Dist>,
+}
+
+/// `[thresholds]`: what a go needs.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Thresholds {
+    /// Completed flights over all flights.
+    pub min_completion: f64,
+    /// p95 of the flights' worst true ‖x₀ − x₀d‖ \[m\].
+    pub max_p95_error: f64,
+    /// The worst flight's worst true ‖x₀ − x₀d‖ \[m\].
+    pub max_worst_error: f64,
+    /// p95 of the flights' worst distance of any hose point from its desired place \[m\].
+    pub max_p95_point_error: f64,
+    /// The lowest hose point of any flight above the ground, less the configured clearance
+    /// \[m\] (0: the clearance kept).
+    pub min_clearance_margin: f64,
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Self {
+            min_completion: 0.95,
+            max_p95_error: 0.10,
+            max_worst_error: 0.30,
+            max_p95_point_error: 0.30,
+            min_clearance_margin: 0.0,
+        }
+    }
+}
+
+/// The conditions file.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Conditions {
+    /// `[sensors]`.
+    #[serde(default)]
+    pub sensors: SensorConditions,
+    /// `[plant]`.
+    #[serde(default)]
+    pub plant: PlantConditions,
+    /// `[gusts]`.
+    pub gusts: Option<GustConditions>,
+    /// `[wind]`: reserved (steady wind and turbulence need the plant's drag model).
+    pub wind: Option<toml::Table>,
+    /// `[thresholds]`.
+    #[serde(default)]
+    pub thresholds: Thresholds,
+}
+
+/// Ranges each field's draws are kept within.
+const NOISE: (f64, f64) = (0.0, 100.0);
+const LATENCY: (f64, f64) = (0.0, 1.0);
+const JITTER: (f64, f64) = (0.0, 0.5);
+const LOSS: (f64, f64) = (0.0, 0.95);
+const SCALE: (f64, f64) = (0.1, 10.0);
+const EFFECTIVENESS: (f64, f64) = (0.1, 2.0);
+const MOTOR_LAG: (f64, f64) = (0.0, 0.5);
+const PEAK: (f64, f64) = (0.0, 50.0);
+const DURATION: (f64, f64) = (0.05, 60.0);
+/// Gusts per flight at most.
+pub const MAX_GUSTS: usize = 16;
+
+/// One flight's conditions, as drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Drawn {
+    /// × the scenario's sensor noise.
+    pub noise_scale: f64,
+    /// Latency each way \[s\].
+    pub latency: f64,
+    /// Jitter \[s\].
+    pub jitter: f64,
+    /// Loss probability.
+    pub loss: f64,
+    /// × the hose's masses.
+    pub hose_mass_scale: f64,
+    /// × the link lengths.
+    pub link_length_scale: f64,
+    /// Per vehicle.
+    pub thrust_effectiveness: Vec<f64>,
+    /// Motor time constant \[s\].
+    pub motor_lag: f64,
+    /// Gusts: when in mission time (τ), how long, peak acceleration (model frame).
+    pub gusts: Vec<DrawnGust>,
+}
+
+/// A gust as drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DrawnGust {
+    /// Start, in mission time \[s\].
+    pub tau: f64,
+    /// \[s\].
+    pub duration: f64,
+    /// \[m/s²\].
+    pub peak: [f64; 3],
+}
+
+impl Conditions {
+    /// Parses and checks a conditions file's text.
+    pub fn from_toml(text: &str) -> Result<Self, RehearsalError> {
+        let c: Self = toml::from_str(text).map_err(|e| RehearsalError::Parse(format!("conditions: {e}")))?;
+        c.check()?;
+        Ok(c)
+    }
+
+    fn check(&self) -> Result<(), RehearsalError> {
+        if let Some(w) = &self.wind {
+            return Err(RehearsalError::Conditions {
+                field: "wind".into(),
+                value: format!("{} keys", w.len()),
+                reason: "steady wind and turbulence are not modelled by the emulated plant yet; use [gusts]".into(),
+            });
+        }
+        let s = &self.sensors;
+        let p = &self.plant;
+        let fields = [
+            ("sensors.noise_scale", s.noise_scale, NOISE),
+            ("sensors.latency", s.latency, LATENCY),
+            ("sensors.jitter", s.jitter, JITTER),
+            ("sensors.loss", s.loss, LOSS),
+            ("plant.hose_mass_scale", p.hose_mass_scale, SCALE),
+            ("plant.link_length_scale", p.link_length_scale, SCALE),
+            ("plant.motor_lag", p.motor_lag, MOTOR_LAG),
+        ];
+        for (field, d, range) in fields {
+            if let Some(d) = d {
+                d.check(field, range)?;
+            }
+        }
+        match &p.thrust_effectiveness {
+            Some(PerVehicle::Each(d)) => d.check("plant.thrust_effectiveness", EFFECTIVENESS)?,
+            Some(PerVehicle::List(l)) => {
+                for (j, d) in l.iter().enumerate() {
+                    d.check(&format!("plant.thrust_effectiveness[{j}]"), EFFECTIVENESS)?;
+                }
+            }
+            None => {}
+        }
+        if let Some(g) = &self.gusts {
+            if g.count > MAX_GUSTS {
+                return Err(RehearsalError::Conditions {
+                    field: "gusts.count".into(),
+                    value: g.count.to_string(),
+                    reason: format!("at most {MAX_GUSTS}"),
+                });
+            }
+            g.peak.check("gusts.peak", PEAK)?;
+            g.duration.check("gusts.duration", DURATION)?;
+            if let Some(t) = g.tau {
+                t.check("gusts.tau", (0.0, 3600.0))?;
+            }
+            if let Some(h) = g.heading {
+                h.check("gusts.heading", (-360.0, 360.0))?;
+            }
+        }
+        let t = &self.thresholds;
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        let checks = [
+            ("thresholds.min_completion", t.min_completion, ok(t.min_completion) && t.min_completion <= 1.0),
+            ("thresholds.max_p95_error", t.max_p95_error, ok(t.max_p95_error)),
+            ("thresholds.max_worst_error", t.max_worst_error, ok(t.max_worst_error)),
+            ("thresholds.max_p95_point_error", t.max_p95_point_error, ok(t.max_p95_point_error)),
+            ("thresholds.min_clearance_margin", t.min_clearance_margin, t.min_clearance_margin.is_finite()),
+        ];
+        for (field, v, good) in checks {
+            if !good {
+                return Err(RehearsalError::Conditions {
+                    field: field.into(),
+                    value: v.to_string(),
+                    reason: "must be finite (and a fraction within [0, 1] for min_completion, >= 0 for the errors)"
+                        .into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The conditions of flight `seed` for `n_q` vehicles over a mission of `duration`
+    /// (mission time); `base` is the scenario's own (latency, loss).
+    pub fn draw(&self, seed: u64, n_q: usize, duration: f64, base: (f64, f64)) -> Drawn {
+        let mut rng = Rng::new(seed ^ 0x5EED_C0DE_0000_0001);
+        let mut pick = |d: Option<Dist>, default: f64, range: (f64, f64)| {
+            d.unwrap_or(Dist::Fixed(default)).draw(&mut rng, (range.0.min(default), range.1.max(default)))
+        };
+        let (s, p) = (&self.sensors, &self.plant);
+        let noise_scale = pick(s.noise_scale, 1.0, NOISE);
+        let latency = pick(s.latency, base.0, LATENCY);
+        let jitter = pick(s.jitter, 0.0, JITTER);
+        let loss = pick(s.loss, base.1, LOSS);
+        let hose_mass_scale = pick(p.hose_mass_scale, 1.0, SCALE);
+        let link_length_scale = pick(p.link_length_scale, 1.0, SCALE);
+        let thrust_effectiveness = (0..n_q)
+            .map(|j| {
+                let d = match &p.thrust_effectiveness {
+                    Some(PerVehicle::Each(d)) => Some(*d),
+                    Some(PerVehicle::List(l)) => l.get(j).copied(),
+                    None => None,
+                };
+                pick(d, 1.0, EFFECTIVENESS)
+            })
+            .collect();
+        let motor_lag = pick(p.motor_lag, crate::emulator::autopilot::DEFAULT_MOTOR_TAU, MOTOR_LAG);
+        let gusts = self.gusts.as_ref().map_or_else(Vec::new, |g| {
+            (0..g.count)
+                .map(|_| {
+                    let over_mission = Dist::Uniform { uniform: [0.0, duration.max(0.0)] };
+                    let tau = pick(Some(g.tau.unwrap_or(over_mission)), 0.0, (0.0, f64::MAX));
+                    let any_way = Dist::Uniform { uniform: [0.0, 360.0] };
+                    let heading = pick(Some(g.heading.unwrap_or(any_way)), 0.0, (-360.0, 360.0)).to_radians();
+                    let peak = pick(Some(g.peak), 0.0, PEAK);
+                    let duration = pick(Some(g.duration), 1.0, DURATION);
+                    DrawnGust { tau, duration, peak: [peak * heading.cos(), peak * heading.sin(), 0.0] }
+                })
+                .collect()
+        });
+        Drawn {
+            noise_scale,
+            latency,
+            jitter,
+            loss,
+            hose_mass_scale,
+            link_length_scale,
+            thrust_effectiveness,
+            motor_lag,
+            gusts,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_parses_draws_within_its_bounds_and_the_same_seed_draws_the_same() {
+        let c = Conditions::from_toml(
+            "[sensors]\nnoise_scale = { uniform = [0.5, 2.0] }\nloss = 0.1\n[plant]\nhose_mass_scale = { normal = [1.0, 0.05] }\n\
+             thrust_effectiveness = { uniform = [0.9, 1.0] }\n[gusts]\ncount = 2\npeak = { uniform = [0.0, 1.0] }\nduration = 2.0\n",
+        )
+        .unwrap();
+        let mut scales = Vec::new();
+        for seed in 0..200 {
+            let d = c.draw(seed, 3, 20.0, (0.02, 0.0));
+            assert!((0.5..=2.0).contains(&d.noise_scale) && d.loss == 0.1 && d.latency == 0.02, "{d:?}");
+            assert!(
+                d.thrust_effectiveness.len() == 3 && d.thrust_effectiveness.iter().all(|k| (0.9..=1.0).contains(k))
+            );
+            assert_eq!(d.gusts.len(), 2);
+            for g in &d.gusts {
+                let peak = (g.peak[0].powi(2) + g.peak[1].powi(2)).sqrt();
+                assert!(peak <= 1.0 + 1e-12 && (0.0..=20.0).contains(&g.tau) && g.duration == 2.0, "{g:?}");
+            }
+            assert_eq!(d, c.draw(seed, 3, 20.0, (0.02, 0.0)), "seed {seed} draws the same twice");
+            scales.push(d.hose_mass_scale);
+        }
+        let mean = scales.iter().sum::<f64>() / 200.0;
+        let sd = (scales.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / 199.0).sqrt();
+        assert!((mean - 1.0).abs() < 0.01 && (sd - 0.05).abs() < 0.01, "normal(1, 0.05): mean {mean}, sd {sd}");
+        assert_ne!(c.draw(1, 3, 20.0, (0.02, 0.0)), c.draw(2, 3, 20.0, (0.02, 0.0)));
+    }
+
+    #[test]
+    fn an_empty_file_keeps_the_scenario_and_bad_values_are_named() {
+        let d = Conditions::from_toml("").unwrap().draw(7, 2, 10.0, (0.03, 0.05));
+        assert_eq!((d.noise_scale, d.latency, d.loss, d.hose_mass_scale, d.jitter), (1.0, 0.03, 0.05, 1.0, 0.0));
+        assert!(d.gusts.is_empty() && d.thrust_effectiveness == vec![1.0, 1.0]);
+        for (text, field, value) in [
+            ("[sensors]\nloss = 1.5\n", "sensors.loss", "1.5"),
+            ("[plant]\nmotor_lag = { uniform = [0.03, 0.01] }\n", "plant.motor_lag", "uniform [0.03, 0.01]"),
+            ("[plant]\nhose_mass_scale = { normal = [1.0, -1.0] }\n", "plant.hose_mass_scale", "normal [1, -1]"),
+            ("[gusts]\ncount = 99\npeak = 1.0\nduration = 1.0\n", "gusts.count", "99"),
+            ("[thresholds]\nmin_completion = 2.0\n", "thresholds.min_completion", "2"),
+            ("[wind]\nspeed = 5.0\n", "wind", "1 keys"),
+            ("[plant]\nthrust_effectiveness = [1.0, 5.0]\n", "plant.thrust_effectiveness[1]", "5"),
+        ] {
+            let e = Conditions::from_toml(text).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(value), "{text}: {e}");
+        }
+        // One vehicle weaker, a gust north at a set time.
+        let c = Conditions::from_toml(
+            "[plant]\nthrust_effectiveness = [1.0, 0.8]\n[gusts]\ncount = 1\npeak = 2.0\nduration = 2.0\ntau = 4.0\nheading = 90.0\n",
+        )
+        .unwrap();
+        let d = c.draw(3, 3, 14.0, (0.02, 0.0));
+        assert_eq!(d.thrust_effectiveness, vec![1.0, 0.8, 1.0]);
+        let g = d.gusts[0];
+        assert!(g.tau == 4.0 && g.peak[0].abs() < 1e-12 && (g.peak[1] - 2.0).abs() < 1e-12, "{g:?}");
+        let e = Conditions::from_toml("[sensors]\nnoise = 2.0\n").unwrap_err().to_string();
+        assert!(e.contains("noise"), "an unknown key is named: {e}");
+    }
+}

@@ -1,0 +1,449 @@
+//! One rehearsal flight: the service's flight manager (the same estimator, cascade and safety
+//! responses as `serve`) flies the mission against the emulated fleet in virtual time,
+//! under the conditions drawn for its seed, and the flight is summed up in one record.
+
+use std::ops::ControlFlow;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::RehearsalError;
+use super::conditions::{Conditions, Drawn};
+use crate::config::Scenario;
+use crate::config::service::{FleetStart, ServiceConfig};
+use crate::emulator::{Faults, Fleet, Gust};
+use crate::link::profile::Profile;
+use crate::mission::Mission;
+use crate::model::{QuadrotorSpec, SystemParams, SystemSpec};
+use crate::safety::Limits;
+use crate::service::ControlCore;
+use crate::service::flight::{FlightManager, MissionState, TeamCommand, TeamMode};
+use crate::service::virtual_mission::fly_manager_until;
+
+/// An air start gives the estimate this long to settle before the mission starts \[s\].
+pub const AIR_SETTLE: f64 = 6.0;
+/// A refused start is tried again this often, until [`START_TIMEOUT`] \[s\].
+pub const START_RETRY: f64 = 0.5;
+/// A mission not started by then is refused \[s\].
+pub const START_TIMEOUT: f64 = 20.0;
+/// The first second of the flown mission (the hand-over's transient) is not judged \[s\].
+pub const JUDGED_FROM: f64 = 1.0;
+/// The error envelope's step in mission time \[s\].
+pub const ENVELOPE_STEP: f64 = 0.5;
+/// Plant step of a rehearsal \[s\] (the scenario's own when finer).
+const MAX_DT: f64 = 1e-3;
+
+/// How a flight ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Every step flown (and landed, if the mission lands).
+    Completed,
+    /// Stopped by a safety response.
+    Aborted,
+    /// Refused at start (validation, the vehicles' settings).
+    Refused,
+    /// Still under way when the flight's time ran out.
+    Timeout,
+}
+
+/// One flight, as `--out` writes it (one JSON line).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightRecord {
+    /// The seed (rerun alone with `--seed`).
+    pub seed: u64,
+    /// The conditions drawn.
+    pub conditions: Drawn,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Why, for a person (the mission's reason, or the refusal).
+    pub reason: Option<String>,
+    /// The safety responses that fired, in order (`link_lost`, `geofence`, `divergence`, ...).
+    pub failsafes: Vec<String>,
+    /// Worst true ‖x₀ − x₀d‖ while the mission flew \[m\] (None: it never flew).
+    pub worst_x0_error: Option<f64>,
+    /// Worst distance of any hose point from its desired place \[m\].
+    pub worst_point_error: Option<f64>,
+    /// The lowest true hose point above the ground while the mission flew \[m\].
+    pub lowest_point: Option<f64>,
+    /// The lowest point less the configured ground clearance \[m\] (negative: broken).
+    pub clearance_margin: Option<f64>,
+    /// Largest commanded thrust over the maximum.
+    pub peak_thrust: Option<f64>,
+    /// Mission time flown \[s\].
+    pub flown: f64,
+    /// Plant time the flight lasted, start-up, take-off and landing included \[s\].
+    pub simulated: f64,
+    /// True ‖x₀ − x₀d‖ every [`ENVELOPE_STEP`] of mission time (None where not flying).
+    pub x0_error: Vec<Option<f64>>,
+    /// Wall-clock time the flight took \[s\] (the only figure that differs between runs).
+    pub wall_seconds: f64,
+}
+
+/// A hose snapshot: the true and the desired point positions at a mission time.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Snapshot {
+    /// Mission time \[s\].
+    pub tau: f64,
+    /// True points (model frame) \[m\].
+    pub truth: Vec<[f64; 3]>,
+    /// Desired points \[m\].
+    pub desired: Vec<[f64; 3]>,
+}
+
+/// What every flight of a rehearsal shares: the service's configuration, its scenario, the
+/// mission and the conditions.
+#[derive(Debug, Clone)]
+pub struct Rehearsal {
+    scenario: Scenario,
+    profile: Profile,
+    params: std::collections::BTreeMap<String, f64>,
+    limits: Limits,
+    start: FleetStart,
+    engage: bool,
+    tick_every: usize,
+    dt: f64,
+    first_sysid: u8,
+    mission: Mission,
+    /// Mission time of the flown steps \[s\].
+    duration: f64,
+    takeoff: bool,
+    land: bool,
+    conditions: Conditions,
+}
+
+impl Rehearsal {
+    /// The rehearsal of `mission` by the service `config` flies (its scenario `scenario`,
+    /// already loaded) under `conditions`. The mission is compiled here, so a mission that
+    /// cannot be flown at all is refused before any flight.
+    pub fn new(
+        config: &ServiceConfig,
+        scenario: Scenario,
+        mission: Mission,
+        conditions: Conditions,
+    ) -> Result<Self, RehearsalError> {
+        let Some(shape) = scenario.equilibrium.clone() else {
+            return Err(RehearsalError::Setup("the scenario has no hanging formation to fly missions from".into()));
+        };
+        let dt = scenario.run.dt.min(MAX_DT);
+        let tick_every = (1.0 / (config.rate * dt)).round().max(1.0) as usize;
+        let start = scenario.initial.x0;
+        let plan = crate::mission::compile(&scenario.system, &shape, start, &mission)
+            .map_err(|e| RehearsalError::Mission(e.to_string()))?;
+        Ok(Self {
+            profile: config.profile,
+            params: config.emulated_params.clone(),
+            limits: config.limits.clone(),
+            start: config.start,
+            engage: config.engage,
+            tick_every,
+            dt,
+            first_sysid: config.sysid_base,
+            duration: plan.duration,
+            takeoff: plan.takeoff.is_some(),
+            land: plan.land,
+            mission,
+            conditions,
+            scenario,
+        })
+    }
+
+    /// The conditions file's thresholds.
+    pub fn conditions(&self) -> &Conditions {
+        &self.conditions
+    }
+
+    /// Mission time of the flown steps \[s\].
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Simulated seconds a flight lasts at most.
+    pub fn max_seconds(&self) -> f64 {
+        let start = if self.engage { AIR_SETTLE } else { 0.0 } + START_TIMEOUT;
+        let takeoff = if self.takeoff { 60.0 } else { 0.0 };
+        let land = if self.land { 60.0 } else { 5.0 };
+        start + takeoff + 1.5 * self.duration + land
+    }
+
+    /// The conditions flight `seed` is flown under.
+    pub fn drawn(&self, seed: u64) -> Drawn {
+        let base = (self.scenario.telemetry.latency, self.scenario.telemetry.loss);
+        self.conditions.draw(seed, self.scenario.system.n_q(), self.duration, base)
+    }
+
+    /// Flies seed `seed` (`wall_seconds` left 0 for the caller to fill).
+    pub fn fly(&self, seed: u64) -> FlightRecord {
+        self.fly_with(seed, None).0
+    }
+
+    /// Flies seed `seed` and keeps the hose every `snapshot_every` seconds of mission time.
+    pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
+        let c = self.drawn(seed);
+        let sc = &self.scenario;
+        let plant = scaled(&sc.plant, c.hose_mass_scale, c.link_length_scale);
+        let thrust = crate::control::DEFAULT_THRUST_FACTOR;
+        let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
+        let mut fleet = match self.start {
+            FleetStart::Ground => {
+                Fleet::on_ground(&plant, &shape.state(&plant), self.limits.ground, self.first_sysid, thrust)
+            }
+            FleetStart::Air => {
+                let mut f = Fleet::new(&plant, sc.initial.clone(), self.first_sysid, thrust);
+                if self.limits.ground > -1e2 {
+                    f.set_ground(crate::sim::ground::Ground::at(self.limits.ground));
+                }
+                f
+            }
+        };
+        let mut telemetry = sc.telemetry.clone();
+        telemetry.noise = scale_noise(&telemetry.noise, c.noise_scale);
+        telemetry.latency = c.latency;
+        telemetry.loss = c.loss;
+        telemetry.seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x7E1E;
+        fleet.set_sensors(telemetry);
+        fleet.set_profile(self.profile, &self.params);
+        fleet.set_motor_tau(c.motor_lag);
+        fleet.set_faults(Faults {
+            thrust_scale: c.thrust_effectiveness.clone(),
+            jitter: c.jitter,
+            ..Faults::default()
+        });
+        let n_q = sc.system.n_q();
+        let sysids: Vec<u8> = (0..n_q).map(|j| self.first_sysid.wrapping_add(j as u8)).collect();
+        let mut record = FlightRecord {
+            seed,
+            conditions: c.clone(),
+            outcome: Outcome::Timeout,
+            reason: None,
+            failsafes: Vec::new(),
+            worst_x0_error: None,
+            worst_point_error: None,
+            lowest_point: None,
+            clearance_margin: None,
+            peak_thrust: None,
+            flown: 0.0,
+            simulated: 0.0,
+            x0_error: Vec::new(),
+            wall_seconds: 0.0,
+        };
+        let core = match ControlCore::new(sc) {
+            Ok(core) => core,
+            Err(e) => {
+                record.outcome = Outcome::Refused;
+                record.reason = Some(format!("control: {e}"));
+                return (record, Vec::new());
+            }
+        };
+        let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage);
+        let mut flight = Progress::default();
+        let mut snapshots = Vec::new();
+        let seconds = self.max_seconds();
+        let (c_gusts, ground, clearance) = (c.gusts.clone(), self.limits.ground, self.limits.ground_clearance);
+        let end = fly_manager_until(
+            &mut fleet,
+            &mut fm,
+            self.first_sysid,
+            seconds,
+            self.dt,
+            self.tick_every,
+            |t, fm, fleet| {
+                let ControlFlow::Continue(()) = flight.start(t, fm, &self.mission, self.engage, &mut record) else {
+                    return ControlFlow::Break(());
+                };
+                let Some(id) = flight.id else { return ControlFlow::Continue(()) };
+                if let Some(b) = fm.breach() {
+                    if flight.breach_at.is_none_or(|at| at < b.t) {
+                        flight.breach_at = Some(b.t);
+                        record.failsafes.push(b.kind.to_string());
+                    }
+                }
+                let Some(r) = fm.missions().iter().find(|r| r.id == id) else { return ControlFlow::Break(()) };
+                let (state, progress, reason) = (r.state, r.progress, r.reason.clone());
+                record.flown = progress;
+                // Gusts in mission time, once the mission's clock runs.
+                if flight.origin.is_none() && state == MissionState::Running && progress > 0.0 {
+                    flight.origin = Some(t - progress);
+                    let gusts = c_gusts
+                        .iter()
+                        .map(|g| Gust {
+                            start: t - progress + g.tau,
+                            duration: g.duration,
+                            peak: Vector3::from(g.peak),
+                        })
+                        .collect();
+                    let faults = Faults { gusts, ..fleet.faults().clone() };
+                    fleet.set_faults(faults);
+                }
+                let judged = matches!(state, MissionState::Running | MissionState::Paused)
+                    && fm.mode().0 == TeamMode::Flying
+                    && flight.origin.is_some_and(|o| t - o >= JUDGED_FROM);
+                if judged {
+                    let tau = t - flight.origin.unwrap_or(t);
+                    judge(t, tau, flight.judged, fm, fleet, &plant, ground, clearance, &mut record);
+                    flight.judged += 1;
+                    if let Some(every) = snapshot_every {
+                        if tau >= flight.next_snapshot {
+                            flight.next_snapshot = tau + every;
+                            if let Some(d) = fm.core().desired(t) {
+                                let truth = fleet.state().positions(&plant).iter().map(|v| [v.x, v.y, v.z]).collect();
+                                let desired = d.x.iter().map(|v| [v.x, v.y, v.z]).collect();
+                                snapshots.push(Snapshot { tau, truth, desired });
+                            }
+                        }
+                    }
+                }
+                let done = match state {
+                    MissionState::Completed => Some(Outcome::Completed),
+                    MissionState::Aborted => Some(Outcome::Aborted),
+                    MissionState::Failed => Some(Outcome::Refused),
+                    _ => None,
+                };
+                if let Some(o) = done {
+                    record.outcome = o;
+                    record.reason = reason;
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            },
+        );
+        record.simulated = end;
+        if record.outcome == Outcome::Timeout {
+            record.reason = Some(format!("not ended within {seconds:.0} s (team {:?})", fm.mode().0));
+        }
+        (record, snapshots)
+    }
+}
+
+/// The start-up and bookkeeping of one flight.
+#[derive(Debug, Default)]
+struct Progress {
+    created: bool,
+    id: Option<u32>,
+    next_try: f64,
+    breach_at: Option<f64>,
+    origin: Option<f64>,
+    next_snapshot: f64,
+    /// Ticks judged so far.
+    judged: usize,
+}
+
+impl Progress {
+    /// Creates and starts the mission (an air start after the estimate settles; refused
+    /// starts tried again until [`START_TIMEOUT`]); Break when it is refused for good.
+    fn start(
+        &mut self,
+        t: f64,
+        fm: &mut FlightManager,
+        mission: &Mission,
+        engage: bool,
+        record: &mut FlightRecord,
+    ) -> ControlFlow<()> {
+        let from = if engage { AIR_SETTLE } else { 0.0 };
+        if self.id.is_some() || t < from.max(self.next_try) {
+            return ControlFlow::Continue(());
+        }
+        self.next_try = t + START_RETRY;
+        if fm.core().measured_positions().iter().any(Option::is_none) {
+            // Not every vehicle heard yet: the mission cannot be planned from where it is.
+            if t - from >= START_TIMEOUT {
+                record.outcome = Outcome::Refused;
+                record.reason = Some(format!("no position heard from every vehicle within {START_TIMEOUT} s"));
+                return ControlFlow::Break(());
+            }
+            return ControlFlow::Continue(());
+        }
+        if !self.created {
+            if let Err(e) = fm.command(t, TeamCommand::Create(mission.clone())) {
+                record.outcome = Outcome::Refused;
+                record.reason = Some(e.to_string());
+                return ControlFlow::Break(());
+            }
+            self.created = true;
+        }
+        let id = fm.missions().last().map_or(1, |r| r.id);
+        match fm.command(t, TeamCommand::Start(id)) {
+            Ok(_) => self.id = Some(id),
+            Err(e) if t - from >= START_TIMEOUT => {
+                record.outcome = Outcome::Refused;
+                record.reason = Some(e.to_string());
+                return ControlFlow::Break(());
+            }
+            Err(_) => {}
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+/// The whole hose is judged every this many judged ticks (its desired shape costs a full
+/// flatness sample); x₀ at every tick.
+const SHAPE_EVERY: usize = 5;
+
+/// Adds ground time `t` (mission time `tau`) to the record's worst figures; `k` counts the
+/// judged ticks.
+fn judge(
+    t: f64,
+    tau: f64,
+    k: usize,
+    fm: &FlightManager,
+    fleet: &Fleet,
+    plant: &SystemParams,
+    ground: f64,
+    clearance: f64,
+    record: &mut FlightRecord,
+) {
+    let (reference, origin) = fm.core().reference();
+    let x0d = reference.x0.jet(t - origin, 0).value();
+    let truth = fleet.state();
+    let e0 = (truth.x0 - x0d).norm();
+    let max = |a: Option<f64>, b: f64| Some(a.map_or(b, |a| a.max(b)));
+    record.worst_x0_error = max(record.worst_x0_error, e0);
+    if k % SHAPE_EVERY == 0 {
+        if let Some(d) = fm.core().desired(t) {
+            let points = truth.positions(plant);
+            let far = points.iter().zip(&d.x).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+            let lowest = points.iter().map(|v| v.z).fold(f64::INFINITY, f64::min) - ground;
+            record.worst_point_error = max(record.worst_point_error, far);
+            record.lowest_point = Some(record.lowest_point.map_or(lowest, |l| l.min(lowest)));
+            record.clearance_margin = record.lowest_point.map(|l| l - clearance);
+        }
+    }
+    for m in fm.last_setpoints() {
+        if let mavlink::dialects::common::MavMessage::SET_ATTITUDE_TARGET(s) = m {
+            record.peak_thrust = max(record.peak_thrust, f64::from(s.thrust));
+        }
+    }
+    let slot = (tau / ENVELOPE_STEP).floor() as usize;
+    if record.x0_error.len() <= slot {
+        record.x0_error.resize(slot + 1, None);
+    }
+    let e = &mut record.x0_error[slot];
+    *e = Some(e.map_or(e0, |s| s.max(e0)));
+}
+
+/// `p` with its hose's masses × `mass` and link lengths × `length`.
+fn scaled(p: &SystemParams, mass: f64, length: f64) -> SystemParams {
+    if mass == 1.0 && length == 1.0 {
+        return p.clone();
+    }
+    SystemParams::new(SystemSpec {
+        lengths: p.lengths().iter().map(|l| l * length).collect(),
+        masses: p.hose_masses().iter().map(|m| m * mass).collect(),
+        quadrotors: p.quads().iter().map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J }).collect(),
+        gravity: p.g(),
+        tether: p.tether(),
+    })
+    .unwrap_or_else(|_| p.clone())
+}
+
+fn scale_noise(n: &crate::estimate::SensorNoise, k: f64) -> crate::estimate::SensorNoise {
+    crate::estimate::SensorNoise {
+        position: n.position * k,
+        velocity: n.velocity * k,
+        attitude: n.attitude * k,
+        body_rates: n.body_rates * k,
+        specific_force: n.specific_force * k,
+        marker: n.marker * k,
+        load_cell: n.load_cell * k,
+    }
+}
