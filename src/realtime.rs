@@ -35,6 +35,27 @@ pub fn set_fifo(priority: u8, what: &str) {
     }
 }
 
+/// Puts the calling thread (`what`, for the log) on SCHED_IDLE: it runs only when nothing
+/// else wants a CPU (background work beside the control loop: rehearsals).
+pub fn set_idle(what: &str) {
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy};
+    let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
+    if let Err(e) =
+        thread_priority::set_thread_priority_and_policy(thread_priority::thread_native_id(), ThreadPriority::Min, idle)
+    {
+        tracing::warn!("{what}: SCHED_IDLE refused ({e:?}): normal priority");
+    }
+}
+
+/// Whether the calling thread is on SCHED_IDLE.
+pub fn is_idle() -> bool {
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadSchedulePolicy};
+    matches!(
+        thread_priority::thread_schedule_policy(),
+        Ok(ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle))
+    )
+}
+
 /// Runs the future `make` builds to its end on a thread of its own named `name`, with a
 /// single-threaded runtime, on SCHED_FIFO at `priority` (0: the normal scheduler); resolves
 /// to its output.
@@ -75,5 +96,15 @@ mod tests {
         assert_eq!(name.as_deref(), Some("worker"));
         assert_eq!(priority, 0, "0 leaves it on the normal scheduler");
         assert_ne!(std::thread::current().name(), Some("worker"));
+    }
+
+    #[test]
+    fn background_work_goes_on_sched_idle() {
+        let idle = std::thread::spawn(|| {
+            assert!(!is_idle());
+            set_idle("test");
+            is_idle()
+        });
+        assert!(idle.join().unwrap(), "SCHED_IDLE needs no privilege to lower oneself");
     }
 }

@@ -95,3 +95,26 @@ fn before_take_off_the_dashboard_shows_the_hose_lying_on_the_ground() {
     assert_eq!(seen["on_ground"], true);
     assert_eq!((st["team"]["mode"].as_str(), st["estimate"]["on_ground"].as_bool()), (Some("idle"), Some(true)));
 }
+
+#[test]
+fn the_mission_panel_rehearses_a_mission_shows_its_report_and_starts_it_on_a_go() {
+    let Some(modules) = common::web_modules() else { return };
+    let base = (52000 + (std::process::id() % 400) as u16 * 2).to_string();
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/rehearse-site.toml");
+    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "120"]);
+    let seen = browse(
+        &modules,
+        "rehearse.mjs",
+        &[&format!("http://{addr}/"), "test-token-0123456789", artifacts().to_str().unwrap()],
+    );
+    // The page's report against the service's own.
+    let list: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/rehearsals")).unwrap();
+    let report = &list[0]["report"];
+    assert_eq!(report["verdict"]["go"], true, "{report}");
+    let worst = format!("{:.3} m", report["x0_error"]["worst"].as_f64().unwrap());
+    assert!(seen["rehearsal"].as_str().unwrap().contains(&worst), "{seen} vs {worst}");
+    let st: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
+    assert_eq!(st["mission"]["id"], list[0]["mission"], "the rehearsed mission is the one flying");
+    let _ = serve.kill();
+    let _ = serve.wait();
+}

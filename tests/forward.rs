@@ -116,3 +116,45 @@ fn a_tcp_observer_gets_every_vehicle_and_the_gcs_heartbeat() {
     assert!(frames > 300, "{frames} frames");
     assert!([1, 2, 255].iter().all(|s| heartbeats.get(s).is_some_and(|k| *k >= 2)), "{heartbeats:?}");
 }
+
+/// MAVProxy (the real one, from PyPI, headless) as the observer QGroundControl would be: on
+/// the forwarded UDP port it detects both vehicles and reports their mode, as it does for PX4
+/// SITL, while the service flies them.
+#[test]
+fn mavproxy_on_the_forwarded_port_detects_every_vehicle_and_its_mode() {
+    use std::io::Read;
+    let Some(py) = common::python() else { return };
+    let mavproxy = std::path::Path::new(&py).with_file_name("mavproxy.py");
+    if !mavproxy.exists() {
+        assert!(std::env::var("SKYHOSE_REQUIRE_PEERS").is_err(), "{} is missing", mavproxy.display());
+        return;
+    }
+    let port = 43060 + (std::process::id() % 500) as u16 * 40;
+    let state = std::env::temp_dir().join(format!("skyhose-forward-mavproxy-{}", std::process::id()));
+    std::fs::create_dir_all(&state).unwrap();
+    // MAVProxy listens first, as QGroundControl does on 14550.
+    let mut proxy = std::process::Command::new(&py)
+        .arg(&mavproxy)
+        .arg(format!("--master=udpin:127.0.0.1:{port}"))
+        .args(["--daemon", "--aircraft=observer", "--state-basedir"])
+        .arg(&state)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let (mut serve, _addr) = serve_forwarding(&format!("udp:127.0.0.1:{port}"), false, port);
+    std::thread::sleep(std::time::Duration::from_secs(6));
+    let _ = proxy.kill();
+    let _ = proxy.wait();
+    let _ = serve.kill();
+    let _ = serve.wait();
+    let mut out = String::new();
+    proxy.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    let _ = std::fs::remove_dir_all(&state);
+    eprintln!("MAVProxy on the forwarded port said:\n{out}");
+    for line in ["Detected vehicle 1:1 on link 0", "Detected vehicle 2:1 on link 0", "OFFBOARD"] {
+        assert!(out.contains(line), "MAVProxy did not report {line:?}");
+    }
+}

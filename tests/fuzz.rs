@@ -177,6 +177,7 @@ fn api_bodies_get_documented_answers() {
         replay: None,
         limits: Default::default(),
         readers: Default::default(),
+        rehearsals: None,
     };
     let app = skyhose::api::router(state);
     let mut fm = skyhose::fuzzing::MissionTarget::default();

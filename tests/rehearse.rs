@@ -157,3 +157,79 @@ fn thresholds_decide_go_and_bad_inputs_are_named() {
     let (ok, text) = rehearse(&["--config", CONFIG, "--mission", MISSION, "--shard", "4/4"]);
     assert!(!ok && text.contains("4/4"), "{text}");
 }
+
+mod common;
+
+fn request(addr: &str, method: &str, path: &str, body: &str) -> (u16, serde_json::Value) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: t\r\nAuthorization: Bearer test-token-0123456789\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    s.write_all(req.as_bytes()).unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    let status = out[9..12].parse().unwrap();
+    let json = out.split("\r\n\r\n").nth(1).and_then(|b| serde_json::from_str(b).ok()).unwrap_or_default();
+    (status, json)
+}
+
+/// Rehearses stored mission `id` over the API and waits for its report.
+fn rehearsed(addr: &str, id: u64) -> serde_json::Value {
+    let (code, job) = request(addr, "POST", &format!("/api/v1/missions/{id}/rehearse"), "");
+    assert_eq!(code, 200, "{job}");
+    let rid = job["id"].as_u64().unwrap();
+    for _ in 0..600 {
+        let (code, j) = request(addr, "GET", &format!("/api/v1/rehearsals/{rid}"), "");
+        assert_eq!(code, 200, "{j}");
+        if j["state"] == "done" {
+            return j;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("rehearsal {rid} did not finish in 60 s");
+}
+
+#[test]
+fn over_the_api_a_mission_rehearses_on_the_live_configuration_and_starts_only_on_a_go() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/rehearse-site.toml");
+    let base = (47400 + (std::process::id() % 300) as u16 * 2).to_string();
+    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "120"]);
+    // The site's conditions put a 2 m/s² gust 8 s into every mission: the short one is done
+    // by then, the long one flies through it.
+    let gentle = r#"{"steps": [{"kind": "hold", "duration": 2}, {"kind": "move", "formation": {"offset": [0.3, 0, 0]}, "duration": 4}]}"#;
+    let long = r#"{"steps": [{"kind": "hold", "duration": 2}, {"kind": "move", "formation": {"offset": [0.3, 0, 0]}, "duration": 4}, {"kind": "hold", "duration": 6}]}"#;
+    let (code, g) = request(&addr, "POST", "/api/v1/missions", gentle);
+    assert_eq!(code, 200, "{g}");
+    let (code, h) = request(&addr, "POST", "/api/v1/missions", long);
+    assert_eq!(code, 200, "{h}");
+    let (gid, hid) = (g["id"].as_u64().unwrap(), h["id"].as_u64().unwrap());
+    // Not rehearsed: refused, and the reason says what to do.
+    let (code, e) = request(&addr, "POST", &format!("/api/v1/missions/{gid}/start"), "");
+    assert!(code == 409 && e["message"].as_str().unwrap().contains("no finished rehearsal"), "{code} {e}");
+    // Bad bodies and ids are named.
+    let (code, e) = request(&addr, "POST", &format!("/api/v1/missions/{gid}/rehearse"), r#"{"seeds": 0}"#);
+    assert!(code == 400 && e["message"].as_str().unwrap().contains("seeds = 0"), "{code} {e}");
+    let (code, _) = request(&addr, "GET", "/api/v1/rehearsals/99", "");
+    assert_eq!(code, 404);
+    // The long mission rehearses to a no-go and stays refused.
+    let r = rehearsed(&addr, hid);
+    eprintln!("long: {}", r["report"]["verdict"]);
+    assert_eq!(r["seeds"], 4);
+    assert_eq!(r["report"]["verdict"]["go"], false, "{}", r["report"]);
+    let (code, e) = request(&addr, "POST", &format!("/api/v1/missions/{hid}/start"), "");
+    assert!(code == 409 && e["message"].as_str().unwrap().contains("no-go"), "{code} {e}");
+    // The gentle one rehearses to a go, and starts.
+    let r = rehearsed(&addr, gid);
+    eprintln!("gentle: {} {}", r["report"]["verdict"], r["report"]["x0_error"]);
+    assert_eq!((r["flown"].as_u64(), r["report"]["flights"].as_u64()), (Some(4), Some(4)));
+    assert_eq!(r["report"]["verdict"]["go"], true, "{}", r["report"]);
+    let (code, m) = request(&addr, "POST", &format!("/api/v1/missions/{gid}/start"), "");
+    assert_eq!(code, 200, "{m}");
+    assert_eq!(m["state"], "running");
+    let (code, list) = request(&addr, "GET", "/api/v1/rehearsals", "");
+    assert!(code == 200 && list.as_array().unwrap().len() == 2, "{list}");
+    let _ = serve.kill();
+    let _ = serve.wait();
+}

@@ -49,7 +49,7 @@ export class MissionPanel {
     const $ = (id) => root.querySelector('#' + id);
     Object.assign(this, {
       choice: $('mission-choice'), text: $('mission-text'), steps: $('mission-steps'), message: $('mission-message'),
-      progress: $('mission-progress'), state: $('mission-state'),
+      progress: $('mission-progress'), state: $('mission-state'), rehearsal: $('rehearsal'),
     });
     SHIPPED.forEach((m, k) => this.choice.appendChild(new Option(m.name, String(k))));
     this.choice.appendChild(new Option('(edited)', 'edited'));
@@ -58,6 +58,7 @@ export class MissionPanel {
     this.choose();
     $('validate').onclick = () => this.validate();
     $('start').onclick = () => this.start();
+    $('rehearse').onclick = () => this.rehearse();
     for (const action of ['pause', 'resume', 'abort']) $(action).onclick = () => this.action(action);
     root.querySelectorAll('[data-command]').forEach((b) => (b.onclick = () => this.command(b.dataset.command)));
     this.current = null;
@@ -129,14 +130,59 @@ export class MissionPanel {
     return m;
   }
 
+  // The stored mission for the editor's text: the one rehearsed, if the text is unchanged
+  // since (a rehearsal belongs to a stored mission), else a new one.
+  async stored(m) {
+    if (this.rehearsed && this.rehearsed.text === this.text.value) return this.rehearsed.id;
+    const c = await this.api('POST', '/missions', m);
+    if (c.status !== 200 && c.status !== 201) {
+      this.showError(c, m);
+      return null;
+    }
+    return c.body.id;
+  }
+
   async start() {
     const m = await this.validate();
     if (!m) return;
-    const c = await this.api('POST', '/missions', m);
-    if (c.status !== 200 && c.status !== 201) return this.showError(c, m);
-    const s = await this.api('POST', `/missions/${c.body.id}/start`);
+    const id = await this.stored(m);
+    if (id == null) return;
+    const s = await this.api('POST', `/missions/${id}/start`);
     if (s.status !== 200) return this.showError(s, m);
-    this.say(`mission ${c.body.id} started`, 'ok');
+    this.say(`mission ${id} started`, 'ok');
+  }
+
+  // Rehearses the editor's mission (stored first) and follows the rehearsal to its report.
+  async rehearse() {
+    const m = await this.validate();
+    if (!m) return;
+    const id = await this.stored(m);
+    if (id == null) return;
+    this.rehearsed = { text: this.text.value, id };
+    const r = await this.api('POST', `/missions/${id}/rehearse`);
+    if (r.status !== 200) return this.showError(r, m);
+    const job = r.body;
+    this.showRehearsal(job);
+    while (true) {
+      await new Promise((done) => setTimeout(done, 500));
+      const g = await this.api('GET', `/rehearsals/${job.id}`);
+      if (g.status !== 200) return this.showError(g, m);
+      this.showRehearsal(g.body);
+      if (g.body.state === 'done') return;
+    }
+  }
+
+  showRehearsal(j) {
+    const r = j.report;
+    if (!r) {
+      this.rehearsal.textContent = `rehearsal ${j.id} of mission ${j.mission}: ${j.flown} / ${j.seeds} flights`;
+      this.rehearsal.dataset.verdict = '';
+      return;
+    }
+    const worst = r.x0_error ? `${r.x0_error.worst.toFixed(3)} m` : '–';
+    const verdict = r.verdict.go ? 'GO' : `NO-GO (${r.verdict.missed.join('; ')})`;
+    this.rehearsal.textContent = `rehearsal ${j.id} of mission ${j.mission}: ${j.seeds} flights, completion ${(100 * r.completion_rate).toFixed(0)} %, worst |x0 − x0d| ${worst}: ${verdict}`;
+    this.rehearsal.dataset.verdict = r.verdict.go ? 'go' : 'nogo';
   }
 
   async action(what) {

@@ -20,6 +20,20 @@ function refused(r) {
   return [String(total), r.unsigned + r.bad_signature > 0 ? 'bad' : total > 0 ? 'warn' : ''];
 }
 
+// A vehicle's safety settings as the service read them: [text, class, title]; the title
+// lists every parameter read.
+function settings(v) {
+  const s = v.settings || {};
+  const read = Object.entries(v.parameters || {}).map(([k, x]) => `${k} = ${x}`).join(', ');
+  switch (s.state) {
+    case 'safe': return ['safe', 'ok', read];
+    case 'unsafe': return [`${s.param} = ${s.value}`, 'bad', `${s.reason}${read ? ' · read: ' + read : ''}`];
+    case 'unanswered': return [`${s.param}?`, 'bad', `${s.param} not answered: the vehicle is not armed or commanded`];
+    case 'reading': return ['reading…', 'warn', read];
+    default: return ['—', '', ''];
+  }
+}
+
 export class FleetPanel {
   constructor(tbody, estimator, loop) {
     this.tbody = tbody;
@@ -43,8 +57,13 @@ export class FleetPanel {
         [Number.isFinite(v.thrust_effectiveness) ? v.thrust_effectiveness.toFixed(2) : '—',
           Math.abs((v.thrust_effectiveness ?? 1) - 1) > 0.1 ? 'warn' : ''],
         refused(v.refused),
+        settings(v),
       ];
-      for (const [text, cls] of cells) tr.appendChild(el('td', cls ? { class: cls } : {}, text));
+      for (const [text, cls, title] of cells) {
+        const attrs = cls ? { class: cls } : {};
+        if (title) attrs.title = title;
+        tr.appendChild(el('td', attrs, text));
+      }
       return tr;
     });
     this.tbody.replaceChildren(...rows);

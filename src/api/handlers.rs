@@ -202,29 +202,73 @@ pub async fn create_mission(
     send(&s, TeamCommand::Create(authorized_mission(&headers, &s, bytes)?)).await
 }
 
-/// Starts, pauses, resumes or aborts a mission.
-#[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume or abort")), security(("bearer" = [])), responses((status = 200, body = crate::service::flight::MissionRecord), (status = 400, description = "the id is not a positive integer", body = ApiError), (status = 401, body = ApiError), (status = 404, description = "no such mission or action", body = ApiError), (status = 409, body = ApiError), (status = 422, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
+/// Starts, pauses, resumes or aborts a mission, or rehearses it (`rehearse`: body
+/// `{"seeds": N}`, optional; answers the rehearsal started, see `GET /api/v1/rehearsals/{id}`).
+#[utoipa::path(post, path = "/api/v1/missions/{id}/{action}", params(("id" = u32, Path, description = "mission id"), ("action" = String, Path, description = "start, pause, resume, abort or rehearse")), request_body(content = Option<super::rehearsals::RehearseBody>, description = "rehearse only"), security(("bearer" = [])), responses((status = 200, description = "start, pause, resume, abort: the mission's record (a MissionRecord); rehearse: the rehearsal started (a RehearsalJob)"), (status = 400, description = "the id is not a positive integer, or a bad body", body = ApiError), (status = 401, body = ApiError), (status = 404, description = "no such mission or action", body = ApiError), (status = 409, description = "not possible now (a start refused for want of a go rehearsal, a rehearsal already running)", body = ApiError), (status = 413, body = ApiError), (status = 422, body = ApiError), (status = 503, description = "the control task did not answer, or a replay (read-only)", body = ApiError)))]
 pub async fn mission_action(
     State(s): State<ApiState>,
     headers: HeaderMap,
     Path((id, action)): Path<(String, String)>,
+    bytes: Result<Bytes, BytesRejection>,
 ) -> Answer {
     authorize(&headers, &s)?;
     let id = id_of(&id)?;
     let c = match action.as_str() {
-        "start" => TeamCommand::Start(id),
+        "start" => {
+            if let Some(refused) = s.rehearsals.as_ref().and_then(|r| r.refusal(id)) {
+                return Err(refused);
+            }
+            TeamCommand::Start(id)
+        }
         "pause" => TeamCommand::Pause(id),
         "resume" => TeamCommand::Resume(id),
         "abort" => TeamCommand::Abort(id),
+        "rehearse" => return rehearse(&s, id, bytes).await,
         other => {
             return Err(ApiError::new(
                 404,
                 "not_found",
-                format!("mission action = {other:?}: one of start, pause, resume, abort"),
+                format!("mission action = {other:?}: one of start, pause, resume, abort, rehearse"),
             ));
         }
     };
     send(&s, c).await
+}
+
+async fn rehearse(s: &ApiState, id: u32, bytes: Result<Bytes, BytesRejection>) -> Answer {
+    let r = s.rehearsals.as_ref().ok_or_else(no_rehearsals)?;
+    let seeds = match &bytes {
+        Ok(b) if b.iter().all(u8::is_ascii_whitespace) => None,
+        _ => body::<super::rehearsals::RehearseBody>(bytes)?.seeds,
+    };
+    let Json(record) = send(s, TeamCommand::Get(id)).await?;
+    let mission: Mission = serde_json::from_value(record["mission"].clone())
+        .map_err(|e| ApiError::new(500, "internal", format!("mission {id}'s stored mission did not read back: {e}")))?;
+    let job = r.start(id, mission, seeds)?;
+    Ok(Json(serde_json::to_value(job).unwrap_or_default()))
+}
+
+fn no_rehearsals() -> ApiError {
+    ApiError::new(404, "not_found", "rehearsals are not available here (a replay, or no team configuration)")
+}
+
+/// Every rehearsal kept (the latest 16), with their reports.
+#[utoipa::path(get, path = "/api/v1/rehearsals", responses((status = 200, body = [super::rehearsals::RehearsalJob]), (status = 404, body = ApiError)))]
+pub async fn list_rehearsals(State(s): State<ApiState>) -> Answer {
+    let r = s.rehearsals.as_ref().ok_or_else(no_rehearsals)?;
+    Ok(Json(serde_json::to_value(r.list()).unwrap_or_default()))
+}
+
+/// One rehearsal: its progress, and its report once done.
+#[utoipa::path(get, path = "/api/v1/rehearsals/{id}", params(("id" = u32, Path, description = "rehearsal id")), responses((status = 200, body = super::rehearsals::RehearsalJob), (status = 400, body = ApiError), (status = 404, body = ApiError)))]
+pub async fn get_rehearsal(State(s): State<ApiState>, Path(id): Path<String>) -> Answer {
+    let r = s.rehearsals.as_ref().ok_or_else(no_rehearsals)?;
+    let id: u32 = id
+        .parse()
+        .map_err(|_| ApiError::new(400, "bad_request", format!("rehearsal id = {id:?}: must be a positive integer")))?;
+    r.get(id)
+        .map(|j| Json(serde_json::to_value(j).unwrap_or_default()))
+        .ok_or_else(|| ApiError::new(404, "not_found", format!("no rehearsal {id}")))
 }
 
 /// A team command: arm, takeoff (body {"height": m}), land, hold, estop.

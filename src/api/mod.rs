@@ -9,6 +9,7 @@
 pub mod guard;
 mod handlers;
 pub mod openapi;
+pub mod rehearsals;
 pub mod replay;
 mod stream;
 mod web;
@@ -96,6 +97,8 @@ pub struct ApiState {
     pub limits: guard::ReadLimits,
     /// What readers did (shared with the status).
     pub readers: Arc<guard::ReadCounters>,
+    /// Rehearsals of the live team (None: a replay).
+    pub rehearsals: Option<Arc<rehearsals::Rehearsals>>,
 }
 
 /// The token in `Authorization: Bearer` or (for EventSource, which sends no headers) the
@@ -153,6 +156,8 @@ pub fn router(state: ApiState) -> Router {
         .route("/api/v1/missions/validate", post(validate_mission))
         .route("/api/v1/missions/{id}", get(get_mission))
         .route("/api/v1/missions/{id}/{action}", post(mission_action))
+        .route("/api/v1/rehearsals", get(list_rehearsals))
+        .route("/api/v1/rehearsals/{id}", get(get_rehearsal))
         .route("/api/v1/commands/{command}", post(team_command))
         .route("/api/v1/replay", get(replay_info))
         .route("/api/v1/replay/seek", post(replay_seek))

@@ -24,6 +24,8 @@ use super::handlers;
         handlers::validate_mission,
         handlers::create_mission,
         handlers::mission_action,
+        handlers::list_rehearsals,
+        handlers::get_rehearsal,
         handlers::team_command,
         handlers::replay_info,
         handlers::replay_seek,
@@ -46,6 +48,9 @@ use super::handlers;
         crate::service::flight::TeamMode,
         super::replay::ReplayInfo,
         super::replay::Seek,
+        super::rehearsals::RehearsalJob,
+        super::rehearsals::JobState,
+        super::rehearsals::RehearseBody,
     ))
 )]
 struct Doc;

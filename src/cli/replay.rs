@@ -99,6 +99,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
             // A replay has no token: its reads are open (bind it to loopback).
             limits: Default::default(),
             readers: Default::default(),
+            rehearsals: None,
         };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let api = tokio::spawn(skyhose::api::run(listener, state, async {

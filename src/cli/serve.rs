@@ -188,6 +188,21 @@ pub fn run(args: ServeArgs) -> Result<()> {
         "tlog": c.tlog, "journal": c.journal, "safety": c.limits,
         "system": {"links": sc.system.n(), "quadrotors": n_q},
     });
+    // Rehearsals over the API fly this very configuration (its conditions file read now, so
+    // that a bad one stops the start with its field named).
+    let conditions = match &c.rehearsal.conditions {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("rehearsal.conditions {}", p.display()))?;
+            skyhose::rehearsal::Conditions::from_toml(&text)
+                .with_context(|| format!("rehearsal.conditions {}", p.display()))?
+        }
+        None => skyhose::rehearsal::Conditions::default(),
+    };
+    let rehearsals = skyhose::api::rehearsals::Rehearsals::new(skyhose::api::rehearsals::RehearsalSetup {
+        config: c.clone(),
+        scenario: sc.clone(),
+        conditions,
+    });
     let readers = std::sync::Arc::new(skyhose::service::readers::ReadCounters::default());
     let cfg = ServeConfig {
         readers: Some((readers.clone(), c.read_limits.clone())),
@@ -227,6 +242,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
                     replay: None,
                     limits: c.read_limits.clone(),
                     readers: readers.clone(),
+                    rehearsals: Some(rehearsals.clone()),
                 };
                 if c.read_limits.reads_need_token {
                     say!("reads need the token too (the API listens beyond loopback)");

@@ -73,6 +73,43 @@ struct ServiceFile {
     safety: crate::safety::Limits,
     #[serde(default)]
     forward: Vec<ForwardSection>,
+    #[serde(default)]
+    rehearsal: RehearsalSection,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RehearsalSection {
+    conditions: Option<PathBuf>,
+    seeds: u64,
+    require_go: bool,
+}
+
+impl Default for RehearsalSection {
+    fn default() -> Self {
+        let r = RehearsalSettings::default();
+        Self { conditions: r.conditions, seeds: r.seeds, require_go: r.require_go }
+    }
+}
+
+/// Rehearsals the API starts (`[rehearsal]` in the service file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RehearsalSettings {
+    /// The conditions file flights draw from (None: the scenario's own conditions).
+    pub conditions: Option<PathBuf>,
+    /// Flights of a rehearsal unless the request says (1..=[`MAX_API_SEEDS`]).
+    pub seeds: u64,
+    /// Refuse to start a mission whose latest rehearsal is no-go, or that has none.
+    pub require_go: bool,
+}
+
+/// The most flights one rehearsal over the API may fly.
+pub const MAX_API_SEEDS: u64 = 1024;
+
+impl Default for RehearsalSettings {
+    fn default() -> Self {
+        Self { conditions: None, seeds: 32, require_go: false }
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -213,6 +250,8 @@ pub struct ServiceConfig {
     pub read_limits: ReadLimits,
     /// Observers' endpoints (`[[forward]] url = "udp:127.0.0.1:14550"`, `allow_commands`).
     pub forward: Vec<crate::link::forward::ForwardSpec>,
+    /// Rehearsals over the API (`[rehearsal] conditions`, `seeds`, `require_go`).
+    pub rehearsal: RehearsalSettings,
 }
 
 /// The configuration `skyhose serve` runs without arguments.
@@ -242,6 +281,7 @@ impl ServiceConfig {
             emulated_params: Default::default(),
             forward: Vec::new(),
             read_limits: Default::default(),
+            rehearsal: RehearsalSettings::default(),
             // No site known: no geofence or ground to speak of.
             limits: crate::safety::Limits::unbounded(),
         }
@@ -296,7 +336,20 @@ impl ServiceConfig {
                 reason: "must be within 1..=100000".into(),
             });
         }
+        if !(1..=MAX_API_SEEDS).contains(&f.rehearsal.seeds) {
+            return Err(ConfigError::Invalid {
+                field: "rehearsal.seeds".into(),
+                value: f.rehearsal.seeds.to_string(),
+                reason: format!("must be within 1..={MAX_API_SEEDS}"),
+            });
+        }
+        let rehearsal = RehearsalSettings {
+            conditions: f.rehearsal.conditions.as_ref().map(|c| dir.join(c)),
+            seeds: f.rehearsal.seeds,
+            require_go: f.rehearsal.require_go,
+        };
         let c = Self {
+            rehearsal,
             read_limits,
             forward,
             signing_key,
@@ -390,6 +443,13 @@ mod tests {
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);
         assert!(e.unwrap_err().to_string().contains("emulat"));
+        // Rehearsals over the API: the conditions file relative to the service file.
+        assert_eq!(c.rehearsal, RehearsalSettings::default());
+        let r = "scenario = \"s.toml\"\n[rehearsal]\nconditions = \"conditions/field-day.toml\"\nseeds = 64\nrequire_go = true\n";
+        let r = ServiceConfig::from_toml(r, &dir).unwrap().rehearsal;
+        assert!(r.require_go && r.seeds == 64 && r.conditions == Some(dir.join("conditions/field-day.toml")));
+        let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[rehearsal]\nseeds = 0\n", &dir).unwrap_err();
+        assert!(e.to_string().contains("rehearsal.seeds = 0"), "{e}");
         assert_eq!(c.realtime_priority, 50, "SCHED_FIFO 50 unless told otherwise");
         let rt = ServiceConfig::from_toml("scenario = \"s.toml\"\n[control]\nrealtime_priority = 40\n", &dir);
         assert_eq!(rt.unwrap().realtime_priority, 40);

@@ -50,6 +50,10 @@ try {
   check(t2 > t1 + 1 && clock1 !== clock2, `live values change (${clock1} → ${clock2})`);
   const rows = await page.$$eval('#fleet-rows tr', (r) => r.length);
   check(rows >= 2, `the fleet panel lists the vehicles (${rows} rows)`);
+  // Each vehicle's safety settings, read over the parameter protocol, with their values.
+  await page.waitForFunction(() => [...document.querySelectorAll('#fleet-rows tr td:last-child')].every((td) => td.textContent === 'safe'), null, { timeout: 10000 });
+  figures.settings = await page.$$eval('#fleet-rows tr td:last-child', (tds) => tds.map((td) => [td.textContent, td.title]));
+  check(figures.settings.every(([, title]) => /COM_OF_LOSS_T = /.test(title)), `the parameters read are shown (${JSON.stringify(figures.settings)})`);
   const plotted = await page.$$eval('.uplot', (p) => p.length);
   check(plotted === 5, `five live plots (${plotted})`);
   // The control loop's health, as the streamed status gives it.
