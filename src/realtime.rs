@@ -35,25 +35,36 @@ pub fn set_fifo(priority: u8, what: &str) {
     }
 }
 
-/// Puts the calling thread (`what`, for the log) on SCHED_IDLE: it runs only when nothing
-/// else wants a CPU (background work beside the control loop: rehearsals).
-pub fn set_idle(what: &str) {
-    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy};
-    let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
-    if let Err(e) =
-        thread_priority::set_thread_priority_and_policy(thread_priority::thread_native_id(), ThreadPriority::Min, idle)
-    {
-        tracing::warn!("{what}: SCHED_IDLE refused ({e:?}): normal priority");
+/// The niceness of background work beside the control loop (rehearsals): a tenth of a
+/// normal thread's share of a contended CPU, so that it still makes progress on a loaded
+/// machine (SCHED_IDLE would starve it outright) while the API, the logs and everything at
+/// normal priority come first. The control loop and the emulated fleet are on SCHED_FIFO,
+/// above all of them.
+pub const BACKGROUND_NICE: i32 = 10;
+
+/// Puts the calling thread (`what`, for the log) at [`BACKGROUND_NICE`], or says why not.
+pub fn set_background(what: &str) {
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
+    // thread_priority maps its cross-platform 0..=99 onto niceness 19..=-20: 22 is nice 10.
+    let set = ThreadPriorityValue::try_from(22u8).map_err(|e| e.to_string()).and_then(|v| {
+        thread_priority::set_thread_priority_and_policy(
+            thread_priority::thread_native_id(),
+            ThreadPriority::Crossplatform(v),
+            ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
+        )
+        .map_err(|e| format!("{e:?}"))
+    });
+    if let Err(e) = set {
+        tracing::warn!("{what}: nice {BACKGROUND_NICE} refused ({e}): normal priority");
     }
 }
 
-/// Whether the calling thread is on SCHED_IDLE.
-pub fn is_idle() -> bool {
-    use thread_priority::{NormalThreadSchedulePolicy, ThreadSchedulePolicy};
-    matches!(
-        thread_priority::thread_schedule_policy(),
-        Ok(ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle))
-    )
+/// The calling thread's niceness, from /proc/thread-self/stat (None where it cannot be read).
+pub fn nice_now() -> Option<i32> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // After the command's closing parenthesis: state is field 3, nice field 19.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    rest.split_whitespace().nth(19 - 3)?.parse().ok()
 }
 
 /// Runs the future `make` builds to its end on a thread of its own named `name`, with a
@@ -99,12 +110,15 @@ mod tests {
     }
 
     #[test]
-    fn background_work_goes_on_sched_idle() {
-        let idle = std::thread::spawn(|| {
-            assert!(!is_idle());
-            set_idle("test");
-            is_idle()
+    fn background_work_runs_at_nice_10() {
+        let nice = std::thread::spawn(|| {
+            let before = nice_now();
+            set_background("test");
+            (before, nice_now())
         });
-        assert!(idle.join().unwrap(), "SCHED_IDLE needs no privilege to lower oneself");
+        let (before, after) = nice.join().unwrap();
+        assert_eq!(before, Some(0), "threads start at the process's niceness");
+        assert_eq!(after, Some(BACKGROUND_NICE), "lowering one's own priority needs no privilege");
+        assert_eq!(nice_now(), Some(0), "only the calling thread changed");
     }
 }

@@ -101,7 +101,7 @@ fn the_mission_panel_rehearses_a_mission_shows_its_report_and_starts_it_on_a_go(
     let Some(modules) = common::web_modules() else { return };
     let base = (52000 + (std::process::id() % 400) as u16 * 2).to_string();
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/rehearse-site.toml");
-    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "120"]);
+    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "400"]);
     let seen = browse(
         &modules,
         "rehearse.mjs",

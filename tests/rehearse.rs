@@ -180,7 +180,8 @@ fn rehearsed(addr: &str, id: u64) -> serde_json::Value {
     let (code, job) = request(addr, "POST", &format!("/api/v1/missions/{id}/rehearse"), "");
     assert_eq!(code, 200, "{job}");
     let rid = job["id"].as_u64().unwrap();
-    for _ in 0..600 {
+    // Rehearsals run at nice 10: on a loaded machine they take longer.
+    for _ in 0..3000 {
         let (code, j) = request(addr, "GET", &format!("/api/v1/rehearsals/{rid}"), "");
         assert_eq!(code, 200, "{j}");
         if j["state"] == "done" {
@@ -188,14 +189,14 @@ fn rehearsed(addr: &str, id: u64) -> serde_json::Value {
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    panic!("rehearsal {rid} did not finish in 60 s");
+    panic!("rehearsal {rid} did not finish in 300 s");
 }
 
 #[test]
 fn over_the_api_a_mission_rehearses_on_the_live_configuration_and_starts_only_on_a_go() {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/rehearse-site.toml");
     let base = (47400 + (std::process::id() % 300) as u16 * 2).to_string();
-    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "120"]);
+    let (mut serve, addr) = common::spawn_serve(&["--config", config, "--gcs-port-base", &base, "--duration", "400"]);
     // The site's conditions put a 2 m/s² gust 8 s into every mission: the short one is done
     // by then, the long one flies through it.
     let gentle = r#"{"steps": [{"kind": "hold", "duration": 2}, {"kind": "move", "formation": {"offset": [0.3, 0, 0]}, "duration": 4}]}"#;

@@ -36,5 +36,5 @@ fn schemathesis_finds_no_server_error_and_no_undocumented_answer() {
     let summary = text.rsplit("SUMMARY").next().unwrap_or(&text);
     eprintln!("schemathesis:{summary}{}", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "schemathesis failed:\n{text}");
-    assert!(text.contains("Tested: 17"), "every operation tested:\n{summary}");
+    assert!(text.contains("Tested: 19"), "every operation tested:\n{summary}");
 }

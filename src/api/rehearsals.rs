@@ -1,7 +1,7 @@
 //! Rehearsals started over the API (`POST /api/v1/missions/{id}/rehearse`): the live team's
 //! configuration flies a stored mission many times in virtual time, on threads of their own
-//! at SCHED_IDLE (they take only what the control loop and the API leave), one rehearsal at
-//! a time; `GET /api/v1/rehearsals/{id}` follows it. With `[rehearsal] require_go`, a mission
+//! at nice 10 (a tenth of a normal thread's share of a busy CPU; the control loop is on
+//! SCHED_FIFO above everything), one rehearsal at a time; `GET /api/v1/rehearsals/{id}` follows it. With `[rehearsal] require_go`, a mission
 //! starts only when its latest rehearsal is a go.
 
 use std::sync::{Arc, Mutex};
@@ -124,7 +124,7 @@ impl Rehearsals {
                 std::thread::scope(|scope| {
                     for _ in 0..workers.min(seeds as usize) {
                         scope.spawn(|| {
-                            crate::realtime::set_idle("rehearsal");
+                            crate::realtime::set_background("rehearsal");
                             loop {
                                 let seed = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                                 if seed > seeds {

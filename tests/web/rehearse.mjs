@@ -25,7 +25,7 @@ try {
   figures.unrehearsed = await page.textContent('#mission-message');
   check(/rehearsal/.test(figures.unrehearsed), `Start before a rehearsal is refused, saying why (${figures.unrehearsed})`);
   await page.click('#rehearse');
-  await page.waitForFunction(() => document.getElementById('rehearsal').dataset.verdict, null, { timeout: 60000 });
+  await page.waitForFunction(() => document.getElementById('rehearsal').dataset.verdict, null, { timeout: 240000 });
   figures.rehearsal = await page.textContent('#rehearsal');
   figures.verdict = await page.evaluate(() => document.getElementById('rehearsal').dataset.verdict);
   check(figures.verdict === 'go' && /completion 100 %/.test(figures.rehearsal) && /worst \|x0 − x0d\| 0\.\d{3} m/.test(figures.rehearsal),
