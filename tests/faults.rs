@@ -10,7 +10,6 @@ use nalgebra::Vector3;
 use skyhose::emulator::{Faults, Fleet, Gust, Reboot, VehicleClock};
 use skyhose::estimate::telemetry::TelemetryConfig;
 use skyhose::mission::Mission;
-use skyhose::model::{QuadrotorSpec, SystemParams, SystemSpec};
 use skyhose::safety::Limits;
 use skyhose::service::flight::{FlightManager, MissionState, TeamCommand, TeamMode};
 use skyhose::service::virtual_mission::fly_manager;
@@ -46,21 +45,10 @@ struct Fault {
     hose_mass_scale: Option<f64>,
 }
 
-fn heavier(p: &SystemParams, scale: f64) -> SystemParams {
-    SystemParams::new(SystemSpec {
-        lengths: p.lengths().to_vec(),
-        masses: p.hose_masses().iter().map(|m| m * scale).collect(),
-        quadrotors: p.quads().iter().map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J }).collect(),
-        gravity: p.g(),
-        tether: p.tether(),
-    })
-    .unwrap()
-}
-
 fn fly(fault: &Fault) -> Outcome {
     let sc = common::scenario("setpoint-2quad");
     let p = sc.system.clone();
-    let plant = fault.hose_mass_scale.map_or(p.clone(), |s| heavier(&p, s));
+    let plant = fault.hose_mass_scale.map_or(p.clone(), |s| skyhose::rehearsal::flight::scaled_plant(&p, s, 1.0));
     let mut fleet = Fleet::new(&plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
     let telemetry = TelemetryConfig {
         loss: fault.loss,

@@ -161,7 +161,7 @@ impl Rehearsals {
         lock(&self.jobs).iter().find(|j| j.id == id).cloned()
     }
 
-    /// Every rehearsal kept, without their reports' envelopes (for listing).
+    /// Every rehearsal kept, with its report once done.
     pub fn list(&self) -> Vec<RehearsalJob> {
         lock(&self.jobs).clone()
     }

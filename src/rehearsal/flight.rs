@@ -181,7 +181,7 @@ impl Rehearsal {
     pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
         let c = self.drawn(seed);
         let sc = &self.scenario;
-        let plant = scaled(&sc.plant, c.hose_mass_scale, c.link_length_scale);
+        let plant = scaled_plant(&sc.plant, c.hose_mass_scale, c.link_length_scale);
         let thrust = crate::control::DEFAULT_THRUST_FACTOR;
         let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
         let mut fleet = match self.start {
@@ -421,8 +421,9 @@ fn judge(
     *e = Some(e.map_or(e0, |s| s.max(e0)));
 }
 
-/// `p` with its hose's masses × `mass` and link lengths × `length`.
-fn scaled(p: &SystemParams, mass: f64, length: f64) -> SystemParams {
+/// `p` with its hose's masses × `mass` and link lengths × `length` (the real hose against
+/// the configured one; tests/faults.rs builds its heavier hoses with it).
+pub fn scaled_plant(p: &SystemParams, mass: f64, length: f64) -> SystemParams {
     if mass == 1.0 && length == 1.0 {
         return p.clone();
     }
