@@ -36,7 +36,7 @@ fn record(duration: f64, telemetry: TelemetryConfig, silence: Option<(usize, f64
     for k in 0..(duration / 1e-3).round() as usize {
         let t = k as f64 * 1e-3;
         lqr.control(t, &x, &mut u);
-        tel.sample(&p, t, &x, &u);
+        tel.sample(&p, t, &x, &u, &[]);
         out.measurements.extend(tel.deliver(t + 1.0)); // collect all, delivery handled by tests
         out.truth.push(x.clone());
         out.inputs.push(u.clone());

@@ -270,6 +270,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
             };
             // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
             fleet.set_sensors(sc.telemetry.clone());
+            // The scenario's [wind] and [plant] physics.
+            fleet.set_environment(sc.environment.clone());
             fleet.set_profile(profile, &c.emulated_params);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };

@@ -5,6 +5,7 @@
 #![allow(non_snake_case)]
 
 mod control;
+pub mod environment;
 pub mod schema;
 pub mod service;
 mod trajectory;
@@ -86,6 +87,8 @@ pub struct Scenario {
     pub plant: SystemParams,
     /// Simulated telemetry for runs on an estimate.
     pub telemetry: crate::estimate::telemetry::TelemetryConfig,
+    /// The air and the unmodelled physics of the simulated plant (`[wind]`, `[plant]`).
+    pub environment: crate::sim::Environment,
 }
 
 impl Scenario {
@@ -139,6 +142,7 @@ impl Scenario {
         let control = control::settings(&file.control, &system, run.dt)?;
         let plant = control::plant(&spec, &file.plant)?;
         let telemetry = control::telemetry(&file.sensors)?;
+        let environment = environment::build(file.wind.as_ref(), &file.plant)?;
         Ok(Self {
             name: file.name,
             description: file.description,
@@ -151,6 +155,7 @@ impl Scenario {
             control,
             plant,
             telemetry,
+            environment,
         })
     }
 }

@@ -57,6 +57,9 @@ pub struct ScenarioFile {
     /// Simulated telemetry.
     #[serde(default)]
     pub sensors: SensorsFile,
+    /// The wind over the simulated plant.
+    #[serde(default)]
+    pub wind: Option<super::environment::WindFile>,
 }
 
 fn default_gravity() -> f64 {
@@ -420,6 +423,22 @@ pub struct PlantFile {
     pub hose_mass_scale: Option<f64>,
     /// Every link length × this, default 1.
     pub link_length_scale: Option<f64>,
+    /// Hose diameter for its cross-flow drag \[m\], default 0 (no drag).
+    pub hose_diameter: Option<f64>,
+    /// The hose's cross-flow drag coefficient, default 1.2.
+    pub hose_cd: Option<f64>,
+    /// Rotor drag per vehicle, in the rotor plane \[N s/m\], default 0.
+    pub rotor_drag: Option<f64>,
+    /// Body drag area C_d A per vehicle \[m²\], default 0.
+    pub body_drag_area: Option<f64>,
+    /// Air density \[kg/m³\], default 1.225.
+    pub air_density: Option<f64>,
+    /// Bending stiffness per joint \[N m\], default 0.
+    pub bending_stiffness: Option<f64>,
+    /// Bending damping per joint \[N m s\], default 0.
+    pub bending_damping: Option<f64>,
+    /// Water filling the hose in flight.
+    pub filling: Option<super::environment::FillingFile>,
 }
 
 /// `[sensors]`: simulated telemetry (defaults of the estimation issue).

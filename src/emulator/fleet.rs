@@ -18,7 +18,7 @@ use crate::math::{rng::Rng, so3};
 use crate::model::{
     Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams, point_accelerations, point_forces,
 };
-use crate::sim::{DEFAULT_HOSE_DAMPING, Ground, HoseDamping, Rkmk4, lying_on_ground};
+use crate::sim::{DEFAULT_HOSE_DAMPING, Environment, Ground, HoseDamping, Rkmk4, lying_on_ground};
 
 pub use super::status::HOME;
 
@@ -50,6 +50,12 @@ pub struct Fleet {
     rebooted: Vec<bool>,
     /// Draws the latency jitter.
     jitter_rng: Rng,
+    /// Wind, drag, bending and filling (none by default).
+    environment: Environment,
+    /// The dry plant a filling hose scales (set with the environment).
+    dry: Option<SystemParams>,
+    /// The forces on the points that an accelerometer feels (all but the ground's; scratch).
+    felt: Vec<Vector3<f64>>,
 }
 
 impl Fleet {
@@ -86,6 +92,9 @@ impl Fleet {
             faults: Faults::default(),
             rebooted: Vec::new(),
             jitter_rng: Rng::new(0x5eed_f417),
+            environment: Environment::default(),
+            dry: None,
+            felt: Vec::new(),
             p: p.clone(),
             state: initial,
             t: 0.0,
@@ -140,6 +149,23 @@ impl Fleet {
     pub fn set_faults(&mut self, faults: Faults) {
         self.rebooted = vec![false; faults.reboots.len()];
         self.faults = faults;
+    }
+
+    /// The air and the hose's unmodelled physics (replacing any before): wind and drag,
+    /// bending, water filling the hose from the plant's present masses.
+    pub fn set_environment(&mut self, environment: Environment) {
+        self.dry = environment.filling.map(|_| self.p.clone());
+        self.environment = environment;
+    }
+
+    /// The environment.
+    pub fn environment(&self) -> &Environment {
+        &self.environment
+    }
+
+    /// The plant's parameters now (a filling hose's masses change).
+    pub fn plant(&self) -> &SystemParams {
+        &self.p
     }
 
     /// The faults injected.
@@ -302,21 +328,31 @@ impl Fleet {
             self.inputs.f[j] = f * self.faults.thrust_scale(j);
             self.inputs.M[j] = M;
         }
+        if let (Some(filling), Some(dry)) = (self.environment.filling, &self.dry) {
+            let scale = filling.scale_at(self.t);
+            if (self.p.hose_masses()[0] / dry.hose_masses()[0] - scale).abs() > 1e-4 {
+                self.p = dry.scaled(scale, 1.0);
+            }
+        }
+        self.felt.clear();
+        self.felt.resize(self.p.n() + 1, Vector3::zeros());
+        if let Some(d) = &self.damping {
+            d.add_forces(&self.p, &self.state, &mut self.felt);
+        }
+        self.environment.add_forces(&self.p, &self.state, self.t, &mut self.felt);
+        let wind = self.faults.wind(self.t);
+        for (f, m) in self.felt.iter_mut().zip(self.p.m_bar()) {
+            *f += wind * *m;
+        }
         match &self.ground {
             Some(g) => g.forces(&self.p, &self.state, &mut self.contact),
             None => self.contact.clear(),
         }
-        if let Some(d) = &self.damping {
-            d.add_forces(&self.p, &self.state, &mut self.contact);
+        if self.contact.len() <= self.p.n() {
+            self.contact.resize(self.p.n() + 1, Vector3::zeros());
         }
-        let wind = self.faults.wind(self.t);
-        if wind != Vector3::zeros() {
-            if self.contact.len() <= self.p.n() {
-                self.contact.resize(self.p.n() + 1, Vector3::zeros());
-            }
-            for (f, m) in self.contact.iter_mut().zip(self.p.m_bar()) {
-                *f += wind * *m;
-            }
+        for (c, f) in self.contact.iter_mut().zip(&self.felt) {
+            *c += f;
         }
         let ok = self.integrator.step(&self.p, &mut self.state, &self.inputs, &self.contact, dt) == Solve::Solved;
         if ok {
@@ -392,7 +428,9 @@ impl Fleet {
 
     fn point_accelerations(&self) -> Vec<Vector3<f64>> {
         let mut u = vec![Vector3::zeros(); self.p.n() + 1];
-        point_forces(&self.p, &self.state, &self.inputs, &[], &mut u);
+        // The accelerometer feels drag, gusts and the hose's internal forces (not the
+        // ground's contact: on the ground the emulated IMU keeps reading as in flight).
+        point_forces(&self.p, &self.state, &self.inputs, &self.felt, &mut u);
         let mut acc = Accelerations::zeros(&self.p);
         let _ = ChainDynamics::new().accelerations(&self.p, &self.state, &u, &self.inputs.M, &mut acc);
         point_accelerations(&self.p, &self.state, &acc)

@@ -202,6 +202,23 @@ impl SystemParams {
         Ok(quads)
     }
 
+    /// The same team with the hose's point masses × `mass` and link lengths × `length` (a
+    /// real hose against the configured one, or one filling with water); `self` unchanged
+    /// if the scaled system is not valid (a factor ≤ 0).
+    pub fn scaled(&self, mass: f64, length: f64) -> SystemParams {
+        if mass == 1.0 && length == 1.0 {
+            return self.clone();
+        }
+        SystemParams::new(SystemSpec {
+            lengths: self.lengths().iter().map(|l| l * length).collect(),
+            masses: self.hose_masses().iter().map(|m| m * mass).collect(),
+            quadrotors: self.quads().iter().map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J }).collect(),
+            gravity: self.g(),
+            tether: self.tether(),
+        })
+        .unwrap_or_else(|_| self.clone())
+    }
+
     /// Number of links n.
     pub fn n(&self) -> usize {
         self.l.len()

@@ -14,6 +14,15 @@
 //! link_length_scale = 1.0
 //! thrust_effectiveness = { uniform = [0.9, 1.0] }  # per vehicle, each drawn; or a list by vehicle
 //! motor_lag = { uniform = [0.01, 0.02] }    # [s]
+//! hose_diameter = 0.038                      # cross-flow drag of the hose [m] (hose_cd: 1.2)
+//! rotor_drag = 0.15                          # per vehicle, rotor plane [N s/m]
+//! body_drag_area = 0.02                      # per vehicle C_d A [m²]
+//! bending_stiffness = 0.2                    # per joint [N m]; bending_damping [N m s]
+//! filling = { tau = 2.0, duration = 10.0, wet_scale = 1.5 }  # water, from mission time tau
+//! [wind]
+//! speed = { uniform = [0.0, 8.0] }          # steady wind [m/s], all flight long
+//! heading = 90.0                             # where it blows to, degrees from east towards north (default: uniform)
+//! turbulence = 1.0                           # Dryden σ_u [m/s] about it; altitude = 5.0 [m]
 //! [gusts]
 //! count = 1                                  # gusts per flight, at uniform times in the mission
 //! peak = { uniform = [0.0, 1.0] }           # horizontal, in a uniform direction [m/s²]
@@ -25,8 +34,6 @@
 //! max_p95_error = 0.10                      # p95 of the flights' worst true |x0 - x0d| [m]
 //! max_worst_error = 0.30                    # [m]
 //! ```
-//!
-//! A `[wind]` table (steady wind and turbulence) is reserved for the plant that models it.
 
 use serde::{Deserialize, Serialize};
 
@@ -122,6 +129,46 @@ pub struct PlantConditions {
     pub thrust_effectiveness: Option<PerVehicle>,
     /// The motors' first-order time constant \[s\].
     pub motor_lag: Option<Dist>,
+    /// Hose diameter for cross-flow drag \[m\].
+    pub hose_diameter: Option<Dist>,
+    /// The hose's drag coefficient.
+    pub hose_cd: Option<Dist>,
+    /// Rotor drag per vehicle \[N s/m\].
+    pub rotor_drag: Option<Dist>,
+    /// Body drag area per vehicle \[m²\].
+    pub body_drag_area: Option<Dist>,
+    /// Bending stiffness per joint \[N m\].
+    pub bending_stiffness: Option<Dist>,
+    /// Bending damping per joint \[N m s\].
+    pub bending_damping: Option<Dist>,
+    /// Water filling the hose during the mission.
+    pub filling: Option<FillingConditions>,
+}
+
+/// `[plant].filling`: from dry (the configured hose) to `wet_scale` × its mass.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FillingConditions {
+    /// Start, in mission time \[s\].
+    pub tau: Dist,
+    /// \[s\].
+    pub duration: Dist,
+    /// Full over dry mass.
+    pub wet_scale: Dist,
+}
+
+/// `[wind]`: steady wind and Dryden turbulence, all flight long.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindConditions {
+    /// Steady speed \[m/s\].
+    pub speed: Option<Dist>,
+    /// Where it blows to, degrees from east towards north (default: uniform).
+    pub heading: Option<Dist>,
+    /// Dryden σ_u \[m/s\].
+    pub turbulence: Option<Dist>,
+    /// For the Dryden length scales \[m\].
+    pub altitude: Option<Dist>,
 }
 
 /// `[gusts]`: ½(1 − cos) gusts on every point of hose and team.
@@ -181,8 +228,8 @@ pub struct Conditions {
     pub plant: PlantConditions,
     /// `[gusts]`.
     pub gusts: Option<GustConditions>,
-    /// `[wind]`: reserved (steady wind and turbulence need the plant's drag model).
-    pub wind: Option<toml::Table>,
+    /// `[wind]`.
+    pub wind: Option<WindConditions>,
     /// `[thresholds]`.
     #[serde(default)]
     pub thresholds: Thresholds,
@@ -198,6 +245,16 @@ const EFFECTIVENESS: (f64, f64) = (0.1, 2.0);
 const MOTOR_LAG: (f64, f64) = (0.0, 0.5);
 const PEAK: (f64, f64) = (0.0, 50.0);
 const DURATION: (f64, f64) = (0.05, 60.0);
+const DIAMETER: (f64, f64) = (0.0, 0.5);
+const CD: (f64, f64) = (0.0, 5.0);
+const DRAG: (f64, f64) = (0.0, 10.0);
+const AREA: (f64, f64) = (0.0, 2.0);
+const STIFFNESS: (f64, f64) = (0.0, 100.0);
+const BENDING_DAMPING: (f64, f64) = (0.0, 10.0);
+const WET: (f64, f64) = (0.1, 10.0);
+const WIND: (f64, f64) = (0.0, 30.0);
+const TURBULENCE: (f64, f64) = (0.0, 10.0);
+const ALTITUDE: (f64, f64) = (0.0, 300.0);
 /// Gusts per flight at most.
 pub const MAX_GUSTS: usize = 16;
 
@@ -222,6 +279,62 @@ pub struct Drawn {
     pub motor_lag: f64,
     /// Gusts: when in mission time (τ), how long, peak acceleration (model frame).
     pub gusts: Vec<DrawnGust>,
+    /// The air and the hose's unmodelled physics (absent in records of older versions).
+    #[serde(default)]
+    pub environment: DrawnEnvironment,
+}
+
+/// Wind, drag, bending and filling as drawn (all zero: none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct DrawnEnvironment {
+    /// Steady wind (model frame) \[m/s\].
+    pub wind: [f64; 3],
+    /// Dryden σ_u \[m/s\].
+    pub turbulence: f64,
+    /// \[m\].
+    pub altitude: f64,
+    /// \[m\].
+    pub hose_diameter: f64,
+    /// Drag coefficient.
+    pub hose_cd: f64,
+    /// \[N s/m\].
+    pub rotor_drag: f64,
+    /// \[m²\].
+    pub body_drag_area: f64,
+    /// \[N m\].
+    pub bending_stiffness: f64,
+    /// \[N m s\].
+    pub bending_damping: f64,
+    /// Filling: (start in mission time, duration, wet scale).
+    pub filling: Option<[f64; 3]>,
+}
+
+impl DrawnEnvironment {
+    /// The plant's environment, the mission's clock starting at plant time `origin` (None:
+    /// not yet; the filling waits for it) and the turbulence drawn from `seed`.
+    pub fn environment(&self, origin: Option<f64>, seed: u64) -> crate::sim::Environment {
+        use crate::sim::{Aero, Bending, Environment, Filling, Turbulence, Wind};
+        let steady = nalgebra::Vector3::from(self.wind);
+        let turbulence = (self.turbulence > 0.0).then(|| Turbulence::new(self.turbulence, self.altitude, &steady, seed));
+        let bending = (self.bending_stiffness > 0.0 || self.bending_damping > 0.0)
+            .then_some(Bending { stiffness: self.bending_stiffness, damping: self.bending_damping });
+        let filling = match (self.filling, origin) {
+            (Some([tau, duration, wet_scale]), Some(o)) => Some(Filling { start: o + tau, duration, wet_scale }),
+            _ => None,
+        };
+        Environment {
+            wind: Wind { steady, turbulence, gusts: Vec::new() },
+            aero: Aero {
+                air_density: Aero::default().air_density,
+                hose_diameter: self.hose_diameter,
+                hose_cd: self.hose_cd,
+                rotor_drag: self.rotor_drag,
+                body_drag_area: self.body_drag_area,
+            },
+            bending,
+            filling,
+        }
+    }
 }
 
 /// A gust as drawn.
@@ -244,14 +357,8 @@ impl Conditions {
     }
 
     fn check(&self) -> Result<(), RehearsalError> {
-        if let Some(w) = &self.wind {
-            return Err(RehearsalError::Conditions {
-                field: "wind".into(),
-                value: format!("{} keys", w.len()),
-                reason: "steady wind and turbulence are not modelled by the emulated plant yet; use [gusts]".into(),
-            });
-        }
         let s = &self.sensors;
+        let w = self.wind.unwrap_or_default();
         let p = &self.plant;
         let fields = [
             ("sensors.noise_scale", s.noise_scale, NOISE),
@@ -261,6 +368,19 @@ impl Conditions {
             ("plant.hose_mass_scale", p.hose_mass_scale, SCALE),
             ("plant.link_length_scale", p.link_length_scale, SCALE),
             ("plant.motor_lag", p.motor_lag, MOTOR_LAG),
+            ("plant.hose_diameter", p.hose_diameter, DIAMETER),
+            ("plant.hose_cd", p.hose_cd, CD),
+            ("plant.rotor_drag", p.rotor_drag, DRAG),
+            ("plant.body_drag_area", p.body_drag_area, AREA),
+            ("plant.bending_stiffness", p.bending_stiffness, STIFFNESS),
+            ("plant.bending_damping", p.bending_damping, BENDING_DAMPING),
+            ("plant.filling.tau", p.filling.map(|f| f.tau), (0.0, 3600.0)),
+            ("plant.filling.duration", p.filling.map(|f| f.duration), (0.0, 3600.0)),
+            ("plant.filling.wet_scale", p.filling.map(|f| f.wet_scale), WET),
+            ("wind.speed", w.speed, WIND),
+            ("wind.heading", w.heading, (-360.0, 360.0)),
+            ("wind.turbulence", w.turbulence, TURBULENCE),
+            ("wind.altitude", w.altitude, ALTITUDE),
         ];
         for (field, d, range) in fields {
             if let Some(d) = d {
@@ -353,6 +473,26 @@ impl Conditions {
                 })
                 .collect()
         });
+        // Drawn after everything above, so older files draw the same as before.
+        let wind = self.wind.unwrap_or_default();
+        let speed = pick(wind.speed, 0.0, WIND);
+        let heading = pick(Some(wind.heading.unwrap_or(Dist::Uniform { uniform: [0.0, 360.0] })), 0.0, (-360.0, 360.0))
+            .to_radians();
+        let filling = p.filling.map(|f| {
+            [pick(Some(f.tau), 0.0, (0.0, 3600.0)), pick(Some(f.duration), 0.0, (0.0, 3600.0)), pick(Some(f.wet_scale), 1.0, WET)]
+        });
+        let environment = DrawnEnvironment {
+            wind: [speed * heading.cos(), speed * heading.sin(), 0.0],
+            turbulence: pick(wind.turbulence, 0.0, TURBULENCE),
+            altitude: pick(wind.altitude, 5.0, ALTITUDE),
+            hose_diameter: pick(p.hose_diameter, 0.0, DIAMETER),
+            hose_cd: pick(p.hose_cd, 1.2, CD),
+            rotor_drag: pick(p.rotor_drag, 0.0, DRAG),
+            body_drag_area: pick(p.body_drag_area, 0.0, AREA),
+            bending_stiffness: pick(p.bending_stiffness, 0.0, STIFFNESS),
+            bending_damping: pick(p.bending_damping, 0.0, BENDING_DAMPING),
+            filling,
+        };
         Drawn {
             noise_scale,
             latency,
@@ -363,6 +503,7 @@ impl Conditions {
             thrust_effectiveness,
             motor_lag,
             gusts,
+            environment,
         }
     }
 }
@@ -410,7 +551,8 @@ mod tests {
             ("[plant]\nhose_mass_scale = { normal = [1.0, -1.0] }\n", "plant.hose_mass_scale", "normal [1, -1]"),
             ("[gusts]\ncount = 99\npeak = 1.0\nduration = 1.0\n", "gusts.count", "99"),
             ("[thresholds]\nmin_completion = 2.0\n", "thresholds.min_completion", "2"),
-            ("[wind]\nspeed = 5.0\n", "wind", "1 keys"),
+            ("[wind]\nspeed = 50.0\n", "wind.speed", "50"),
+            ("[plant]\nfilling = { tau = 1.0, duration = 5.0, wet_scale = 0.0 }\n", "plant.filling.wet_scale", "0"),
             ("[plant]\nthrust_effectiveness = [1.0, 5.0]\n", "plant.thrust_effectiveness[1]", "5"),
         ] {
             let e = Conditions::from_toml(text).unwrap_err().to_string();

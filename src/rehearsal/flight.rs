@@ -14,7 +14,7 @@ use crate::config::service::{FleetStart, ServiceConfig};
 use crate::emulator::{Faults, Fleet, Gust};
 use crate::link::profile::Profile;
 use crate::mission::Mission;
-use crate::model::{QuadrotorSpec, SystemParams, SystemSpec};
+use crate::model::SystemParams;
 use crate::safety::Limits;
 use crate::service::ControlCore;
 use crate::service::flight::{FlightManager, MissionState, TeamCommand, TeamMode};
@@ -209,6 +209,8 @@ impl Rehearsal {
             jitter: c.jitter,
             ..Faults::default()
         });
+        let turbulence_seed = seed ^ 0x7B0B_0000_0000_0018;
+        fleet.set_environment(c.environment.environment(None, turbulence_seed));
         let n_q = sc.system.n_q();
         let sysids: Vec<u8> = (0..n_q).map(|j| self.first_sysid.wrapping_add(j as u8)).collect();
         let mut record = FlightRecord {
@@ -274,6 +276,9 @@ impl Rehearsal {
                         .collect();
                     let faults = Faults { gusts, ..fleet.faults().clone() };
                     fleet.set_faults(faults);
+                    if c.environment.filling.is_some() {
+                        fleet.set_environment(c.environment.environment(flight.origin, turbulence_seed));
+                    }
                 }
                 let judged = matches!(state, MissionState::Running | MissionState::Paused)
                     && fm.mode().0 == TeamMode::Flying
@@ -421,20 +426,9 @@ fn judge(
     *e = Some(e.map_or(e0, |s| s.max(e0)));
 }
 
-/// `p` with its hose's masses × `mass` and link lengths × `length` (the real hose against
-/// the configured one; tests/faults.rs builds its heavier hoses with it).
+/// The real hose: `p` with its point masses × `mass` and link lengths × `length`.
 pub fn scaled_plant(p: &SystemParams, mass: f64, length: f64) -> SystemParams {
-    if mass == 1.0 && length == 1.0 {
-        return p.clone();
-    }
-    SystemParams::new(SystemSpec {
-        lengths: p.lengths().iter().map(|l| l * length).collect(),
-        masses: p.hose_masses().iter().map(|m| m * mass).collect(),
-        quadrotors: p.quads().iter().map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J }).collect(),
-        gravity: p.g(),
-        tether: p.tether(),
-    })
-    .unwrap_or_else(|_| p.clone())
+    p.scaled(mass, length)
 }
 
 fn scale_noise(n: &crate::estimate::SensorNoise, k: f64) -> crate::estimate::SensorNoise {

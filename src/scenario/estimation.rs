@@ -112,7 +112,9 @@ impl StateSource {
         if let Some(f) = self.filter.as_mut() {
             f.set_inputs(t, u);
         }
-        self.telemetry.sample(&sc.plant, t, truth, u);
+        let mut felt = Vec::new();
+        sc.environment.add_forces(&sc.plant, truth, t, &mut felt);
+        self.telemetry.sample(&sc.plant, t, truth, u, &felt);
     }
 
     /// Which estimator.

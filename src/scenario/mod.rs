@@ -12,7 +12,7 @@ use crate::config::schema::ControllerKind;
 use crate::control::{Baseline, Controller, Lqr, OpenLoop, RiccatiStatus};
 use crate::flatness::FlatTrajectory;
 use crate::model::{ChainDynamics, Inputs, State};
-use crate::sim::{RunOutcome, Sample, Sampling, run_sampled};
+use crate::sim::{RunOutcome, Sample, Sampling, run_in};
 
 mod estimation;
 pub mod sensors;
@@ -189,13 +189,13 @@ pub fn fly(
         command.borrow_mut().clone_from(out);
     };
     let every = ((1.0 / (sc.control.rate * sc.run.dt)).round() as usize).max(1);
-    let outcome = run_sampled(
+    let outcome = run_in(
         &sc.plant,
+        &sc.environment,
         ChainDynamics::new(),
         &mut state,
         &mut law,
         Sampling::Hold { every },
-        &[],
         &settings,
         |s| {
             rec.observe(s.t, s.state, &command.borrow(), source.borrow().last());

@@ -37,13 +37,13 @@ impl Telemetry {
 
     /// Samples the true `state` at time `t` (under the applied `inputs`) for every vehicle
     /// that is due.
-    pub fn sample(&mut self, p: &SystemParams, t: f64, state: &State, inputs: &Inputs) {
+    pub fn sample(&mut self, p: &SystemParams, t: f64, state: &State, inputs: &Inputs, external: &[Vector3<f64>]) {
         let due: Vec<usize> = (0..p.n_q()).filter(|&j| t + 1e-12 >= self.next_sample[j]).collect();
         if due.is_empty() {
             return;
         }
         let mut u = vec![Vector3::zeros(); p.n() + 1];
-        point_forces(p, state, inputs, &[], &mut u);
+        point_forces(p, state, inputs, external, &mut u);
         let mut acc = Accelerations::zeros(p);
         let _ = ChainDynamics::new().accelerations(p, state, &u, &inputs.M, &mut acc);
         let a = point_accelerations(p, state, &acc);

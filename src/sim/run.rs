@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 
+use super::environment::{Environment, Filling};
 use super::Rkmk4;
 use super::integrator::InputLaw;
 use crate::model::{Dynamics, Inputs, Solve, State, SystemParams, energy};
@@ -113,8 +114,47 @@ pub fn run_sampled<D: Dynamics>(
     sampling: Sampling,
     external: &[Vector3<f64>],
     settings: &RunSettings,
+    observe: impl FnMut(&Sample),
+) -> RunOutcome {
+    let mut fixed = |_: f64, _: &State, out: &mut Vec<Vector3<f64>>| out.extend_from_slice(external);
+    run_core(p, None, dynamics, state, law, sampling, &mut fixed, settings, observe)
+}
+
+/// [`run_sampled`] in an [`Environment`]: its drag and bending forces at the start of each
+/// step, held over it, and a filling hose's masses rescaled at every step (`p` is the dry
+/// plant).
+#[allow(clippy::too_many_arguments)]
+pub fn run_in<D: Dynamics>(
+    p: &SystemParams,
+    environment: &Environment,
+    dynamics: D,
+    state: &mut State,
+    law: &mut dyn InputLaw,
+    sampling: Sampling,
+    settings: &RunSettings,
+    observe: impl FnMut(&Sample),
+) -> RunOutcome {
+    let mut forces = |t: f64, s: &State, out: &mut Vec<Vector3<f64>>| {
+        let plant = environment.filling.map(|f| p.scaled(f.scale_at(t), 1.0));
+        environment.add_forces(plant.as_ref().unwrap_or(p), s, t, out);
+    };
+    run_core(p, environment.filling, dynamics, state, law, sampling, &mut forces, settings, observe)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_core<D: Dynamics>(
+    dry: &SystemParams,
+    filling: Option<Filling>,
+    dynamics: D,
+    state: &mut State,
+    law: &mut dyn InputLaw,
+    sampling: Sampling,
+    forces: &mut dyn FnMut(f64, &State, &mut Vec<Vector3<f64>>),
+    settings: &RunSettings,
     mut observe: impl FnMut(&Sample),
 ) -> RunOutcome {
+    let mut wet = dry.clone();
+    let p = dry;
     let mut integrator = Rkmk4::new(p, dynamics);
     let steps = (settings.duration / settings.dt).round() as usize;
     let sub = match settings.accuracy {
@@ -127,6 +167,7 @@ pub fn run_sampled<D: Dynamics>(
     };
     emit(0.0, state, &mut observe);
     let mut held = Inputs::zeros(p.n_q());
+    let mut external = Vec::with_capacity(p.n() + 1);
     for step in 1..=steps {
         let t0 = (step - 1) as f64 * settings.dt;
         if let Sampling::Hold { every } = sampling {
@@ -136,9 +177,14 @@ pub fn run_sampled<D: Dynamics>(
         }
         for i in 0..sub {
             let t = t0 + i as f64 * h;
+            if let Some(f) = filling {
+                wet = dry.scaled(f.scale_at(t), 1.0);
+            }
+            external.clear();
+            forces(t, state, &mut external);
             let outcome = match sampling {
-                Sampling::Continuous => integrator.step_with(p, state, t, h, law, external),
-                Sampling::Hold { .. } => integrator.step(p, state, &held, external, h),
+                Sampling::Continuous => integrator.step_with(&wet, state, t, h, law, &external),
+                Sampling::Hold { .. } => integrator.step(&wet, state, &held, &external, h),
             };
             if outcome == Solve::Singular || !state.is_finite() {
                 return RunOutcome::Diverged { t: t0 };
