@@ -103,17 +103,11 @@ pub fn simtime_table(ns: &[usize], mut progress: impl FnMut(usize)) -> Vec<Simti
 /// Cost of one EKF cycle on setpoint-2quad (n = 10, n_Q = 2): propagate 20 ms, then update
 /// with one message of every kind from both vehicles (10 measurements).
 pub fn estimator_cycle(n: usize) -> Duration {
-    use crate::estimate::ekf::{Belief, EkfConfig, initial_covariance, propagate, update};
+    use crate::estimate::ekf::{Belief, EkfConfig, propagate, update};
     use crate::estimate::{Measurement, Observation};
     let (p, s, inputs) = two_quad_system(n, 1.0, 1.0);
     let cfg = EkfConfig::default();
-    let b0 = Belief {
-        A_r: None,
-        t: 0.0,
-        x: s.clone(),
-        P: initial_covariance(&p, &cfg.initial_sigma),
-        axes: s.q.iter().map(crate::linearize::reference_axis).collect(),
-    };
+    let b0 = Belief::new(&p, &cfg, 0.0, s.clone());
     // Measurements consistent with the state 20 ms on (what the vehicles would report).
     let mut later = s.clone();
     let mut integrator = crate::sim::Rkmk4::new(&p, crate::model::ChainDynamics::new());

@@ -146,7 +146,11 @@ mod tests {
         for (extra, field, value) in [
             ("[wind]\nsteady = [50.0, 0.0, 0.0]\n", "wind.steady", "50"),
             ("[wind]\nturbulence = -1.0\n", "wind.turbulence", "-1"),
-            ("[wind]\n[[wind.gusts]]\nstart = 1.0\nduration = 0.0\npeak = [1.0, 0.0, 0.0]\n", "wind.gusts[0].duration", "0"),
+            (
+                "[wind]\n[[wind.gusts]]\nstart = 1.0\nduration = 0.0\npeak = [1.0, 0.0, 0.0]\n",
+                "wind.gusts[0].duration",
+                "0",
+            ),
             ("[plant]\nhose_diameter = 2.0\n", "plant.hose_diameter", "2"),
             ("[plant]\nfilling = { start = 1.0, duration = 5.0, wet_scale = 0.0 }\n", "plant.filling.wet_scale", "0"),
         ] {

@@ -383,6 +383,8 @@ pub struct ControlFile {
     /// Baseline gains.
     #[serde(default)]
     pub ff: FfFile,
+    /// Disturbance estimation and its cancellation (offset-free control), default false.
+    pub offset_free: Option<bool>,
 }
 
 /// `[control.lqr]`: defaults are the paper's.

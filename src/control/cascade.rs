@@ -151,6 +151,14 @@ impl ThrustVectorLqr {
     /// The thrust-vector commands at `t` for the (estimated) state `x`; call at the command
     /// rate (the lag model advances between calls).
     pub fn commands(&mut self, t: f64, x: &State) -> Option<Vec<ThrustCommand>> {
+        self.commands_against(t, x, &[])
+    }
+
+    /// [`Self::commands`] against estimated external forces `disturbance` on the quadrotors'
+    /// points (world frame; empty: none): each vehicle's thrust vector also cancels its
+    /// own, F_j = F_jd − d̂_j − K e, so a steady wind or a gust on the vehicles leaves no
+    /// offset for the LQR to carry (offset-free on what the filter estimates).
+    pub fn commands_against(&mut self, t: f64, x: &State, disturbance: &[Vector3<f64>]) -> Option<Vec<ThrustCommand>> {
         let d = self.desired.at(&self.p, t)?.into_owned();
         let L = Layout::of(&self.p);
         let e = error_state(&self.p, x, &d);
@@ -160,8 +168,9 @@ impl ThrustVectorLqr {
         for (r, &k) in idx.iter().enumerate() {
             e_aug[r] = e[k];
         }
+        let against = |j: usize| disturbance.get(j).copied().unwrap_or_else(Vector3::zeros);
         for (j, q) in d.quads.iter().enumerate() {
-            let dF = self.F_model[j] - q.thrust_vector;
+            let dF = self.F_model[j] - (q.thrust_vector - against(j));
             e_aug.fixed_rows_mut::<3>(idx.len() + 3 * j).copy_from(&dF);
         }
         let dF_cmd = &self.K * e_aug;
@@ -172,7 +181,9 @@ impl ThrustVectorLqr {
                 .iter()
                 .enumerate()
                 .map(|(j, q)| {
-                    let F = q.thrust_vector - Vector3::new(dF_cmd[3 * j], dF_cmd[3 * j + 1], dF_cmd[3 * j + 2]);
+                    let F = q.thrust_vector
+                        - against(j)
+                        - Vector3::new(dF_cmd[3 * j], dF_cmd[3 * j + 1], dF_cmd[3 * j + 2]);
                     // The lag model: the vehicle's thrust vector follows the command.
                     let alpha = (dt / ATTITUDE_LAG).min(1.0);
                     let lagged = self.F_model[j];

@@ -14,8 +14,10 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
+use super::disturbance::{self, DisturbanceModel, PER_QUAD};
 use super::measurement::{Measurement, Rejection, SensorNoise};
-use crate::linearize::{ZLayout, linearize, operating_point, reduce, reference_axis, retract_from};
+use crate::flatness::FlatSample;
+use crate::linearize::{ZLayout, linearize, operating_point_with, reduce, reference_axis, retract_from};
 use crate::model::{ChainDynamics, Inputs, Solve, State, SystemParams};
 use crate::sim::Rkmk4;
 
@@ -77,6 +79,9 @@ pub struct EkfConfig {
     /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
     /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
     pub initial_sigma: [f64; 6],
+    /// Horizontal disturbance forces on the quadrotors as filter states
+    /// ([`super::disturbance`]); None: the paper's model only.
+    pub disturbance: Option<DisturbanceModel>,
 }
 
 impl Default for EkfConfig {
@@ -96,6 +101,7 @@ impl Default for EkfConfig {
             coalesce: 1e-6,
             servo: None,
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
+            disturbance: None,
         }
     }
 }
@@ -112,8 +118,66 @@ pub struct Belief {
     /// Reference axis of each link's tangent basis.
     pub axes: Vec<Vector3<f64>>,
     /// The reduced A of the last update's linearisation (about the estimate just before that
-    /// update), reused by the next propagation instead of linearising again.
+    /// update), reused by the next propagation instead of linearising again (augmented with
+    /// the disturbance states when the filter has them).
     pub A_r: Option<DMatrix<f64>>,
+    /// Horizontal disturbance force on each quadrotor (world frame, z = 0) \[N\]: empty
+    /// without [`EkfConfig::disturbance`].
+    pub d: Vec<Vector3<f64>>,
+}
+
+impl Belief {
+    /// The belief at `x`, time `t`, with the configured initial covariance (and zero
+    /// disturbances, if the filter has them).
+    pub fn new(p: &SystemParams, cfg: &EkfConfig, t: f64, x: State) -> Self {
+        let base = initial_covariance(p, &cfg.initial_sigma);
+        let (P, d) = match &cfg.disturbance {
+            None => (base, Vec::new()),
+            Some(m) => {
+                let (nz, nd) = (base.nrows(), disturbance::count(p));
+                let mut P = DMatrix::zeros(nz + nd, nz + nd);
+                P.view_mut((0, 0), (nz, nz)).copy_from(&base);
+                for k in nz..nz + nd {
+                    P[(k, k)] = m.initial * m.initial;
+                }
+                (P, vec![Vector3::zeros(); p.n_q()])
+            }
+        };
+        Self { t, axes: x.q.iter().map(reference_axis).collect(), x, P, A_r: None, d }
+    }
+
+    /// The external forces on the points that the disturbance estimates are (empty without).
+    pub fn external(&self, p: &SystemParams) -> Vec<Vector3<f64>> {
+        if self.d.is_empty() { Vec::new() } else { disturbance::point_forces(p, &self.d) }
+    }
+}
+
+/// The operating point, linearisation and reduction about `x` under `inputs` with the
+/// belief's disturbances, and the reduced A (augmented when the filter has disturbances);
+/// the disturbance response too.
+fn linear_model(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    b: &Belief,
+    t: f64,
+    x: &State,
+    inputs: &Inputs,
+) -> Option<(FlatSample, crate::linearize::Linearization, crate::linearize::Reduced, Option<disturbance::Response>)> {
+    let external = b.external(p);
+    let op = operating_point_with(p, t, x, inputs, &external)?;
+    let lin = linearize(p, &op);
+    let mut red = reduce(&lin, &op, Some(&b.axes));
+    let response = match &cfg.disturbance {
+        None => None,
+        Some(m) => {
+            let mut u = vec![Vector3::zeros(); p.n() + 1];
+            crate::model::point_forces(p, x, inputs, &external, &mut u);
+            let r = disturbance::response(p, x, inputs, &u)?;
+            red.A = disturbance::augment(&red.A, &red.T_pinv, &r, m);
+            Some(r)
+        }
+    };
+    Some((op, lin, red, response))
 }
 
 /// The initial covariance from per-block standard deviations.
@@ -307,9 +371,8 @@ pub fn propagate(
         Some(a) => a,
         None => {
             let u0 = inputs_at(b.t, &b.x);
-            let Some(op) = operating_point(p, b.t, &b.x, &u0) else { return false };
-            let lin = linearize(p, &op);
-            reduce(&lin, &op, Some(&b.axes)).A
+            let Some((_, _, red, _)) = linear_model(p, cfg, b, b.t, &b.x, &u0) else { return false };
+            red.A
         }
     };
     let Phi = expm(&(&A_r * dt_total));
@@ -319,14 +382,19 @@ pub fn propagate(
         return false;
     }
     b.P = P;
-    // Mean: the nonlinear model.
+    // Mean: the nonlinear model, the disturbances held over the interval, then decayed.
+    let external = b.external(p);
     let steps = (dt_total / cfg.step).ceil().max(1.0) as usize;
     let h = dt_total / steps as f64;
     for k in 0..steps {
         let u = inputs_at(b.t + k as f64 * h, &b.x);
-        if integrator.step(p, &mut b.x, &u, &[], h) == Solve::Singular || !b.x.is_finite() {
+        if integrator.step(p, &mut b.x, &u, &external, h) == Solve::Singular || !b.x.is_finite() {
             return false;
         }
+    }
+    if let Some(m) = &cfg.disturbance {
+        let decay = (-dt_total / m.tau).exp();
+        b.d.iter_mut().for_each(|d| *d *= decay);
     }
     b.t = t;
     true
@@ -353,6 +421,9 @@ fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt
     for j in 0..p.n_q() {
         add(z.dOmega(j), 3, cfg.process.body);
     }
+    if let Some(m) = &cfg.disturbance {
+        add(z.nz(), disturbance::count(p), m.rate);
+    }
 }
 
 /// Outcome of a batch update.
@@ -372,8 +443,8 @@ pub struct UpdateReport {
     pub thrust_residuals: Vec<(usize, f64)>,
 }
 
-/// Stacked residual, Jacobian in full coordinates δx, and noise variances of `batch` at
-/// state `x`, and the reduction T at `x`.
+/// Stacked residual, Jacobian in the (augmented) reduced coordinates, and noise variances of
+/// `batch` at state `x`, the reduction T at `x` and the (augmented) reduced A.
 type Stacked = (DVector<f64>, DMatrix<f64>, DVector<f64>, DMatrix<f64>, DMatrix<f64>);
 
 fn stack(
@@ -384,17 +455,28 @@ fn stack(
     batch: &[&Measurement],
     inputs: &Inputs,
 ) -> Option<Stacked> {
-    let op = operating_point(p, b.t, x, inputs)?;
-    let lin = linearize(p, &op);
-    let red = reduce(&lin, &op, Some(&b.axes));
+    let (op, lin, red, response) = linear_model(p, cfg, b, b.t, x, inputs)?;
     let dof: usize = batch.iter().map(|m| m.dim()).sum();
-    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, lin.A.nrows()), DVector::zeros(dof));
+    let nd = response.as_ref().map_or(0, |r| r.rates.ncols());
+    let nz = red.T.ncols();
+    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nz + nd), DVector::zeros(dof));
     let mut at = 0;
     for m in batch {
         let (ri, Hi) = m.model(p, &op, &lin.A);
         let d = ri.len();
         r.rows_mut(at, d).copy_from(&ri);
-        H.rows_mut(at, d).copy_from(&Hi);
+        H.view_mut((at, 0), (d, nz)).copy_from(&(Hi * &red.T));
+        // The accelerometer feels the disturbances: ∂(R_jᵀ a_j)/∂d_c = R_jᵀ ∂a_j/∂d_c, in
+        // the rotor plane only: along the thrust axis the residual is the thrust
+        // effectiveness κ_j's to learn, and two estimates of one residual would fight.
+        if let (Some(resp), super::measurement::Observation::SpecificForce(_)) = (&response, &m.observation) {
+            let Rt = op.quads[m.quad].R.transpose();
+            for c in 0..nd {
+                let mut col = Rt * resp.accel[c][m.quad];
+                col.z = 0.0;
+                H.view_mut((at, nz + c), (3, 1)).copy_from(&col);
+            }
+        }
         Rn.rows_mut(at, d).fill(m.sigma(&cfg.noise).powi(2));
         at += d;
     }
@@ -416,9 +498,8 @@ pub fn update(
     inputs: &Inputs,
     gate: f64,
 ) -> Option<UpdateReport> {
-    let (r_all, H_full, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
+    let (r_all, H_all, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
     b.A_r = Some(A_r);
-    let H_all = H_full * &T;
     // One product for every innovation covariance: S = H P Hᵀ + R (its diagonal blocks gate
     // the measurements one by one, its accepted rows and columns make the batch's).
     let PHt_all = &b.P * H_all.transpose();
@@ -469,6 +550,12 @@ pub fn update(
         // solves with many right-hand sides.
         let S_inv = S.clone().cholesky()?.inverse();
         K = &PHt * &S_inv;
+        if cfg.disturbance.is_some_and(|m| m.frozen) {
+            // Frozen disturbances: their rows of the gain are zero (the Joseph form below
+            // keeps P right for any gain).
+            let nz0 = T.ncols();
+            K.rows_mut(nz0, nz - nz0).fill(0.0);
+        }
         // Gauss–Newton: z ← K (r(x_i) + H_i z_i); the first pass is the plain EKF.
         let innovation = &r + &H * &z;
         if iteration == 0 {
@@ -478,25 +565,38 @@ pub fn update(
         if iteration == MAX_ITERATIONS || nis / (dof as f64) < ITERATE_ABOVE {
             break;
         }
-        let xi = retract_from(p, &prior, &(&T * &z));
+        let xi = retract_from(p, &prior, &(&T * z.rows(0, T.ncols())));
         let Some((ri, Hi, _, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
-        (r, H) = (ri, Hi * &T);
+        (r, H) = (ri, Hi);
         PHt = &b.P * H.transpose();
         S = &H * &PHt + &Rm;
     }
-    let mut x = retract_from(p, &prior, &(&T * &z));
+    let mut x = retract_from(p, &prior, &(&T * z.rows(0, T.ncols())));
     x.project_omega();
+    let mut d = b.d.clone();
+    if let Some(m) = &cfg.disturbance {
+        let nz = T.ncols();
+        for (j, dj) in d.iter_mut().enumerate() {
+            for c in 0..PER_QUAD {
+                dj[c] += z[nz + PER_QUAD * j + c];
+            }
+            if dj.norm() > m.max {
+                *dj *= m.max / dj.norm();
+            }
+        }
+    }
     let I_KH = DMatrix::identity(nz, nz) - &K * &H;
     let mut P = &I_KH * &b.P * I_KH.transpose() + &K * Rm * K.transpose();
     let Pt = P.transpose();
     P = (P + Pt) * 0.5;
     // A non-finite correction (an ill-conditioned innovation covariance passes nalgebra's
     // Cholesky with NaNs in it) must never reach the belief: the caller resets instead.
-    if !x.is_finite() || !is_finite(&P) {
+    if !x.is_finite() || !is_finite(&P) || d.iter().any(|v| !v.iter().all(|c| c.is_finite())) {
         return None;
     }
     b.x = x;
     b.P = P;
+    b.d = d;
     refresh_axes(p, b);
     Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals })
 }
@@ -522,7 +622,7 @@ fn refresh_axes(p: &SystemParams, b: &mut Belief) {
         };
         let new_axis = reference_axis(&q);
         let rot = basis(&new_axis).transpose() * basis(&b.axes[i - 1]);
-        let mut J = DMatrix::<f64>::identity(z.nz(), z.nz());
+        let mut J = DMatrix::<f64>::identity(b.P.nrows(), b.P.nrows());
         for at in [z.zeta(i), z.varpi(i)] {
             J.fixed_view_mut::<2, 2>(at, at).copy_from(&rot);
         }

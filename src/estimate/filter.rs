@@ -12,11 +12,10 @@ use std::collections::VecDeque;
 
 use nalgebra::Matrix3;
 
-use super::ekf::{Belief, EkfConfig, UpdateReport, initial_covariance, propagate, update};
+use super::ekf::{Belief, EkfConfig, UpdateReport, propagate, update};
 use super::measurement::{Measurement, Observation, Rejection};
 use super::quasi_static::quasi_static;
 use super::servo::AttitudeServo;
-use crate::linearize::reference_axis;
 use crate::model::{ChainDynamics, Inputs, State, SystemParams};
 use crate::sim::Rkmk4;
 
@@ -86,9 +85,7 @@ pub struct HoseFilter {
 impl HoseFilter {
     /// A filter starting from `x0` at time `t0` with the configured initial covariance.
     pub fn new(p: &SystemParams, cfg: EkfConfig, t0: f64, x0: State) -> Self {
-        let P = initial_covariance(p, &cfg.initial_sigma);
-        let axes = x0.q.iter().map(reference_axis).collect();
-        let b = Belief { t: t0, x: x0, P, axes, A_r: None };
+        let b = Belief::new(p, &cfg, t0, x0);
         Self {
             p: p.clone(),
             integrator: Rkmk4::new(p, ChainDynamics::new()),
@@ -247,12 +244,13 @@ impl HoseFilter {
             self.now = self.committed.clone();
         }
         let inputs = &self.inputs;
+        let external = self.now.external(&self.p);
         // The prediction to `t` advances only the mean; its covariance is not needed here.
         let steps = ((t - self.now.t) / self.cfg.step).ceil().max(0.0) as usize;
         for s in 0..steps {
             let h = (t - self.now.t) / (steps - s) as f64;
             let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, self.now.t, &self.now.x);
-            if self.integrator.step(&self.p, &mut self.now.x, &u, &[], h) != crate::model::Solve::Solved
+            if self.integrator.step(&self.p, &mut self.now.x, &u, &external, h) != crate::model::Solve::Solved
                 || !self.now.x.is_finite()
             {
                 self.now = self.committed.clone();
@@ -279,6 +277,11 @@ impl HoseFilter {
         let mut cfg = std::borrow::Cow::Borrowed(&self.cfg);
         if converging {
             cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
+            // A converging filter's residuals are its own initial errors, not forces: the
+            // disturbance estimates wait for the grace period to end.
+            if let Some(m) = cfg.to_mut().disturbance.as_mut() {
+                m.frozen = true;
+            }
         }
         let report = if ok {
             let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, stamp, &self.committed.x);
@@ -370,13 +373,13 @@ impl HoseFilter {
             .filter(State::is_finite)
             .or_else(|| quasi_static(&self.p, &positions, &attitudes).ok().filter(State::is_finite))
             .unwrap_or_else(|| self.origin.clone());
-        self.committed = Belief {
-            A_r: None,
-            t,
-            axes: x.q.iter().map(reference_axis).collect(),
-            x,
-            P: initial_covariance(&self.p, &self.cfg.initial_sigma),
-        };
+        // The disturbances carry over (a steady wind does not stop at a reset), unless
+        // they are what diverged.
+        let d = std::mem::take(&mut self.committed.d);
+        self.committed = Belief::new(&self.p, &self.cfg, t, x);
+        if d.len() == self.committed.d.len() && d.iter().all(|v| v.iter().all(|c| c.is_finite())) {
+            self.committed.d = d;
+        }
         self.nis.clear();
         self.gating.clear();
         self.resets += 1;

@@ -5,6 +5,7 @@
 //! Depends on `linearize`, `flatness`, `model`, `sim` (the integrator), `math`; must not touch
 //! I/O, clocks or threads: time stamps are arguments.
 
+pub mod disturbance;
 pub mod ekf;
 pub mod filter;
 pub mod measurement;
@@ -14,6 +15,7 @@ pub mod servo;
 pub mod telemetry;
 pub mod thrust_effectiveness;
 
+pub use disturbance::DisturbanceModel;
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
 pub use filter::{Health, HoseFilter};
 pub use measurement::{Measurement, Observation, Rejection, SensorNoise};

@@ -15,5 +15,5 @@ pub use analytic::{Linearization, linearize};
 pub use error::{error_from, error_state, psi_R, psi_q, retract, retract_from};
 pub use layout::Layout;
 pub use numeric::numeric_jacobian;
-pub use operating::operating_point;
+pub use operating::{operating_point, operating_point_with};
 pub use reduced::{Reduced, ZLayout, constraint_rate_check, pbh_margin, reduce, reference_axis};

@@ -13,8 +13,19 @@ use crate::model::{
 
 /// The operating point at `s` under `inputs` at time `t`; `None` if the dynamics are singular.
 pub fn operating_point(p: &SystemParams, t: f64, s: &State, inputs: &Inputs) -> Option<FlatSample> {
+    operating_point_with(p, t, s, inputs, &[])
+}
+
+/// [`operating_point`] with external forces on the points (`external` may be empty).
+pub fn operating_point_with(
+    p: &SystemParams,
+    t: f64,
+    s: &State,
+    inputs: &Inputs,
+    external: &[Vector3<f64>],
+) -> Option<FlatSample> {
     let mut u = vec![Vector3::zeros(); p.n() + 1];
-    point_forces(p, s, inputs, &[], &mut u);
+    point_forces(p, s, inputs, external, &mut u);
     let mut acc = Accelerations::zeros(p);
     if ChainDynamics::new().accelerations(p, s, &u, &inputs.M, &mut acc) == Solve::Singular {
         return None;

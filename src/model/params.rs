@@ -212,7 +212,11 @@ impl SystemParams {
         SystemParams::new(SystemSpec {
             lengths: self.lengths().iter().map(|l| l * length).collect(),
             masses: self.hose_masses().iter().map(|m| m * mass).collect(),
-            quadrotors: self.quads().iter().map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J }).collect(),
+            quadrotors: self
+                .quads()
+                .iter()
+                .map(|q| QuadrotorSpec { index: q.index, mass: q.mass, inertia: q.J })
+                .collect(),
             gravity: self.g(),
             tether: self.tether(),
         })

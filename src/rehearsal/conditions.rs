@@ -315,7 +315,8 @@ impl DrawnEnvironment {
     pub fn environment(&self, origin: Option<f64>, seed: u64) -> crate::sim::Environment {
         use crate::sim::{Aero, Bending, Environment, Filling, Turbulence, Wind};
         let steady = nalgebra::Vector3::from(self.wind);
-        let turbulence = (self.turbulence > 0.0).then(|| Turbulence::new(self.turbulence, self.altitude, &steady, seed));
+        let turbulence =
+            (self.turbulence > 0.0).then(|| Turbulence::new(self.turbulence, self.altitude, &steady, seed));
         let bending = (self.bending_stiffness > 0.0 || self.bending_damping > 0.0)
             .then_some(Bending { stiffness: self.bending_stiffness, damping: self.bending_damping });
         let filling = match (self.filling, origin) {
@@ -479,7 +480,11 @@ impl Conditions {
         let heading = pick(Some(wind.heading.unwrap_or(Dist::Uniform { uniform: [0.0, 360.0] })), 0.0, (-360.0, 360.0))
             .to_radians();
         let filling = p.filling.map(|f| {
-            [pick(Some(f.tau), 0.0, (0.0, 3600.0)), pick(Some(f.duration), 0.0, (0.0, 3600.0)), pick(Some(f.wet_scale), 1.0, WET)]
+            [
+                pick(Some(f.tau), 0.0, (0.0, 3600.0)),
+                pick(Some(f.duration), 0.0, (0.0, 3600.0)),
+                pick(Some(f.wet_scale), 1.0, WET),
+            ]
         });
         let environment = DrawnEnvironment {
             wind: [speed * heading.cos(), speed * heading.sin(), 0.0],

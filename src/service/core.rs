@@ -116,7 +116,10 @@ impl ControlCore {
         let ctrl =
             ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
-        let filter_cfg = service_filter(p, &nominal);
+        let mut filter_cfg = service_filter(p, &nominal);
+        if sc.control.offset_free {
+            filter_cfg.disturbance = Some(crate::estimate::DisturbanceModel::default());
+        }
         Ok(Self {
             p: p.clone(),
             trajectory: traj.clone(),
@@ -187,7 +190,8 @@ impl ControlCore {
         let x = self.filter.estimate(t + lead).clone();
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
-        let cmds = self.ctrl.commands(tr, &x).ok_or(CoreError::Desired(tr))?;
+        let d = self.filter.belief().d.clone();
+        let cmds = self.ctrl.commands_against(tr, &x, &d).ok_or(CoreError::Desired(tr))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
             return Err(CoreError::NonFinite(t));
         }

@@ -12,11 +12,11 @@ pub mod run;
 pub mod stability;
 pub mod wind;
 
-pub use environment::{Aero, Bending, Environment, Filling};
-pub use wind::{Turbulence, Wind, WindGust};
 pub use damping::{DEFAULT_HOSE_DAMPING, HoseDamping};
+pub use environment::{Aero, Bending, Environment, Filling};
 pub use ground::{Ground, lying_on_ground};
 pub use initial::perturb_cable;
 pub use integrator::{InputLaw, ORDER, Rkmk4};
 pub use run::{Accuracy, RunOutcome, RunSettings, Sample, Sampling, run, run_in, run_open_loop, run_sampled};
 pub use stability::stable_step;
+pub use wind::{Turbulence, Wind, WindGust};

@@ -3,8 +3,8 @@
 
 use nalgebra::Vector3;
 
-use super::environment::{Environment, Filling};
 use super::Rkmk4;
+use super::environment::{Environment, Filling};
 use super::integrator::InputLaw;
 use crate::model::{Dynamics, Inputs, Solve, State, SystemParams, energy};
 

@@ -1,0 +1,66 @@
+//! Wind, gusts and the disturbance estimate, through the product's path: `skyhose
+//! rehearse`'s flights (the flight manager against the emulated fleet, virtual time), the
+//! controller as it was (`configs/bench-air.toml`) beside the offset-free one
+//! (`configs/bench-air-offset-free.toml`: `[control] offset_free = true` in its scenario).
+//! The seed tables are in docs/robustness.md; these are their defined outcomes on a few
+//! seeds each, with margin.
+
+use skyhose::config::Scenario;
+use skyhose::config::service::ServiceConfig;
+use skyhose::mission::Mission;
+use skyhose::rehearsal::conditions::Conditions;
+use skyhose::rehearsal::flight::{FlightRecord, Outcome, Rehearsal};
+
+fn flights(config: &str, conditions: &str, seeds: std::ops::Range<u64>) -> Vec<FlightRecord> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = ServiceConfig::load(&root.join("configs").join(config)).unwrap();
+    let sc = Scenario::load(&cfg.scenario).unwrap();
+    let text = std::fs::read_to_string(root.join("configs/missions/faults.json")).unwrap();
+    let m: Mission = serde_json::from_str(&text).unwrap();
+    let r = Rehearsal::new(&cfg, sc, m, Conditions::from_toml(conditions).unwrap()).unwrap();
+    seeds.map(|s| r.fly(s)).collect()
+}
+
+fn worst(f: &[FlightRecord]) -> f64 {
+    f.iter().map(|r| r.worst_x0_error.unwrap_or(f64::INFINITY)).fold(0.0, f64::max)
+}
+
+const WIND5: &str =
+    "[wind]\nspeed = 5.0\nheading = 90.0\n[plant]\nhose_diameter = 0.038\nrotor_drag = 0.15\nbody_drag_area = 0.02\n";
+const GUST1: &str = "[gusts]\ncount = 1\npeak = 1.0\nduration = 2.0\ntau = 4.0\nheading = 90.0\n";
+
+#[test]
+fn a_five_metre_wind_diverges_the_model_as_it_was_and_the_offset_free_team_flies_it() {
+    let before = flights("bench-air.toml", WIND5, 1..4);
+    for f in &before {
+        eprintln!("as it was: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
+    }
+    assert!(before.iter().all(|f| f.outcome != Outcome::Completed), "the unmodelled drag: no completed flight");
+    let after = flights("bench-air-offset-free.toml", WIND5, 1..4);
+    for f in &after {
+        eprintln!("offset-free: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
+    }
+    let completed = after.iter().filter(|f| f.outcome == Outcome::Completed).count();
+    assert!(completed >= 2, "offset-free: {completed}/3 completed");
+    let w = after.iter().filter_map(|f| f.worst_x0_error).fold(0.0, f64::max);
+    assert!(w < 0.10, "offset-free worst {w} m");
+}
+
+#[test]
+fn a_one_metre_per_second_squared_gust_moves_the_offset_free_team_a_few_centimetres() {
+    // As it was, the accelerometer's view of the gust diverges the filter or the LQR's
+    // stiffness lets the team go about 0.5 m; offset-free, the force is estimated.
+    let before = flights("bench-air.toml", GUST1, 1..3);
+    for f in &before {
+        eprintln!("as it was: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
+        assert!(f.outcome != Outcome::Completed || f.worst_x0_error.unwrap_or(0.0) > 0.3, "{f:?}");
+    }
+    let after = flights("bench-air-offset-free.toml", GUST1, 1..4);
+    for f in &after {
+        eprintln!("offset-free: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
+    }
+    assert!(after.iter().all(|f| f.outcome == Outcome::Completed));
+    let a = worst(&after);
+    // Measured: 0.08-0.09 m (the target is 0.05 m; see docs/robustness.md).
+    assert!(a < 0.12, "offset-free worst {a} m");
+}
