@@ -149,6 +149,9 @@ enum BenchCommand {
         /// Seconds of flight to measure.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
+        /// With the disturbance states and their cancellation (`[control] offset_free`).
+        #[arg(long)]
+        offset_free: bool,
     },
 }
 
@@ -192,7 +195,7 @@ fn main() -> ExitCode {
             }
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
-            BenchCommand::Latency { seconds } => cli::inspect::bench_latency(seconds),
+            BenchCommand::Latency { seconds, offset_free } => cli::inspect::bench_latency(seconds, offset_free),
             BenchCommand::Rehearsal { seeds } => cli::rehearse::bench(seeds),
             BenchCommand::Validation => {
                 print!("{}", skyhose::bench::mission::validation_report(&skyhose::bench::mission::validation_table()));

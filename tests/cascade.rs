@@ -72,7 +72,7 @@ fn the_cascade_holds_the_formation_through_onboard_attitude_loops() {
 fn the_latency_benchmark_loop_flies_on_the_estimate_through_mavlink_frames() {
     // The loop `skyhose bench latency` times: frames → decode → EKF → cascade → frames, with
     // three emulated vehicles. Its figures only mean something if it actually holds the hose.
-    let f = skyhose::bench::link::service_latency(20.0).unwrap();
+    let f = skyhose::bench::link::service_latency(20.0, false).unwrap();
     eprintln!(
         "bench loop: {} ticks, {:.1} frames/tick, |x0 - x0d| at 20 s = {:.3e} m",
         f.ticks, f.frames_per_tick, f.final_x0_error

@@ -84,7 +84,7 @@ pub fn run() -> Result<()> {
         ));
     }
     eprintln!("telemetry-to-setpoint latency (5 s of flight) ...");
-    let l = bench::link::service_latency(5.0)?;
+    let l = bench::link::service_latency(5.0, false)?;
     rows.push(Row("telemetry → setpoint, one 100 Hz tick, p50".into(), ms(l.p50), "ms", format!("{} ticks", l.ticks)));
     rows.push(Row("telemetry → setpoint, p99".into(), ms(l.p99), "ms", "target < 1 ms".into()));
     rows.push(Row(

@@ -77,12 +77,15 @@ pub fn bench_simtime(ns: &[usize]) -> Result<()> {
 }
 
 /// `skyhose bench latency`.
-pub fn bench_latency(seconds: f64) -> Result<()> {
+pub fn bench_latency(seconds: f64, offset_free: bool) -> Result<()> {
     if !(seconds.is_finite() && seconds > 0.2) {
         anyhow::bail!("--seconds must be a number above 0.2, got {seconds}");
     }
-    let f = bench::link::service_latency(seconds)?;
-    println!("telemetry in -> setpoint out, one 100 Hz tick: setpoint-3quad (n = 10), EKF + cascaded LQR, one core");
+    let f = bench::link::service_latency(seconds, offset_free)?;
+    let filter = if offset_free { "EKF with disturbance states" } else { "EKF" };
+    println!(
+        "telemetry in -> setpoint out, one 100 Hz tick: setpoint-3quad (n = 10), {filter} + cascaded LQR, one core"
+    );
     println!("  ticks {}, frames per tick {:.1}", f.ticks, f.frames_per_tick);
     let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
     println!("  p50 {:.3} ms   p99 {:.3} ms   max {:.3} ms   (target p99 < 1 ms)", ms(f.p50), ms(f.p99), ms(f.max));

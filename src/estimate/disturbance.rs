@@ -153,10 +153,10 @@ mod tests {
         let mut u2 = u.clone();
         u2[6].x += 1.0;
         let mut acc = Accelerations::zeros(&p);
-        ChainDynamics::new().accelerations(&p, &s, &u2, &inputs.M, &mut acc);
+        assert_eq!(ChainDynamics::new().accelerations(&p, &s, &u2, &inputs.M, &mut acc), Solve::Solved);
         let a2 = crate::model::point_accelerations(&p, &s, &acc);
         let mut acc0 = Accelerations::zeros(&p);
-        ChainDynamics::new().accelerations(&p, &s, &u, &inputs.M, &mut acc0);
+        assert_eq!(ChainDynamics::new().accelerations(&p, &s, &u, &inputs.M, &mut acc0), Solve::Solved);
         let a0 = crate::model::point_accelerations(&p, &s, &acc0);
         let momentum: Vector3<f64> = (0..=p.n()).map(|k| (a2[k] - a0[k]) * p.m_bar()[k]).sum();
         assert!((momentum - Vector3::x()).norm() < 1e-9, "{momentum}");

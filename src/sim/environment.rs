@@ -238,8 +238,8 @@ mod tests {
             let (mut plus, mut minus) = (x.clone(), x.clone());
             plus[2] += axis * h;
             minus[2] -= axis * h;
-            let dE = (energy(&plus) - energy(&minus)) / (2.0 * h);
-            assert!((out[2].dot(&axis) + dE).abs() < 1e-6 * dE.abs().max(1.0), "{} vs {}", out[2].dot(&axis), -dE);
+            let d_e = (energy(&plus) - energy(&minus)) / (2.0 * h);
+            assert!((out[2].dot(&axis) + d_e).abs() < 1e-6 * d_e.abs().max(1.0), "{} vs {}", out[2].dot(&axis), -d_e);
         }
         // Damping only dissipates: the power Σ F·v ≤ 0 for any motion.
         let env = Environment { bending: Some(Bending { stiffness: 0.0, damping: 0.2 }), ..Environment::default() };
