@@ -90,7 +90,7 @@ fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duratio
         let t = k as f64 * dt;
         lqr.control(t, &truth, &mut u);
         filter.set_inputs(t, &u);
-        tel.sample(p, t, &truth, &u);
+        tel.sample(p, t, &truth, &u, &[]);
         for m in tel.deliver(t) {
             let _ = filter.push(m);
         }
