@@ -443,7 +443,7 @@ pub struct UpdateReport {
     pub thrust_residuals: Vec<(usize, f64)>,
 }
 
-/// Stacked residual, Jacobian in the (augmented) reduced coordinates, and noise variances of
+/// Stacked residual, Jacobian in full coordinates δx (disturbance columns after them), and noise variances of
 /// `batch` at state `x`, the reduction T at `x` and the (augmented) reduced A.
 type Stacked = (DVector<f64>, DMatrix<f64>, DVector<f64>, DMatrix<f64>, DMatrix<f64>);
 
@@ -458,14 +458,14 @@ fn stack(
     let (op, lin, red, response) = linear_model(p, cfg, b, b.t, x, inputs)?;
     let dof: usize = batch.iter().map(|m| m.dim()).sum();
     let nd = response.as_ref().map_or(0, |r| r.rates.ncols());
-    let nz = red.T.ncols();
-    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nz + nd), DVector::zeros(dof));
+    let nx = red.T.nrows();
+    let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nx + nd), DVector::zeros(dof));
     let mut at = 0;
     for m in batch {
         let (ri, Hi) = m.model(p, &op, &lin.A);
         let d = ri.len();
         r.rows_mut(at, d).copy_from(&ri);
-        H.view_mut((at, 0), (d, nz)).copy_from(&(Hi * &red.T));
+        H.view_mut((at, 0), (d, nx)).copy_from(&Hi);
         // The accelerometer feels the disturbances: ∂(R_jᵀ a_j)/∂d_c = R_jᵀ ∂a_j/∂d_c, in
         // the rotor plane only: along the thrust axis the residual is the thrust
         // effectiveness κ_j's to learn, and two estimates of one residual would fight.
@@ -474,7 +474,7 @@ fn stack(
             for c in 0..nd {
                 let mut col = Rt * resp.accel[c][m.quad];
                 col.z = 0.0;
-                H.view_mut((at, nz + c), (3, 1)).copy_from(&col);
+                H.view_mut((at, nx + c), (3, 1)).copy_from(&col);
             }
         }
         Rn.rows_mut(at, d).fill(m.sigma(&cfg.noise).powi(2));
@@ -498,8 +498,9 @@ pub fn update(
     inputs: &Inputs,
     gate: f64,
 ) -> Option<UpdateReport> {
-    let (r_all, H_all, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
+    let (r_all, H_full, R_all, T, A_r) = stack(p, cfg, b, &b.x, &batch.iter().collect::<Vec<_>>(), inputs)?;
     b.A_r = Some(A_r);
+    let H_all = to_z(&H_full, &T);
     // One product for every innovation covariance: S = H P Hᵀ + R (its diagonal blocks gate
     // the measurements one by one, its accepted rows and columns make the batch's).
     let PHt_all = &b.P * H_all.transpose();
@@ -567,7 +568,7 @@ pub fn update(
         }
         let xi = retract_from(p, &prior, &(&T * z.rows(0, T.ncols())));
         let Some((ri, Hi, _, _, _)) = stack(p, cfg, b, &xi, &accepted, inputs) else { break };
-        (r, H) = (ri, Hi);
+        (r, H) = (ri, to_z(&Hi, &T));
         PHt = &b.P * H.transpose();
         S = &H * &PHt + &Rm;
     }
@@ -599,6 +600,19 @@ pub fn update(
     b.d = d;
     refresh_axes(p, b);
     Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals })
+}
+
+/// [H_x T, H_d]: a Jacobian in full coordinates (and disturbance columns after them) in the
+/// reduced coordinates of the prior's T.
+fn to_z(H: &DMatrix<f64>, T: &DMatrix<f64>) -> DMatrix<f64> {
+    let (nx, nz) = (T.nrows(), T.ncols());
+    let nd = H.ncols() - nx;
+    let mut out = DMatrix::zeros(H.nrows(), nz + nd);
+    out.view_mut((0, 0), (H.nrows(), nz)).copy_from(&(H.columns(0, nx) * T));
+    if nd > 0 {
+        out.view_mut((0, nz), (H.nrows(), nd)).copy_from(&H.columns(nx, nd));
+    }
+    out
 }
 
 /// Batch NIS per degree of freedom above which the update is iterated.
