@@ -149,9 +149,10 @@ enum BenchCommand {
         /// Seconds of flight to measure.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
-        /// With the disturbance states and their cancellation (`[control] offset_free`).
+        /// Without the disturbance states and their cancellation (`[control] offset_free =
+        /// false`, the controller before issue 18).
         #[arg(long)]
-        offset_free: bool,
+        as_it_was: bool,
     },
 }
 
@@ -195,7 +196,7 @@ fn main() -> ExitCode {
             }
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
-            BenchCommand::Latency { seconds, offset_free } => cli::inspect::bench_latency(seconds, offset_free),
+            BenchCommand::Latency { seconds, as_it_was } => cli::inspect::bench_latency(seconds, as_it_was),
             BenchCommand::Rehearsal { seeds } => cli::rehearse::bench(seeds),
             BenchCommand::Validation => {
                 print!("{}", skyhose::bench::mission::validation_report(&skyhose::bench::mission::validation_table()));

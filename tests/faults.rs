@@ -48,7 +48,7 @@ struct Fault {
 fn fly(fault: &Fault) -> Outcome {
     let sc = common::scenario("setpoint-2quad");
     let p = sc.system.clone();
-    let plant = fault.hose_mass_scale.map_or(p.clone(), |s| skyhose::rehearsal::flight::scaled_plant(&p, s, 1.0));
+    let plant = fault.hose_mass_scale.map_or(p.clone(), |s| p.scaled(s, 1.0));
     let mut fleet = Fleet::new(&plant, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
     let telemetry = TelemetryConfig {
         loss: fault.loss,
@@ -170,11 +170,15 @@ fn a_weaker_quadrotor_a_heavier_hose_and_gusts_stay_within_bounds() {
         // The LQR's horizontal stiffness: about 0.5 m per m/s² of gust. The model as it was
         // knows no horizontal force while the accelerometer feels the gust (since the
         // emulated IMU feels external forces): the filter may diverge at any of these
-        // peaks, the mission pauses, the team holds on the LQR (the defined response).
-        // The offset-free controller's rows are tests/wind.rs's.
+        // peaks: the mission pauses and the team holds on the LQR, or, after three
+        // divergences within 10 s, the mission is aborted and the team holds (the defined
+        // responses). The offset-free controller's rows are tests/wind.rs's.
         {
             let paused = o.state == MissionState::Paused && o.mode == TeamMode::Flying;
-            assert!(completed_within(&o, 0.6 * peak) || paused, "gust {peak}: {o:?}");
+            let held = o.state == MissionState::Aborted
+                && o.mode == TeamMode::Holding
+                && o.reason.starts_with("divergence");
+            assert!(completed_within(&o, 0.6 * peak) || paused || held, "gust {peak}: {o:?}");
         }
     }
 }

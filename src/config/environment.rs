@@ -22,51 +22,10 @@
 //! ```
 
 use nalgebra::Vector3;
-use serde::Deserialize;
 
+use super::schema::{PlantFile, WindFile};
 use super::{ConfigError, invalid};
 use crate::sim::{Aero, Bending, Environment, Filling, Turbulence, Wind, WindGust};
-
-/// `[wind]`.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WindFile {
-    /// Steady wind \[m/s\].
-    pub steady: Option<[f64; 3]>,
-    /// Dryden σ_u \[m/s\].
-    pub turbulence: Option<f64>,
-    /// Altitude for the length scales \[m\].
-    pub altitude: Option<f64>,
-    /// Turbulence seed.
-    pub seed: Option<u64>,
-    /// Discrete gusts.
-    #[serde(default)]
-    pub gusts: Vec<WindGustFile>,
-}
-
-/// `[[wind.gusts]]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WindGustFile {
-    /// \[s\].
-    pub start: f64,
-    /// \[s\].
-    pub duration: f64,
-    /// \[m/s\].
-    pub peak: [f64; 3],
-}
-
-/// `[plant].filling`.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FillingFile {
-    /// \[s\].
-    pub start: f64,
-    /// \[s\].
-    pub duration: f64,
-    /// Full mass over dry mass.
-    pub wet_scale: f64,
-}
 
 fn within(field: &str, v: Option<f64>, default: f64, range: (f64, f64)) -> Result<f64, ConfigError> {
     let v = v.unwrap_or(default);
@@ -87,7 +46,7 @@ fn vector(field: &str, v: [f64; 3], max: f64) -> Result<Vector3<f64>, ConfigErro
 }
 
 /// Validates `[wind]` and `[plant]`'s environment keys.
-pub(super) fn build(wind: Option<&WindFile>, plant: &super::schema::PlantFile) -> Result<Environment, ConfigError> {
+pub(super) fn build(wind: Option<&WindFile>, plant: &PlantFile) -> Result<Environment, ConfigError> {
     let d = Aero::default();
     let aero = Aero {
         air_density: within("plant.air_density", plant.air_density, d.air_density, (0.0, 2.0))?,

@@ -59,7 +59,7 @@ pub struct ScenarioFile {
     pub sensors: SensorsFile,
     /// The wind over the simulated plant.
     #[serde(default)]
-    pub wind: Option<super::environment::WindFile>,
+    pub wind: Option<WindFile>,
 }
 
 fn default_gravity() -> f64 {
@@ -383,7 +383,7 @@ pub struct ControlFile {
     /// Baseline gains.
     #[serde(default)]
     pub ff: FfFile,
-    /// Disturbance estimation and its cancellation (offset-free control), default false.
+    /// Disturbance estimation and its cancellation (offset-free control), default true.
     pub offset_free: Option<bool>,
 }
 
@@ -440,7 +440,48 @@ pub struct PlantFile {
     /// Bending damping per joint \[N m s\], default 0.
     pub bending_damping: Option<f64>,
     /// Water filling the hose in flight.
-    pub filling: Option<super::environment::FillingFile>,
+    pub filling: Option<FillingFile>,
+}
+
+/// `[wind]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindFile {
+    /// Steady wind \[m/s\].
+    pub steady: Option<[f64; 3]>,
+    /// Dryden σ_u \[m/s\].
+    pub turbulence: Option<f64>,
+    /// Altitude for the length scales \[m\].
+    pub altitude: Option<f64>,
+    /// Turbulence seed.
+    pub seed: Option<u64>,
+    /// Discrete gusts.
+    #[serde(default)]
+    pub gusts: Vec<WindGustFile>,
+}
+
+/// `[[wind.gusts]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindGustFile {
+    /// \[s\].
+    pub start: f64,
+    /// \[s\].
+    pub duration: f64,
+    /// \[m/s\].
+    pub peak: [f64; 3],
+}
+
+/// `[plant].filling`: water filling the hose.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FillingFile {
+    /// \[s\].
+    pub start: f64,
+    /// \[s\].
+    pub duration: f64,
+    /// Full mass over dry mass.
+    pub wet_scale: f64,
 }
 
 /// `[sensors]`: simulated telemetry (defaults of the estimation issue).

@@ -158,16 +158,6 @@ impl Fleet {
         self.environment = environment;
     }
 
-    /// The environment.
-    pub fn environment(&self) -> &Environment {
-        &self.environment
-    }
-
-    /// The plant's parameters now (a filling hose's masses change).
-    pub fn plant(&self) -> &SystemParams {
-        &self.p
-    }
-
     /// The faults injected.
     pub fn faults(&self) -> &Faults {
         &self.faults

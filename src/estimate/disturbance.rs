@@ -27,13 +27,16 @@ pub const PER_QUAD: usize = 2;
 /// The disturbance states' model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DisturbanceModel {
-    /// σ_ḋ \[N/s /√Hz\].
+    /// σ_ḋ \[N/s /√Hz\]. Measured on 16 seeds of mixed conditions (noise, loss, a hose
+    /// ±5 %, vehicles up to 8 % weak): 4 → 9/16 flights complete, 1 → 9/16, 0.5 → 15/16;
+    /// a 1 m/s² gust completes 16/16 at every rate (the accelerometer sees it directly).
     pub rate: f64,
     /// τ \[s\] (a long τ: nearly a random walk, so a steady wind is carried without offset).
     pub tau: f64,
     /// Initial standard deviation \[N\].
     pub initial: f64,
-    /// |d_j| is kept within this \[N\] (a larger estimate is a diverged filter, not wind).
+    /// |d_j| is kept within this \[N\] (about a third of a 0.85 kg vehicle's weight: a larger
+    /// estimate is more likely a diverged filter than wind the team could fly in).
     pub max: f64,
     /// Held where they are by updates (while the filter converges after a start or reset).
     pub frozen: bool,
@@ -41,7 +44,7 @@ pub struct DisturbanceModel {
 
 impl Default for DisturbanceModel {
     fn default() -> Self {
-        Self { rate: 4.0, tau: 60.0, initial: 1.0, max: 20.0, frozen: false }
+        Self { rate: 0.5, tau: 60.0, initial: 1.0, max: 3.0, frozen: false }
     }
 }
 

@@ -146,6 +146,27 @@ impl Belief {
         Self { t, axes: x.q.iter().map(reference_axis).collect(), x, P, A_r: None, d }
     }
 
+    /// While `frozen`, the disturbances are known, not estimated: their rows and columns of
+    /// P are zero (a fixed 1 N of uncertainty that no measurement may reduce would inflate
+    /// every state's covariance through the dynamics). Once thawed, a zero block starts again
+    /// at `initial` \[N\].
+    pub fn hold_disturbances(&mut self, frozen: bool, initial: f64) {
+        let nd = 2 * self.d.len();
+        let n = self.P.nrows();
+        if nd == 0 || n < nd {
+            return;
+        }
+        let at = n - nd;
+        if frozen {
+            self.P.rows_mut(at, nd).fill(0.0);
+            self.P.columns_mut(at, nd).fill(0.0);
+        } else if (at..n).all(|k| self.P[(k, k)] == 0.0) {
+            for k in at..n {
+                self.P[(k, k)] = initial * initial;
+            }
+        }
+    }
+
     /// The external forces on the points that the disturbance estimates are (empty without).
     pub fn external(&self, p: &SystemParams) -> Vec<Vector3<f64>> {
         if self.d.is_empty() { Vec::new() } else { disturbance::point_forces(p, &self.d) }
@@ -421,7 +442,7 @@ fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt
     for j in 0..p.n_q() {
         add(z.dOmega(j), 3, cfg.process.body);
     }
-    if let Some(m) = &cfg.disturbance {
+    if let Some(m) = cfg.disturbance.filter(|m| !m.frozen) {
         add(z.nz(), disturbance::count(p), m.rate);
     }
 }

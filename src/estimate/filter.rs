@@ -264,31 +264,37 @@ impl HoseFilter {
     fn process_group(&mut self, group: &[Measurement]) {
         let stamp = group[0].t;
         let inputs = &self.inputs;
-        let ok = propagate(
-            &self.p,
-            &self.cfg,
-            &mut self.committed,
-            stamp,
-            &|t, x| Self::inputs_at(&self.p, self.cfg.servo, inputs, t, x),
-            &mut self.integrator,
-        );
         let converging = stamp - self.since < self.cfg.grace;
         let gate = if converging { self.cfg.gate * self.cfg.grace_gate_factor } else { self.cfg.gate };
         let mut cfg = std::borrow::Cow::Borrowed(&self.cfg);
         if converging {
             cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
             // A converging filter's residuals are its own initial errors, not forces: the
-            // disturbance estimates wait for the grace period to end.
+            // disturbance estimates (and their uncertainty) wait for the grace period to end.
             if let Some(m) = cfg.to_mut().disturbance.as_mut() {
                 m.frozen = true;
             }
         }
+        if let Some(m) = &self.cfg.disturbance {
+            self.committed.hold_disturbances(converging, m.initial);
+        }
+        let ok = propagate(
+            &self.p,
+            &cfg,
+            &mut self.committed,
+            stamp,
+            &|t, x| Self::inputs_at(&self.p, self.cfg.servo, inputs, t, x),
+            &mut self.integrator,
+        );
         let report = if ok {
             let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, stamp, &self.committed.x);
             update(&self.p, &cfg, &mut self.committed, group, &u, gate)
         } else {
             None
         };
+        if converging && self.cfg.disturbance.is_some() {
+            self.committed.hold_disturbances(true, 0.0);
+        }
         match report {
             Some(r) => self.account(r, group),
             None => self.reset(stamp, group),
@@ -373,13 +379,12 @@ impl HoseFilter {
             .filter(State::is_finite)
             .or_else(|| quasi_static(&self.p, &positions, &attitudes).ok().filter(State::is_finite))
             .unwrap_or_else(|| self.origin.clone());
-        // The disturbances carry over (a steady wind does not stop at a reset), unless
-        // they are what diverged.
-        let d = std::mem::take(&mut self.committed.d);
+        // The disturbances start again from zero with the rest: a diverged filter's force
+        // estimate is as suspect as its state. (Carried over, an 8 N estimate outlived seven
+        // resets and pushed the team 8 m away; carried over but bounded to 3 N, 12 of 16
+        // mixed-conditions flights completed against 15 from zero, and 6 of 16 with a 20 %
+        // weaker vehicle against 15, though 13 of 16 in 5 m/s of wind against 9.)
         self.committed = Belief::new(&self.p, &self.cfg, t, x);
-        if d.len() == self.committed.d.len() && d.iter().all(|v| v.iter().all(|c| c.is_finite())) {
-            self.committed.d = d;
-        }
         self.nis.clear();
         self.gating.clear();
         self.resets += 1;

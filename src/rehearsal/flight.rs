@@ -181,7 +181,7 @@ impl Rehearsal {
     pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
         let c = self.drawn(seed);
         let sc = &self.scenario;
-        let plant = scaled_plant(&sc.plant, c.hose_mass_scale, c.link_length_scale);
+        let plant = sc.plant.scaled(c.hose_mass_scale, c.link_length_scale);
         let thrust = crate::control::DEFAULT_THRUST_FACTOR;
         let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
         let mut fleet = match self.start {
@@ -424,11 +424,6 @@ fn judge(
     }
     let e = &mut record.x0_error[slot];
     *e = Some(e.map_or(e0, |s| s.max(e0)));
-}
-
-/// The real hose: `p` with its point masses × `mass` and link lengths × `length`.
-pub fn scaled_plant(p: &SystemParams, mass: f64, length: f64) -> SystemParams {
-    p.scaled(mass, length)
 }
 
 fn scale_noise(n: &crate::estimate::SensorNoise, k: f64) -> crate::estimate::SensorNoise {

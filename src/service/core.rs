@@ -190,8 +190,7 @@ impl ControlCore {
         let x = self.filter.estimate(t + lead).clone();
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
-        let d = self.filter.belief().d.clone();
-        let cmds = self.ctrl.commands_against(tr, &x, &d).ok_or(CoreError::Desired(tr))?;
+        let cmds = self.ctrl.commands_against(tr, &x, &self.filter.belief().d).ok_or(CoreError::Desired(tr))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
             return Err(CoreError::NonFinite(t));
         }

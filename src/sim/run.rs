@@ -116,7 +116,7 @@ pub fn run_sampled<D: Dynamics>(
     settings: &RunSettings,
     observe: impl FnMut(&Sample),
 ) -> RunOutcome {
-    let mut fixed = |_: f64, _: &State, out: &mut Vec<Vector3<f64>>| out.extend_from_slice(external);
+    let mut fixed = |_: f64, _: &SystemParams, _: &State, out: &mut Vec<Vector3<f64>>| out.extend_from_slice(external);
     run_core(p, None, dynamics, state, law, sampling, &mut fixed, settings, observe)
 }
 
@@ -134,9 +134,8 @@ pub fn run_in<D: Dynamics>(
     settings: &RunSettings,
     observe: impl FnMut(&Sample),
 ) -> RunOutcome {
-    let mut forces = |t: f64, s: &State, out: &mut Vec<Vector3<f64>>| {
-        let plant = environment.filling.map(|f| p.scaled(f.scale_at(t), 1.0));
-        environment.add_forces(plant.as_ref().unwrap_or(p), s, t, out);
+    let mut forces = |t: f64, plant: &SystemParams, s: &State, out: &mut Vec<Vector3<f64>>| {
+        environment.add_forces(plant, s, t, out);
     };
     run_core(p, environment.filling, dynamics, state, law, sampling, &mut forces, settings, observe)
 }
@@ -149,7 +148,7 @@ fn run_core<D: Dynamics>(
     state: &mut State,
     law: &mut dyn InputLaw,
     sampling: Sampling,
-    forces: &mut dyn FnMut(f64, &State, &mut Vec<Vector3<f64>>),
+    forces: &mut dyn FnMut(f64, &SystemParams, &State, &mut Vec<Vector3<f64>>),
     settings: &RunSettings,
     mut observe: impl FnMut(&Sample),
 ) -> RunOutcome {
@@ -181,7 +180,7 @@ fn run_core<D: Dynamics>(
                 wet = dry.scaled(f.scale_at(t), 1.0);
             }
             external.clear();
-            forces(t, state, &mut external);
+            forces(t, &wet, state, &mut external);
             let outcome = match sampling {
                 Sampling::Continuous => integrator.step_with(&wet, state, t, h, law, &external),
                 Sampling::Hold { .. } => integrator.step(&wet, state, &held, &external, h),

@@ -157,11 +157,6 @@ impl Wind {
         }
         w
     }
-
-    /// Whether there is no wind at all.
-    pub fn is_calm(&self) -> bool {
-        self.steady == Vector3::zeros() && self.turbulence.is_none() && self.gusts.is_empty()
-    }
 }
 
 #[cfg(test)]
