@@ -175,9 +175,8 @@ fn a_weaker_quadrotor_a_heavier_hose_and_gusts_stay_within_bounds() {
         // responses). The offset-free controller's rows are tests/wind.rs's.
         {
             let paused = o.state == MissionState::Paused && o.mode == TeamMode::Flying;
-            let held = o.state == MissionState::Aborted
-                && o.mode == TeamMode::Holding
-                && o.reason.starts_with("divergence");
+            let held =
+                o.state == MissionState::Aborted && o.mode == TeamMode::Holding && o.reason.starts_with("divergence");
             assert!(completed_within(&o, 0.6 * peak) || paused || held, "gust {peak}: {o:?}");
         }
     }

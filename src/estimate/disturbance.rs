@@ -44,7 +44,7 @@ pub struct DisturbanceModel {
 
 impl Default for DisturbanceModel {
     fn default() -> Self {
-        Self { rate: 0.5, tau: 60.0, initial: 1.0, max: 3.0, frozen: false }
+        Self { rate: 0.5, tau: 60.0, initial: 1.0, max: 8.0, frozen: false }
     }
 }
 

@@ -281,6 +281,24 @@ impl ControlCore {
         self.learn_effectiveness();
     }
 
+    /// The estimated horizontal disturbance force on vehicle `j` (model frame; zero without
+    /// `[control] offset_free`) \[N\].
+    pub fn disturbance(&self, j: usize) -> Vector3<f64> {
+        self.filter.belief().d.get(j).copied().unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Whether the filter's disturbance estimate of vehicle `j` is at its bound (the force is
+    /// more than the team is sized for, or the filter is failing).
+    pub fn disturbance_at_bound(&self, j: usize) -> bool {
+        self.filter_cfg.disturbance.is_some_and(|m| self.disturbance(j).norm() >= 0.99 * m.max)
+    }
+
+    /// The thrust the safety monitor allows vehicle `j` below its maximum, the margin kept
+    /// (`thrust_margin` of it) \[N\].
+    pub fn thrust_ceiling(&self, j: usize, thrust_margin: f64) -> f64 {
+        (1.0 - thrust_margin) * self.max_thrust[j] * self.effectiveness.get(j)
+    }
+
     /// Feeds the filter's accelerometer residuals to the thrust-effectiveness estimate.
     fn learn_effectiveness(&mut self) {
         for (j, r) in self.filter.take_thrust_residuals() {

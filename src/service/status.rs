@@ -49,6 +49,9 @@ pub struct VehicleStatus {
     /// The thrust the safety monitor allows before it calls saturation (the margin kept
     /// below full throttle) \[N\].
     pub thrust_ceiling: f64,
+    /// The horizontal external force estimated on it (wind, a gust; model frame, z up;
+    /// zeros without `[control] offset_free`) \[N\].
+    pub disturbance: [f64; 3],
     /// Its safety settings: reading, safe, unsafe (which and why) or unanswered.
     pub settings: super::session::Settings,
     /// The parameters read from it.
@@ -278,9 +281,8 @@ impl Status {
                     thrust: core.inputs().f[j],
                     max_thrust: core.max_thrust()[j] * core.thrust_effectiveness(j),
                     thrust_effectiveness: core.thrust_effectiveness(j),
-                    thrust_ceiling: (1.0 - fm.limits().thrust_margin)
-                        * core.max_thrust()[j]
-                        * core.thrust_effectiveness(j),
+                    thrust_ceiling: core.thrust_ceiling(j, fm.limits().thrust_margin),
+                    disturbance: core.disturbance(j).into(),
                     settings: s.settings(t),
                     parameters: s.parameters().clone(),
                 }

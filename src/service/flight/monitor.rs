@@ -26,7 +26,8 @@ pub const DIVERGENCE_WINDOW: f64 = 10.0;
 pub struct Breach {
     /// Ground time \[s\].
     pub t: f64,
-    /// `link_lost`, `disarmed`, `geofence`, `tilt`, `separation`, `thrust`, `divergence`.
+    /// `link_lost`, `disarmed`, `geofence`, `tilt`, `separation`, `disturbance`, `thrust`,
+    /// `divergence`.
     pub kind: &'static str,
     /// The vehicle concerned, if one.
     pub vehicle: Option<usize>,
@@ -127,6 +128,31 @@ impl FlightManager {
                         Some(j),
                         format!("vehicles {j} and {k} {d:.2} m apart < {} m", self.limits.min_separation),
                     ));
+                }
+            }
+        }
+        // A disturbance the thrust margin cannot carry, seen before the thrust saturates: the
+        // thrust vector that holds the desired state against it is above the ceiling, or the
+        // estimate is at its bound.
+        if settled && breach.is_none() {
+            if let Some(d) = self.core.desired(t) {
+                for (j, q) in d.quads.iter().enumerate() {
+                    let force = self.core.disturbance(j);
+                    let need = (q.thrust_vector - force).norm();
+                    let ceiling = self.core.thrust_ceiling(j, self.limits.thrust_margin);
+                    let bound = self.core.disturbance_at_bound(j);
+                    if need > ceiling || bound {
+                        let why = if bound { "the estimate at its bound" } else { "more than the margin allows" };
+                        breach = Some((
+                            "disturbance",
+                            Some(j),
+                            format!(
+                                "estimated force [{:.2}, {:.2}] N on vehicle {j}: {why} (thrust needed {need:.1} N, ceiling {ceiling:.1} N)",
+                                force.x, force.y
+                            ),
+                        ));
+                        break;
+                    }
                 }
             }
         }
