@@ -140,6 +140,9 @@ pub fn run_in<D: Dynamics>(
     run_core(p, environment.filling, dynamics, state, law, sampling, &mut forces, settings, observe)
 }
 
+/// External forces on the points at (t, the plant of that step, state), appended to the vector.
+type PointForces<'a> = dyn FnMut(f64, &SystemParams, &State, &mut Vec<Vector3<f64>>) + 'a;
+
 #[allow(clippy::too_many_arguments)]
 fn run_core<D: Dynamics>(
     dry: &SystemParams,
@@ -148,7 +151,7 @@ fn run_core<D: Dynamics>(
     state: &mut State,
     law: &mut dyn InputLaw,
     sampling: Sampling,
-    forces: &mut dyn FnMut(f64, &SystemParams, &State, &mut Vec<Vector3<f64>>),
+    forces: &mut PointForces<'_>,
     settings: &RunSettings,
     mut observe: impl FnMut(&Sample),
 ) -> RunOutcome {
