@@ -1,8 +1,9 @@
 #!/bin/sh
 # Issue 18's table of docs/robustness.md: each row a `skyhose rehearse` of SEEDS seeds of
 # configs/missions/faults.json by the air-start team, the controller as it was
-# (configs/bench-air-as-it-was.toml: `[control] offset_free = false`) and the offset-free
-# one (configs/bench-air.toml, the default) side by side. Prints a Markdown table.
+# (configs/bench-air.toml, the default) and the offset-free one
+# (configs/bench-air-offset-free.toml: `[control] offset_free = true`) side by side.
+# Prints a Markdown table.
 # Usage: scripts/wind-table.sh [SEEDS] (default 32), from the repository after a release build.
 set -eu
 seeds=${1:-32}
@@ -19,7 +20,7 @@ echo "| condition | as it was: completed | median [m] | p95 [m] | worst [m] | fa
 echo "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |"
 row() {
   printf '%b' "$2" > "$tmp/c.toml"
-  echo "| $1 | $(cell bench-air-as-it-was) | $(cell bench-air) |"
+  echo "| $1 | $(cell bench-air) | $(cell bench-air-offset-free) |"
 }
 row "no fault" ""
 for g in 1.0 2.0 3.0; do

@@ -149,10 +149,9 @@ enum BenchCommand {
         /// Seconds of flight to measure.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
-        /// Without the disturbance states and their cancellation (`[control] offset_free =
-        /// false`, the controller before issue 18).
+        /// With the disturbance states and their cancellation (`[control] offset_free`).
         #[arg(long)]
-        as_it_was: bool,
+        offset_free: bool,
     },
 }
 
@@ -196,7 +195,7 @@ fn main() -> ExitCode {
             }
             BenchCommand::Control => cli::inspect::bench_control(),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
-            BenchCommand::Latency { seconds, as_it_was } => cli::inspect::bench_latency(seconds, as_it_was),
+            BenchCommand::Latency { seconds, offset_free } => cli::inspect::bench_latency(seconds, offset_free),
             BenchCommand::Rehearsal { seeds } => cli::rehearse::bench(seeds),
             BenchCommand::Validation => {
                 print!("{}", skyhose::bench::mission::validation_report(&skyhose::bench::mission::validation_table()));

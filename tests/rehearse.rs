@@ -9,7 +9,10 @@ use std::process::Command;
 use skyhose::rehearsal::{FlightRecord, Outcome, Report};
 
 const BIN: &str = env!("CARGO_BIN_EXE_skyhose");
-const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/bench-air.toml");
+// Offset-free: the conditions below include a gust, which the emulated accelerometer feels;
+// the filter without disturbance states diverges on some of those draws (measured: 10 of 16
+// complete, against 15 of 16 offset-free), and this test is about reproducibility.
+const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/bench-air-offset-free.toml");
 const MISSION: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/missions/faults.json");
 
 fn dir(name: &str) -> PathBuf {

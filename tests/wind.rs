@@ -1,7 +1,7 @@
 //! Wind, gusts and the disturbance estimate, through the product's path: `skyhose
 //! rehearse`'s flights (the flight manager against the emulated fleet, virtual time), the
-//! controller as it was (`configs/bench-air-as-it-was.toml`: `[control] offset_free = false`
-//! in its scenario) beside the offset-free one (`configs/bench-air.toml`, the default).
+//! controller as it was (`configs/bench-air.toml`, the default) beside the offset-free one
+//! (`configs/bench-air-offset-free.toml`: `[control] offset_free = true` in its scenario).
 //! The seed tables are in docs/robustness.md; these are their defined outcomes on a few
 //! seeds each, with margin.
 
@@ -31,12 +31,12 @@ const GUST1: &str = "[gusts]\ncount = 1\npeak = 1.0\nduration = 2.0\ntau = 4.0\n
 
 #[test]
 fn a_five_metre_wind_diverges_the_model_as_it_was_and_the_offset_free_team_flies_it() {
-    let before = flights("bench-air-as-it-was.toml", WIND5, 1..4);
+    let before = flights("bench-air.toml", WIND5, 1..4);
     for f in &before {
         eprintln!("as it was: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
     }
     assert!(before.iter().all(|f| f.outcome != Outcome::Completed), "the unmodelled drag: no completed flight");
-    let after = flights("bench-air.toml", WIND5, 1..4);
+    let after = flights("bench-air-offset-free.toml", WIND5, 1..4);
     for f in &after {
         eprintln!("offset-free: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
     }
@@ -57,12 +57,12 @@ fn a_five_metre_wind_diverges_the_model_as_it_was_and_the_offset_free_team_flies
 fn a_one_metre_per_second_squared_gust_moves_the_offset_free_team_a_few_centimetres() {
     // As it was, the accelerometer's view of the gust diverges the filter or the LQR's
     // stiffness lets the team go about 0.5 m; offset-free, the force is estimated.
-    let before = flights("bench-air-as-it-was.toml", GUST1, 1..3);
+    let before = flights("bench-air.toml", GUST1, 1..3);
     for f in &before {
         eprintln!("as it was: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
         assert!(f.outcome != Outcome::Completed || f.worst_x0_error.unwrap_or(0.0) > 0.3, "{f:?}");
     }
-    let after = flights("bench-air.toml", GUST1, 1..4);
+    let after = flights("bench-air-offset-free.toml", GUST1, 1..4);
     for f in &after {
         eprintln!("offset-free: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
     }
@@ -78,7 +78,7 @@ fn a_force_beyond_what_the_team_is_sized_for_holds_the_team_before_the_thrust_sa
     // disturbance estimate's 8 N bound. Measured on 8 seeds: all 8 held on `disturbance`,
     // none reached the thrust-saturation response.
     let gust = "[gusts]\ncount = 1\npeak = 8.0\nduration = 6.0\ntau = 3.0\nheading = 90.0\n";
-    for f in flights("bench-air.toml", gust, 1..3) {
+    for f in flights("bench-air-offset-free.toml", gust, 1..3) {
         eprintln!("seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.failsafes);
         assert_eq!(f.outcome, Outcome::Aborted, "{f:?}");
         assert_eq!(f.failsafes.first().map(String::as_str), Some("disturbance"), "{f:?}");

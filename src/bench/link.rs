@@ -53,9 +53,9 @@ pub enum LatencyError {
 
 /// Flies `seconds` of setpoint-3quad closed on the estimate in virtual time (default
 /// sensors: noise and 20 ms latency each way) and measures every tick.
-/// `as_it_was`: without the filter's disturbance states (`[control] offset_free = false`).
-pub fn service_latency(seconds: f64, as_it_was: bool) -> Result<LatencyFigures, LatencyError> {
-    let text = if as_it_was { format!("{SCENARIO}\n[control]\noffset_free = false\n") } else { SCENARIO.to_string() };
+/// `offset_free`: with the filter's disturbance states and their cancellation.
+pub fn service_latency(seconds: f64, offset_free: bool) -> Result<LatencyFigures, LatencyError> {
+    let text = if offset_free { format!("{SCENARIO}\n[control]\noffset_free = true\n") } else { SCENARIO.to_string() };
     let sc = Scenario::from_toml(&text).map_err(|e| LatencyError::Scenario(e.to_string()))?;
     let p = &sc.system;
     let traj = sc.trajectory.clone().ok_or_else(|| LatencyError::Scenario("no trajectory".into()))?;

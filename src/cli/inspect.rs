@@ -77,12 +77,12 @@ pub fn bench_simtime(ns: &[usize]) -> Result<()> {
 }
 
 /// `skyhose bench latency`.
-pub fn bench_latency(seconds: f64, as_it_was: bool) -> Result<()> {
+pub fn bench_latency(seconds: f64, offset_free: bool) -> Result<()> {
     if !(seconds.is_finite() && seconds > 0.2) {
         anyhow::bail!("--seconds must be a number above 0.2, got {seconds}");
     }
-    let f = bench::link::service_latency(seconds, as_it_was)?;
-    let filter = if as_it_was { "EKF without disturbance states" } else { "EKF with disturbance states" };
+    let f = bench::link::service_latency(seconds, offset_free)?;
+    let filter = if offset_free { "EKF with disturbance states" } else { "EKF" };
     println!(
         "telemetry in -> setpoint out, one 100 Hz tick: setpoint-3quad (n = 10), {filter} + cascaded LQR, one core"
     );

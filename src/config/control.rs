@@ -22,8 +22,8 @@ pub struct ControlSettings {
     /// Baseline gains.
     pub ff: BaselineGains,
     /// Whether the hose filter estimates a horizontal disturbance force per vehicle and the
-    /// controller cancels it (`[control] offset_free`, default true; false: the paper's
-    /// model only, as before issue 18).
+    /// controller cancels it (`[control] offset_free`, default false: the paper's model
+    /// only; see docs/robustness.md for what each costs).
     pub offset_free: bool,
 }
 
@@ -64,7 +64,7 @@ pub(super) fn settings(c: &ControlFile, p: &SystemParams, dt: f64) -> Result<Con
         k_R: positive("control.ff.k_R", c.ff.k_R, d.k_R)?,
         k_Omega: positive("control.ff.k_Omega", c.ff.k_Omega, d.k_Omega)?,
     };
-    Ok(ControlSettings { controller: c.controller, rate, limits, lqr, ff, offset_free: c.offset_free.unwrap_or(true) })
+    Ok(ControlSettings { controller: c.controller, rate, limits, lqr, ff, offset_free: c.offset_free.unwrap_or(false) })
 }
 
 /// The simulated plant: the model with `[plant]`'s scales applied to the hose.

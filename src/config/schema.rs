@@ -383,7 +383,7 @@ pub struct ControlFile {
     /// Baseline gains.
     #[serde(default)]
     pub ff: FfFile,
-    /// Disturbance estimation and its cancellation (offset-free control), default true.
+    /// Disturbance estimation and its cancellation (offset-free control), default false.
     pub offset_free: Option<bool>,
 }
 
