@@ -262,8 +262,26 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
         let mut summary = summarize(&record);
         summary.wall_time = Some(progress.elapsed());
         summary.design_time = Some(design_time);
+        if kind == EstimatorKind::Ekf {
+            match skyhose::scenario::floor::floor_at(sc, &*controller, &EkfConfig::default(), sc.run.duration) {
+                Some(Ok(f)) => {
+                    summary.floor_x0_rms = Some(f.x0_rms);
+                    println!(
+                        "closed-loop floor (plant + filter + gain, linear, for these sensors): |x0 - x0d| RMS {:.3e} m, filter |x0^ - x0| {:.3e} m, links {:.3} deg; command RMS thrust {:.3e} N, moment {:.3e} N m; spectral radius {:.5}",
+                        f.x0_rms,
+                        f.x0_estimate_rms,
+                        f.link_estimate_rms_deg,
+                        f.thrust_rms,
+                        f.moment_rms,
+                        f.spectral_radius
+                    );
+                }
+                Some(Err(e)) => println!("closed-loop floor: none ({e})"),
+                None => {}
+            }
+        }
         println!(
-            "{} / {}: {}; final |x0 - x0d| = {:.3e} m, max Psi_q = {:.3e}, max Psi_R = {:.3e}; late swing max Psi_q = {:.3e}; design {:.3} s, flight {:.3} s",
+            "{} / {}: {}; final |x0 - x0d| = {:.3e} m, max Psi_q = {:.3e}, max Psi_R = {:.3e}; late swing max Psi_q = {:.3e}; last 2 s max |x0 - x0d| = {:.3e} m, last 5 s RMS = {:.3e} m; design {:.3} s, flight {:.3} s",
             summary.scenario,
             summary.controller,
             summary.outcome,
@@ -271,6 +289,8 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
             summary.final_psi_q,
             summary.final_psi_R,
             summary.late_psi_q,
+            summary.late_x0_error,
+            summary.late_x0_rms,
             design_time,
             progress.elapsed()
         );

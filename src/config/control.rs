@@ -25,6 +25,9 @@ pub struct ControlSettings {
     /// controller cancels it (`[control] offset_free`, default false: the paper's model
     /// only; see docs/robustness.md for what each costs).
     pub offset_free: bool,
+    /// Whether the LQR's δx_0 weight is chosen against the telemetry's noise
+    /// (`[control.lqr] noise_aware`, module `scenario::floor`).
+    pub noise_aware: bool,
 }
 
 fn positive(field: &str, v: Option<f64>, default: f64) -> Result<f64, ConfigError> {
@@ -64,7 +67,15 @@ pub(super) fn settings(c: &ControlFile, p: &SystemParams, dt: f64) -> Result<Con
         k_R: positive("control.ff.k_R", c.ff.k_R, d.k_R)?,
         k_Omega: positive("control.ff.k_Omega", c.ff.k_Omega, d.k_Omega)?,
     };
-    Ok(ControlSettings { controller: c.controller, rate, limits, lqr, ff, offset_free: c.offset_free.unwrap_or(false) })
+    Ok(ControlSettings {
+        controller: c.controller,
+        rate,
+        limits,
+        lqr,
+        ff,
+        offset_free: c.offset_free.unwrap_or(false),
+        noise_aware: c.lqr.noise_aware.unwrap_or(false),
+    })
 }
 
 /// The simulated plant: the model with `[plant]`'s scales applied to the hose.

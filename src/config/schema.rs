@@ -401,6 +401,9 @@ pub struct LqrFile {
     pub horizon: Option<f64>,
     /// Gain grid \[s\], default 0.01.
     pub grid: Option<f64>,
+    /// Choose the δx_0 weight against the estimate's noise (the closed-loop floor), default
+    /// false: the paper's (or `q`'s).
+    pub noise_aware: Option<bool>,
 }
 
 /// `[control.ff]`: defaults are the authors' code's.

@@ -4,6 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
+use super::offset::shifted_attitude;
 use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant, solve_time_varying};
 use super::{Controller, Limits};
 use crate::flatness::{Desired, FlatTrajectory};
@@ -58,6 +59,8 @@ pub struct Lqr {
     schedule: GainSchedule,
     limits: Limits,
     K: DMatrix<f64>,
+    /// ΔF_j added to each desired thrust vector (module `offset`); zeros: the paper's law.
+    offsets: Vec<Vector3<f64>>,
 }
 
 impl Lqr {
@@ -87,7 +90,8 @@ impl Lqr {
             solve_time_varying(system, &Q, &R, &P_T, (0.0, weights.horizon), weights.grid, progress)?
         };
         let K = DMatrix::zeros(L.nu(), L.nx());
-        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, limits, K })
+        let offsets = vec![Vector3::zeros(); p.n_q()];
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, limits, K, offsets })
     }
 
     /// The gain schedule.
@@ -103,6 +107,14 @@ impl Controller for Lqr {
             out.M.iter_mut().for_each(|m| *m = Vector3::zeros());
             return;
         };
+        let mut d = d;
+        if self.offsets.iter().any(|o| *o != Vector3::zeros()) {
+            for (q, delta) in d.to_mut().quads.iter_mut().zip(&self.offsets) {
+                if let Some((f, R)) = shifted_attitude(q.f, &q.R, delta) {
+                    (q.f, q.R) = (f, R);
+                }
+            }
+        }
         let e = error_state(&self.p, state, &d);
         self.schedule.gain_into(t, &mut self.K);
         let du = &self.K * e;
@@ -116,5 +128,20 @@ impl Controller for Lqr {
 
     fn name(&self) -> &'static str {
         "lqr"
+    }
+
+    /// The desired thrust vectors shifted by ΔF_j: F_jd' = F_jd + ΔF_j, R_jd' the attitude
+    /// that points it (re-planned equilibrium of the vehicle; the hose's desired state, and
+    /// so the force it feels, unchanged).
+    fn set_force_offsets(&mut self, offsets: &[Vector3<f64>]) {
+        for (o, d) in self.offsets.iter_mut().zip(offsets) {
+            *o = if d.iter().all(|v| v.is_finite()) { *d } else { Vector3::zeros() };
+        }
+    }
+
+    fn gain_at(&self, t: f64) -> Option<DMatrix<f64>> {
+        let mut K = self.K.clone();
+        self.schedule.gain_into(t, &mut K);
+        Some(K)
     }
 }

@@ -5,6 +5,7 @@ pub mod baseline;
 pub mod cascade;
 mod limits;
 pub mod lqr;
+pub mod offset;
 pub mod riccati;
 
 pub use baseline::{Baseline, BaselineGains, OpenLoop};
@@ -20,4 +21,11 @@ pub trait Controller {
     fn control(&mut self, t: f64, state: &State, out: &mut Inputs);
     /// A short name for reports.
     fn name(&self) -> &'static str;
+    /// Forces ΔF_j to add to each quadrotor's desired thrust vector (offset-free action,
+    /// module [`offset`]); laws that cannot take them ignore them.
+    fn set_force_offsets(&mut self, _offsets: &[nalgebra::Vector3<f64>]) {}
+    /// The law's gain on the full error state at `t`, when it has one.
+    fn gain_at(&self, _t: f64) -> Option<nalgebra::DMatrix<f64>> {
+        None
+    }
 }

@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, Vector3};
 use crate::linearize::Layout;
 use crate::model::{Accelerations, ChainDynamics, Dynamics, Inputs, Solve, State, SystemParams};
 
-/// Components of d per quadrotor (world x, y).
+/// Components of d per quadrotor in the service's filter (world x, y).
 pub const PER_QUAD: usize = 2;
 
 /// The disturbance states' model.
@@ -40,17 +40,41 @@ pub struct DisturbanceModel {
     pub max: f64,
     /// Held where they are by updates (while the filter converges after a start or reset).
     pub frozen: bool,
+    /// A vertical component too (world z): for a team whose thrust is what it is commanded
+    /// (`skyhose sim`), where nothing else carries a heavier hose's pull; the service's
+    /// vehicles leave it to their thrust effectiveness κ_j.
+    pub vertical: bool,
+    /// Held (as [`Self::frozen`]) while the filter converges after a start or reset, when its
+    /// residuals are its own initial errors. A flight whose disturbance is there from the
+    /// start (`skyhose sim`'s heavier hose or wind) learns it then instead: held, the
+    /// converging filter explains the force by a swinging hose (docs/robustness.md).
+    pub hold_while_converging: bool,
+}
+
+impl DisturbanceModel {
+    /// Components of d per quadrotor: x, y (and z when [`Self::vertical`]).
+    pub fn per_quad(&self) -> usize {
+        if self.vertical { 3 } else { PER_QUAD }
+    }
 }
 
 impl Default for DisturbanceModel {
     fn default() -> Self {
-        Self { rate: 0.5, tau: 60.0, initial: 1.0, max: 8.0, frozen: false }
+        Self {
+            rate: 0.5,
+            tau: 60.0,
+            initial: 1.0,
+            max: 8.0,
+            frozen: false,
+            vertical: false,
+            hold_while_converging: true,
+        }
     }
 }
 
-/// The number of disturbance states for `p`.
-pub fn count(p: &SystemParams) -> usize {
-    PER_QUAD * p.n_q()
+/// The number of disturbance states for `p` under `m`.
+pub fn count(p: &SystemParams, m: &DisturbanceModel) -> usize {
+    m.per_quad() * p.n_q()
 }
 
 /// The per-point external forces (n + 1) that the disturbances `d` (one per quadrotor) are.
@@ -74,7 +98,13 @@ pub struct Response {
 
 /// The response at `s` under `inputs`, with forces `u` on the points already formed (the
 /// affine part); None if the dynamics are singular.
-pub fn response(p: &SystemParams, s: &State, inputs: &Inputs, u: &[Vector3<f64>]) -> Option<Response> {
+pub fn response(
+    p: &SystemParams,
+    m: &DisturbanceModel,
+    s: &State,
+    inputs: &Inputs,
+    u: &[Vector3<f64>],
+) -> Option<Response> {
     let L = Layout::of(p);
     let mut dynamics = ChainDynamics::new();
     let mut base = Accelerations::zeros(p);
@@ -82,14 +112,14 @@ pub fn response(p: &SystemParams, s: &State, inputs: &Inputs, u: &[Vector3<f64>]
         return None;
     }
     let a_base = crate::model::point_accelerations(p, s, &base);
-    let nd = count(p);
+    let (nd, per_quad) = (count(p, m), m.per_quad());
     let mut rates = DMatrix::zeros(L.nx(), nd);
     let mut accel = Vec::with_capacity(nd);
     let mut acc = Accelerations::zeros(p);
     let mut pushed = u.to_vec();
     for (j, q) in p.quads().iter().enumerate() {
-        for c in 0..PER_QUAD {
-            let col = PER_QUAD * j + c;
+        for c in 0..per_quad {
+            let col = per_quad * j + c;
             pushed[q.index][c] += 1.0;
             if dynamics.accelerations(p, s, &pushed, &inputs.M, &mut acc) == Solve::Singular {
                 return None;
@@ -146,7 +176,7 @@ mod tests {
         let inputs = Inputs { f: vec![12.0, 12.0], M: vec![Vector3::zeros(); 2] };
         let mut u = vec![Vector3::zeros(); p.n() + 1];
         crate::model::point_forces(&p, &s, &inputs, &[], &mut u);
-        let r = response(&p, &s, &inputs, &u).unwrap();
+        let r = response(&p, &DisturbanceModel::default(), &s, &inputs, &u).unwrap();
         // A hose hanging straight down from vehicle 0: a horizontal push on vehicle 1 (the
         // free end) accelerates it as a point of its own mass, the whole chain below being a
         // pendulum it drags only through the tension along the links (none horizontal).

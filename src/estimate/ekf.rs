@@ -14,7 +14,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
-use super::disturbance::{self, DisturbanceModel, PER_QUAD};
+use super::disturbance::{self, DisturbanceModel};
 use super::measurement::{Measurement, Rejection, SensorNoise};
 use crate::flatness::FlatSample;
 use crate::linearize::{ZLayout, linearize, operating_point_with, reduce, reference_axis, retract_from};
@@ -134,7 +134,7 @@ impl Belief {
         let (P, d) = match &cfg.disturbance {
             None => (base, Vec::new()),
             Some(m) => {
-                let (nz, nd) = (base.nrows(), disturbance::count(p));
+                let (nz, nd) = (base.nrows(), disturbance::count(p, m));
                 let mut P = DMatrix::zeros(nz + nd, nz + nd);
                 P.view_mut((0, 0), (nz, nz)).copy_from(&base);
                 for k in nz..nz + nd {
@@ -150,8 +150,9 @@ impl Belief {
     /// P are zero (a fixed 1 N of uncertainty that no measurement may reduce would inflate
     /// every state's covariance through the dynamics). Once thawed, a zero block starts again
     /// at `initial` \[N\].
-    pub fn hold_disturbances(&mut self, frozen: bool, initial: f64) {
-        let nd = 2 * self.d.len();
+    /// `per_quad`: components of each vehicle's disturbance.
+    pub fn hold_disturbances(&mut self, frozen: bool, initial: f64, per_quad: usize) {
+        let nd = per_quad * self.d.len();
         let n = self.P.nrows();
         if nd == 0 || n < nd {
             return;
@@ -193,7 +194,7 @@ fn linear_model(
         Some(m) => {
             let mut u = vec![Vector3::zeros(); p.n() + 1];
             crate::model::point_forces(p, x, inputs, &external, &mut u);
-            let r = disturbance::response(p, x, inputs, &u)?;
+            let r = disturbance::response(p, m, x, inputs, &u)?;
             red.A = disturbance::augment(&red.A, &red.T_pinv, &r, m);
             Some(r)
         }
@@ -443,7 +444,7 @@ fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt
         add(z.dOmega(j), 3, cfg.process.body);
     }
     if let Some(m) = cfg.disturbance.filter(|m| !m.frozen) {
-        add(z.nz(), disturbance::count(p), m.rate);
+        add(z.nz(), disturbance::count(p, &m), m.rate);
     }
 }
 
@@ -490,11 +491,15 @@ fn stack(
         // The accelerometer feels the disturbances: ∂(R_jᵀ a_j)/∂d_c = R_jᵀ ∂a_j/∂d_c, in
         // the rotor plane only: along the thrust axis the residual is the thrust
         // effectiveness κ_j's to learn, and two estimates of one residual would fight.
+        // With a vertical component (no κ_j beside it), the whole residual.
+        let thrust_axis_too = cfg.disturbance.is_some_and(|d| d.vertical);
         if let (Some(resp), super::measurement::Observation::SpecificForce(_)) = (&response, &m.observation) {
             let Rt = op.quads[m.quad].R.transpose();
             for c in 0..nd {
                 let mut col = Rt * resp.accel[c][m.quad];
-                col.z = 0.0;
+                if !thrust_axis_too {
+                    col.z = 0.0;
+                }
                 H.view_mut((at, nx + c), (3, 1)).copy_from(&col);
             }
         }
@@ -597,10 +602,10 @@ pub fn update(
     x.project_omega();
     let mut d = b.d.clone();
     if let Some(m) = &cfg.disturbance {
-        let nz = T.ncols();
+        let (nz, per_quad) = (T.ncols(), m.per_quad());
         for (j, dj) in d.iter_mut().enumerate() {
-            for c in 0..PER_QUAD {
-                dj[c] += z[nz + PER_QUAD * j + c];
+            for c in 0..per_quad {
+                dj[c] += z[nz + per_quad * j + c];
             }
             if dj.norm() > m.max {
                 *dj *= m.max / dj.norm();

@@ -265,18 +265,20 @@ impl HoseFilter {
         let stamp = group[0].t;
         let inputs = &self.inputs;
         let converging = stamp - self.since < self.cfg.grace;
+        let hold_d = converging && self.cfg.disturbance.is_some_and(|m| m.hold_while_converging);
         let gate = if converging { self.cfg.gate * self.cfg.grace_gate_factor } else { self.cfg.gate };
         let mut cfg = std::borrow::Cow::Borrowed(&self.cfg);
         if converging {
             cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
             // A converging filter's residuals are its own initial errors, not forces: the
-            // disturbance estimates (and their uncertainty) wait for the grace period to end.
+            // disturbance estimates (and their uncertainty) wait for the grace period to end,
+            // unless the model says the force is there from the start.
             if let Some(m) = cfg.to_mut().disturbance.as_mut() {
-                m.frozen = true;
+                m.frozen = hold_d;
             }
         }
         if let Some(m) = &self.cfg.disturbance {
-            self.committed.hold_disturbances(converging, m.initial);
+            self.committed.hold_disturbances(hold_d, m.initial, m.per_quad());
         }
         let ok = propagate(
             &self.p,
@@ -292,8 +294,8 @@ impl HoseFilter {
         } else {
             None
         };
-        if converging && self.cfg.disturbance.is_some() {
-            self.committed.hold_disturbances(true, 0.0);
+        if let Some(m) = self.cfg.disturbance.filter(|_| hold_d) {
+            self.committed.hold_disturbances(true, 0.0, m.per_quad());
         }
         match report {
             Some(r) => self.account(r, group),

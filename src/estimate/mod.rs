@@ -8,6 +8,7 @@
 pub mod disturbance;
 pub mod ekf;
 pub mod filter;
+pub mod floor;
 pub mod measurement;
 pub mod observability;
 pub mod quasi_static;
@@ -18,6 +19,7 @@ pub mod thrust_effectiveness;
 pub use disturbance::DisturbanceModel;
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
 pub use filter::{Health, HoseFilter};
+pub use floor::{Floor, closed_loop_floor};
 pub use measurement::{Measurement, Observation, Rejection, SensorNoise};
 pub use quasi_static::quasi_static;
 pub use servo::AttitudeServo;

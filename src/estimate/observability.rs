@@ -27,7 +27,7 @@ pub enum SensorKind {
 }
 
 impl SensorKind {
-    fn observation(self) -> Observation {
+    pub(crate) fn observation(self) -> Observation {
         match self {
             Self::Position => Observation::Position(Vector3::zeros()),
             Self::Velocity => Observation::Velocity(Vector3::zeros()),

@@ -56,7 +56,18 @@ pub struct StateSource {
 impl StateSource {
     /// Starts from the scenario's nominal (desired) state at t = 0: the ground station knows
     /// the commanded formation, not the hose's actual initial error.
-    pub fn new(sc: &Scenario, kind: EstimatorKind, ekf: EkfConfig) -> Self {
+    /// With `[control] offset_free`, the EKF estimates the disturbance forces too.
+    pub fn new(sc: &Scenario, kind: EstimatorKind, mut ekf: EkfConfig) -> Self {
+        if sc.control.offset_free && ekf.disturbance.is_none() {
+            // Its vehicles' thrust is what they are commanded: a vertical force is the
+            // disturbance's to carry (a heavier hose). What the plant hides is there from
+            // t = 0, so the disturbances are learnt while the filter converges.
+            ekf.disturbance = Some(crate::estimate::DisturbanceModel {
+                vertical: true,
+                hold_while_converging: false,
+                ..Default::default()
+            });
+        }
         let nominal = sc
             .trajectory
             .as_ref()

@@ -15,6 +15,7 @@ use crate::model::{ChainDynamics, Inputs, State};
 use crate::sim::{RunOutcome, Sample, Sampling, run_in};
 
 mod estimation;
+pub mod floor;
 pub mod sensors;
 mod summary;
 
@@ -31,6 +32,9 @@ pub enum FlightError {
     /// The LQR could not be designed.
     #[error("the LQR design failed: {0:?}")]
     Riccati(RiccatiStatus),
+    /// `[control.lqr] noise_aware`: no candidate weight gave a loop within the limits.
+    #[error("[control.lqr] noise_aware: {0}")]
+    NoiseAware(String),
 }
 
 /// The hose's points at one time, flown and desired.
@@ -89,11 +93,28 @@ pub fn build_controller(
     let (p, c) = (&sc.system, &sc.control);
     Ok(match kind {
         ControllerKind::Lqr => {
-            Box::new(Lqr::new(p, traj, &c.lqr, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
+            let weights = if c.noise_aware {
+                floor::noise_aware_weights(sc, &crate::estimate::EkfConfig::default())?.weights
+            } else {
+                c.lqr.clone()
+            };
+            Box::new(Lqr::new(p, traj, &weights, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
         }
         ControllerKind::Ff => Box::new(Baseline::new(p, traj, c.ff, c.limits.clone())),
         ControllerKind::OpenLoop => Box::new(OpenLoop::new(p, traj, c.limits.clone())),
     })
+}
+
+/// The offset-free action of a simulated flight (`[control] offset_free`): each vehicle's
+/// estimated disturbance d̂_j cancelled, ΔF_j = −d̂_j (module `control::offset`). The
+/// disturbance states are random walks, so the filter's estimate is itself the integral of
+/// what the model does not explain; integral action on x̂_0 beside it was measured to add
+/// nothing vertically and to destabilise the paper's LQR horizontally (docs/robustness.md).
+fn cancel_disturbances(filter: Option<&crate::estimate::HoseFilter>, offsets: &mut [Vector3<f64>]) {
+    let d = filter.map(|f| f.belief().d.as_slice()).unwrap_or(&[]);
+    for (j, o) in offsets.iter_mut().enumerate() {
+        *o = -d.get(j).copied().unwrap_or_else(Vector3::zeros);
+    }
 }
 
 /// Records the paper's errors of `s` against `traj` at time `t`.
@@ -177,10 +198,15 @@ pub fn fly(
     // desired force fed forward (the paper's ff baseline, which needs only the vehicles' own,
     // directly measured, states).
     let mut warmup = Baseline::new(&sc.system, traj, sc.control.ff, sc.control.limits.clone());
+    let mut offsets = sc.control.offset_free.then(|| vec![Vector3::zeros(); sc.system.n_q()]);
     let mut law = |t: f64, s: &State, out: &mut Inputs| {
         let mut src = source.borrow_mut();
         let estimate = src.observe(sc, t, s).clone();
         if src.trusted(t) {
+            if let Some(o) = offsets.as_mut() {
+                cancel_disturbances(src.filter(), o);
+                controller.set_force_offsets(o);
+            }
             controller.control(t, &estimate, out);
         } else {
             warmup.control(t, &estimate, out);

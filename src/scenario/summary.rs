@@ -11,6 +11,8 @@ pub const SETTLED_POSITION: f64 = 0.01;
 pub const SETTLED_PSI_Q: f64 = 1e-4;
 /// The "late" window at the end of a run, for residual swing \[s\].
 pub const LATE_WINDOW: f64 = 2.0;
+/// The window of [`Summary::late_x0_rms`] \[s\].
+pub const RMS_WINDOW: f64 = 5.0;
 
 /// The summary written to `summary.json`.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -41,6 +43,8 @@ pub struct Summary {
     pub late_psi_q: f64,
     /// Largest ‖x_0 − x_0d‖ over the last 2 s \[m\].
     pub late_x0_error: f64,
+    /// RMS of ‖x_0 − x_0d‖ over the last 5 s \[m\] (what a held formation wanders).
+    pub late_x0_rms: f64,
     /// Time from which ‖x_0 − x_0d‖ stays ≤ 1 cm \[s\] (none if it does not settle).
     pub settling_time_x0: Option<f64>,
     /// Time from which max Ψ_q stays ≤ 1e-4 \[s\].
@@ -59,6 +63,9 @@ pub struct Summary {
     pub peak_estimate_link_rms_after_1s: f64,
     /// ‖x̂_0 − x_0‖ at the end \[m\].
     pub final_estimate_x0_error: f64,
+    /// The closed-loop floor's RMS ‖x_0 − x_0d‖ on the EKF \[m\] (module
+    /// `estimate::floor`; set by the caller that computes it).
+    pub floor_x0_rms: Option<f64>,
     /// Wall time of the flight \[s\] (set by the caller that owns a clock).
     pub wall_time: Option<f64>,
     /// Wall time of the controller design (Riccati) \[s\].
@@ -107,6 +114,10 @@ pub fn summarize(r: &FlightRecord) -> Summary {
         peak_psi_R: peak(&psi_R),
         late_psi_q: late.iter().map(|&k| psi_q(k)).fold(0.0, f64::max),
         late_x0_error: late.iter().map(|&k| r.x0_error[k]).fold(0.0, f64::max),
+        late_x0_rms: {
+            let w: Vec<f64> = (0..n).filter(|&k| r.t[k] >= duration - RMS_WINDOW).map(|k| r.x0_error[k]).collect();
+            if w.is_empty() { 0.0 } else { (w.iter().map(|e| e * e).sum::<f64>() / w.len() as f64).sqrt() }
+        },
         settling_time_x0: settling(&r.t, |k| r.x0_error[k], SETTLED_POSITION),
         settling_time_psi_q: settling(&r.t, psi_q, SETTLED_PSI_Q),
         peak_thrust: r.thrust.iter().map(|s| s.iter().copied().fold(0.0, f64::max)).collect(),
@@ -124,6 +135,7 @@ pub fn summarize(r: &FlightRecord) -> Summary {
             .map(|k| r.estimate_link_rms[k])
             .fold(0.0, f64::max),
         final_estimate_x0_error: r.estimate_x0_error.last().copied().unwrap_or(0.0),
+        floor_x0_rms: None,
         wall_time: None,
         design_time: None,
     }
