@@ -232,6 +232,9 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
     let snapshots: Vec<f64> = SNAPSHOT_FRACTIONS.iter().map(|f| f * sc.run.duration).collect();
     let mut records: Vec<FlightRecord> = Vec::new();
     let mut summaries = Vec::new();
+    if sc.control.noise_aware {
+        print_noise_aware_choice(sc)?;
+    }
     for (k, &c) in controllers.iter().enumerate() {
         let mut design = LazyProgress::new("solving the Riccati equation");
         let mut controller = build_controller(sc, kind(c), |f| design.set(f))?;
@@ -319,5 +322,31 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
         serde_json::to_writer_pretty(&mut f, &summaries)?;
         f.flush()?;
     }
+    Ok(())
+}
+
+/// `[control.lqr] noise_aware`: every candidate δx_0 weight with its floor and command noise.
+fn print_noise_aware_choice(sc: &Scenario) -> Result<()> {
+    let choice = skyhose::scenario::floor::noise_aware_weights(sc, &EkfConfig::default())?;
+    println!(
+        "noise-aware δx0 weight (floor about the desired state at the end; admissible: 3 σ of command noise within the limits):"
+    );
+    for (w, f, ok, limit) in &choice.candidates {
+        match f {
+            Ok(f) => println!(
+                "  {w:>9.3}: floor |x0 - x0d| RMS {:.3e} m, thrust RMS {:.3e} N, moment axis RMS {:.3e} N m, engage radius {:.3} m{}",
+                f.x0_rms,
+                f.thrust_rms,
+                f.moment_axis_rms,
+                limit,
+                if *ok { "" } else { "  (inadmissible)" }
+            ),
+            Err(e) => println!("  {w:>9.3}: none ({e})"),
+        }
+    }
+    println!(
+        "  chosen: {:.3} (flown inside {:.3} m of position error, the configured gain outside)",
+        choice.x0_weight, choice.engage_radius
+    );
     Ok(())
 }

@@ -4,6 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
+use super::fine::FineGain;
 use super::offset::shifted_attitude;
 use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant, solve_time_varying};
 use super::{Controller, Limits};
@@ -61,6 +62,8 @@ pub struct Lqr {
     K: DMatrix<f64>,
     /// ΔF_j added to each desired thrust vector (module `offset`); zeros: the paper's law.
     offsets: Vec<Vector3<f64>>,
+    /// A high gain near the goal (module `fine`); None: the one schedule.
+    fine: Option<FineGain>,
 }
 
 impl Lqr {
@@ -91,7 +94,19 @@ impl Lqr {
         };
         let K = DMatrix::zeros(L.nu(), L.nx());
         let offsets = vec![Vector3::zeros(); p.n_q()];
-        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, limits, K, offsets })
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), schedule, limits, K, offsets, fine: None })
+    }
+
+    /// Flies `fine` instead of this law's schedule once ‖δx_0‖ ≤ `engage` \[m\] (dual
+    /// mode, module `fine`).
+    pub fn with_fine_gain(mut self, fine: GainSchedule, engage: f64) -> Self {
+        self.fine = Some(FineGain::new(fine, engage, self.K.shape()));
+        self
+    }
+
+    /// The share of the fine gain in the law now (0 without one).
+    pub fn fine_share(&self) -> f64 {
+        self.fine.as_ref().map_or(0.0, FineGain::share)
     }
 
     /// The gain schedule.
@@ -117,6 +132,9 @@ impl Controller for Lqr {
         }
         let e = error_state(&self.p, state, &d);
         self.schedule.gain_into(t, &mut self.K);
+        if let Some(fine) = self.fine.as_mut() {
+            fine.blend_into(t, e.rows(0, 3).norm(), &mut self.K);
+        }
         let du = &self.K * e;
         let L = Layout::of(&self.p);
         for (j, q) in d.quads.iter().enumerate() {
@@ -128,6 +146,12 @@ impl Controller for Lqr {
 
     fn name(&self) -> &'static str {
         "lqr"
+    }
+
+    fn allow_fine(&mut self, allowed: bool) {
+        if let Some(f) = self.fine.as_mut() {
+            f.allow(allowed);
+        }
     }
 
     /// The desired thrust vectors shifted by ΔF_j: F_jd' = F_jd + ΔF_j, R_jd' the attitude

@@ -56,10 +56,14 @@ pub struct NoiseAwareChoice {
     pub weights: LqrWeights,
     /// The chosen δx_0 weight.
     pub x0_weight: f64,
+    /// The position error inside which its gain takes over from the configured one \[m\]
+    /// (`Lqr::with_fine_gain`): the error whose answer through it takes [`ERROR_ROOM`] of
+    /// the thrust's room.
+    pub engage_radius: f64,
     /// Its floor.
     pub floor: Floor,
-    /// (weight, floor or why none, admissible) for every candidate.
-    pub candidates: Vec<(f64, Result<Floor, FloorError>, bool)>,
+    /// (weight, floor or why none, admissible, engage radius) for every candidate.
+    pub candidates: Vec<(f64, Result<Floor, FloorError>, bool, f64)>,
 }
 
 /// Issue 18, item 4: the LQR's δx_0 weight chosen against the filter's actual error. The
@@ -78,8 +82,7 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
     let lin = linearize(p, &d);
     let tel = &sc.telemetry;
     let base = &sc.control.lqr;
-    let limits = &sc.control.limits;
-    let headroom = (0..p.n_q()).map(|j| limits.max_thrust[j] - d.quads[j].f).fold(f64::INFINITY, f64::min);
+    let (thrust_room, moment_room) = headroom(sc, traj)?;
     let mut candidates = Vec::new();
     for w in x0_weight_grid() {
         let mut weights = base.clone();
@@ -93,16 +96,16 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
         schedule.gain_into(0.0, &mut K);
         let floor = closed_loop_floor(p, &d, &K, &sensor_kinds(&tel.sensors), &tel.noise, &ekf.process, 1.0 / tel.rate);
         let ok = floor.as_ref().is_ok_and(|f| {
-            COMMAND_SIGMAS * f.moment_axis_rms <= limits.max_moment && COMMAND_SIGMAS * f.thrust_rms <= headroom
+            COMMAND_SIGMAS * f.moment_axis_rms <= moment_room && COMMAND_SIGMAS * f.thrust_rms <= thrust_room
         });
-        candidates.push((w, floor, ok));
+        candidates.push((w, floor, ok, limit_for(&K, p, thrust_room)));
     }
     let best = candidates
         .iter()
         .filter(|c| c.2)
-        .filter_map(|(w, f, _)| f.as_ref().ok().map(|f| (*w, f.clone())))
+        .filter_map(|(w, f, _, r)| f.as_ref().ok().map(|f| (*w, f.clone(), *r)))
         .min_by(|a, b| a.1.x0_rms.total_cmp(&b.1.x0_rms));
-    let Some((x0_weight, floor)) = best else {
+    let Some((x0_weight, floor, engage_radius)) = best else {
         return Err(FlightError::NoiseAware(format!(
             "no δx_0 weight of {:?} keeps {COMMAND_SIGMAS} σ of command noise within the limits",
             x0_weight_grid()
@@ -110,5 +113,41 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
     };
     let mut weights = base.clone();
     (0..3).for_each(|k| weights.Q[k] = x0_weight);
-    Ok(NoiseAwareChoice { weights, x0_weight, floor, candidates })
+    Ok(NoiseAwareChoice { weights, x0_weight, engage_radius, floor, candidates })
+}
+
+/// Spacing of the samples [`headroom`] takes along the trajectory \[s\].
+const HEADROOM_STEP: f64 = 0.02;
+
+/// The least room the desired inputs leave to the limits over the flight: (thrust: the
+/// nearer of 0 and f_max from f_jd, moment: max_moment − |M_jd| on the worst axis).
+fn headroom(sc: &Scenario, traj: &crate::flatness::FlatTrajectory) -> Result<(f64, f64), FlightError> {
+    let (p, limits) = (&sc.system, &sc.control.limits);
+    let steps = (sc.run.duration / HEADROOM_STEP).ceil() as usize;
+    let (mut thrust, mut moment) = (f64::INFINITY, f64::INFINITY);
+    for k in 0..=steps {
+        let t = (k as f64 * HEADROOM_STEP).min(sc.run.duration);
+        let d = traj.sample(p, t).map_err(|e| FlightError::NoiseAware(format!("{e:?}")))?;
+        for (j, q) in d.quads.iter().enumerate() {
+            thrust = thrust.min(limits.max_thrust[j] - q.f).min(q.f);
+            moment = moment.min(limits.max_moment - q.M.amax());
+        }
+    }
+    Ok((thrust, moment))
+}
+
+/// The share of the inputs' room a position error may take (the rest for the hose's
+/// other errors and the noise).
+pub const ERROR_ROOM: f64 = 0.5;
+
+/// The ‖δx_0‖ whose answer through `K` takes [`ERROR_ROOM`] of the room on the most
+/// sensitive input (thrust or a moment axis of any vehicle).
+fn limit_for(K: &DMatrix<f64>, p: &crate::model::SystemParams, thrust_room: f64) -> f64 {
+    let L = crate::linearize::Layout::of(p);
+    let gain = |row: usize| K.view((row, 0), (1, 3)).norm();
+    let mut limit = f64::INFINITY;
+    for j in 0..p.n_q() {
+        limit = limit.min(thrust_room / gain(L.df(j)));
+    }
+    ERROR_ROOM * limit
 }

@@ -93,12 +93,17 @@ pub fn build_controller(
     let (p, c) = (&sc.system, &sc.control);
     Ok(match kind {
         ControllerKind::Lqr => {
-            let weights = if c.noise_aware {
-                floor::noise_aware_weights(sc, &crate::estimate::EkfConfig::default())?.weights
+            if c.noise_aware {
+                let choice = floor::noise_aware_weights(sc, &crate::estimate::EkfConfig::default())?;
+                let mut progress = progress;
+                let fine = Lqr::new(p, traj, &choice.weights, c.limits.clone(), |f| progress(0.5 * f))
+                    .map_err(FlightError::Riccati)?;
+                let coarse = Lqr::new(p, traj, &c.lqr, c.limits.clone(), |f| progress(0.5 + 0.5 * f))
+                    .map_err(FlightError::Riccati)?;
+                Box::new(coarse.with_fine_gain(fine.schedule().clone(), choice.engage_radius))
             } else {
-                c.lqr.clone()
-            };
-            Box::new(Lqr::new(p, traj, &weights, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
+                Box::new(Lqr::new(p, traj, &c.lqr, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
+            }
         }
         ControllerKind::Ff => Box::new(Baseline::new(p, traj, c.ff, c.limits.clone())),
         ControllerKind::OpenLoop => Box::new(OpenLoop::new(p, traj, c.limits.clone())),
@@ -114,6 +119,21 @@ fn cancel_disturbances(filter: Option<&crate::estimate::HoseFilter>, offsets: &m
     let d = filter.map(|f| f.belief().d.as_slice()).unwrap_or(&[]);
     for (j, o) in offsets.iter_mut().enumerate() {
         *o = -d.get(j).copied().unwrap_or_else(Vector3::zeros);
+    }
+}
+
+/// How long the warm-up law's command is blended into the controller's once the estimate
+/// is trusted \[s\] (a bumpless hand-over: the warm-up leaves errors the paper's LQR, switched
+/// in at once, answers with a transient).
+pub const HANDOVER: f64 = 1.0;
+
+/// out ← (1 − α) out + α to, per input.
+fn blend(out: &mut Inputs, to: &Inputs, alpha: f64) {
+    for (a, b) in out.f.iter_mut().zip(&to.f) {
+        *a += alpha * (b - *a);
+    }
+    for (a, b) in out.M.iter_mut().zip(&to.M) {
+        *a += alpha * (b - *a);
     }
 }
 
@@ -199,6 +219,8 @@ pub fn fly(
     // directly measured, states).
     let mut warmup = Baseline::new(&sc.system, traj, sc.control.ff, sc.control.limits.clone());
     let mut offsets = sc.control.offset_free.then(|| vec![Vector3::zeros(); sc.system.n_q()]);
+    let mut handed_over: Option<f64> = None;
+    let mut lqr_out = Inputs::zeros(nq);
     let mut law = |t: f64, s: &State, out: &mut Inputs| {
         let mut src = source.borrow_mut();
         let estimate = src.observe(sc, t, s).clone();
@@ -207,8 +229,19 @@ pub fn fly(
                 cancel_disturbances(src.filter(), o);
                 controller.set_force_offsets(o);
             }
-            controller.control(t, &estimate, out);
+            let since = *handed_over.get_or_insert(t);
+            let alpha = ((t - since) / HANDOVER).clamp(0.0, 1.0);
+            // A fine gain blended with the warm-up's command was seen to oscillate.
+            controller.allow_fine(alpha >= 1.0);
+            if alpha < 1.0 {
+                warmup.control(t, &estimate, out);
+                controller.control(t, &estimate, &mut lqr_out);
+                blend(out, &lqr_out, alpha);
+            } else {
+                controller.control(t, &estimate, out);
+            }
         } else {
+            handed_over = None;
             warmup.control(t, &estimate, out);
         }
         src.command(sc, t, s, out);

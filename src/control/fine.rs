@@ -1,0 +1,103 @@
+//! Dual-mode gains: a high-gain ("fine") schedule that takes over from the coarse one only
+//! near the goal. A gain chosen against the estimate's noise (module `scenario::floor`)
+//! holds a formation to the floor, but answers an error of a few centimetres with the whole
+//! actuator room; the paper's gain recovers from large errors within it. Dual-mode control
+//! flies the coarse gain far from the goal and blends to the fine one inside a radius,
+//! with hysteresis so that noise at the edge does not chatter between them.
+#![allow(non_snake_case)]
+
+use nalgebra::DMatrix;
+
+use super::riccati::GainSchedule;
+
+/// How long a switch between the gains is blended over \[s\].
+pub const FINE_BLEND: f64 = 1.0;
+
+/// The fine gain leaves at this multiple of its engage radius.
+pub const RELEASE_FACTOR: f64 = 2.0;
+
+/// The fine schedule and the state of the switch.
+#[derive(Debug, Clone)]
+pub struct FineGain {
+    schedule: GainSchedule,
+    engage: f64,
+    engaged: bool,
+    /// Share of the fine gain in the law, 0..1.
+    beta: f64,
+    last_t: Option<f64>,
+    K: DMatrix<f64>,
+    allowed: bool,
+}
+
+impl FineGain {
+    /// `schedule` engages once ‖δx_0‖ ≤ `engage` \[m\] and releases beyond
+    /// [`RELEASE_FACTOR`] × `engage`.
+    pub fn new(schedule: GainSchedule, engage: f64, shape: (usize, usize)) -> Self {
+        Self {
+            schedule,
+            engage,
+            engaged: false,
+            beta: 0.0,
+            last_t: None,
+            K: DMatrix::zeros(shape.0, shape.1),
+            allowed: true,
+        }
+    }
+
+    /// Whether the fine gain may engage (a disallowed one releases).
+    pub fn allow(&mut self, allowed: bool) {
+        self.allowed = allowed;
+    }
+
+    /// The share of the fine gain now.
+    pub fn share(&self) -> f64 {
+        self.beta
+    }
+
+    /// Updates the switch for position error `x0_error` at `t` and blends the fine gain
+    /// into `K` (the coarse gain at `t`): K ← K + β (K_fine − K). A non-finite error
+    /// releases the fine gain.
+    pub fn blend_into(&mut self, t: f64, x0_error: f64, K: &mut DMatrix<f64>) {
+        if !self.allowed || !x0_error.is_finite() || x0_error > RELEASE_FACTOR * self.engage {
+            self.engaged = false;
+        } else if x0_error <= self.engage {
+            self.engaged = true;
+        }
+        let dt = self.last_t.map_or(0.0, |last| (t - last).max(0.0));
+        self.last_t = Some(t);
+        let step = dt / FINE_BLEND;
+        self.beta = if self.engaged { (self.beta + step).min(1.0) } else { (self.beta - step).max(0.0) };
+        if self.beta > 0.0 {
+            self.schedule.gain_into(t, &mut self.K);
+            *K += (&self.K - &*K) * self.beta;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn schedule(k: f64) -> GainSchedule {
+        GainSchedule::constant(DMatrix::from_element(1, 1, k), DMatrix::zeros(1, 1))
+    }
+
+    /// Engages inside the radius over FINE_BLEND, holds in the hysteresis band, releases
+    /// beyond it and on a NaN.
+    #[test]
+    fn switch_blends_with_hysteresis() {
+        let mut f = FineGain::new(schedule(10.0), 0.05, (1, 1));
+        let mut K = DMatrix::from_element(1, 1, 1.0);
+        let mut at = |f: &mut FineGain, t: f64, e: f64| {
+            K[(0, 0)] = 1.0;
+            f.blend_into(t, e, &mut K);
+            K[(0, 0)]
+        };
+        assert_eq!(at(&mut f, 0.0, 0.2), 1.0);
+        assert_eq!(at(&mut f, 0.5, 0.04), 1.0 + 9.0 * 0.5);
+        assert_eq!(at(&mut f, 1.0, 0.08), 10.0); // in the band: stays engaged
+        assert_eq!(at(&mut f, 1.25, 0.11), 1.0 + 9.0 * 0.75); // released: blends out
+        assert_eq!(at(&mut f, 1.5, f64::NAN), 1.0 + 9.0 * 0.5);
+        assert_eq!(at(&mut f, 3.0, 0.08), 1.0); // the band does not engage
+    }
+}
