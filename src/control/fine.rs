@@ -26,27 +26,13 @@ pub struct FineGain {
     beta: f64,
     last_t: Option<f64>,
     K: DMatrix<f64>,
-    allowed: bool,
 }
 
 impl FineGain {
     /// `schedule` engages once ‖δx_0‖ ≤ `engage` \[m\] and releases beyond
     /// [`RELEASE_FACTOR`] × `engage`.
     pub fn new(schedule: GainSchedule, engage: f64, shape: (usize, usize)) -> Self {
-        Self {
-            schedule,
-            engage,
-            engaged: false,
-            beta: 0.0,
-            last_t: None,
-            K: DMatrix::zeros(shape.0, shape.1),
-            allowed: true,
-        }
-    }
-
-    /// Whether the fine gain may engage (a disallowed one releases).
-    pub fn allow(&mut self, allowed: bool) {
-        self.allowed = allowed;
+        Self { schedule, engage, engaged: false, beta: 0.0, last_t: None, K: DMatrix::zeros(shape.0, shape.1) }
     }
 
     /// The share of the fine gain now.
@@ -54,11 +40,20 @@ impl FineGain {
         self.beta
     }
 
+    /// Blends the fine gain at `t` into `K` at its current share, the switch unchanged.
+    pub fn blend_at(&self, t: f64, K: &mut DMatrix<f64>) {
+        if self.beta > 0.0 {
+            let mut fine = K.clone();
+            self.schedule.gain_into(t, &mut fine);
+            *K += (fine - &*K) * self.beta;
+        }
+    }
+
     /// Updates the switch for position error `x0_error` at `t` and blends the fine gain
     /// into `K` (the coarse gain at `t`): K ← K + β (K_fine − K). A non-finite error
     /// releases the fine gain.
     pub fn blend_into(&mut self, t: f64, x0_error: f64, K: &mut DMatrix<f64>) {
-        if !self.allowed || !x0_error.is_finite() || x0_error > RELEASE_FACTOR * self.engage {
+        if !x0_error.is_finite() || x0_error > RELEASE_FACTOR * self.engage {
             self.engaged = false;
         } else if x0_error <= self.engage {
             self.engaged = true;

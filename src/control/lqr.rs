@@ -148,12 +148,6 @@ impl Controller for Lqr {
         "lqr"
     }
 
-    fn allow_fine(&mut self, allowed: bool) {
-        if let Some(f) = self.fine.as_mut() {
-            f.allow(allowed);
-        }
-    }
-
     /// The desired thrust vectors shifted by ΔF_j: F_jd' = F_jd + ΔF_j, R_jd' the attitude
     /// that points it (re-planned equilibrium of the vehicle; the hose's desired state, and
     /// so the force it feels, unchanged).
@@ -163,9 +157,13 @@ impl Controller for Lqr {
         }
     }
 
+    /// With a fine gain, the gain flown now (the two blended at the switch's share).
     fn gain_at(&self, t: f64) -> Option<DMatrix<f64>> {
         let mut K = self.K.clone();
         self.schedule.gain_into(t, &mut K);
+        if let Some(fine) = &self.fine {
+            fine.blend_at(t, &mut K);
+        }
         Some(K)
     }
 }

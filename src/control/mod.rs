@@ -25,9 +25,6 @@ pub trait Controller {
     /// Forces ΔF_j to add to each quadrotor's desired thrust vector (offset-free action,
     /// module [`offset`]); laws that cannot take them ignore them.
     fn set_force_offsets(&mut self, _offsets: &[nalgebra::Vector3<f64>]) {}
-    /// Whether a dual-mode law (module [`fine`]) may engage its fine gain (false while
-    /// another law's command is being blended out); laws without one ignore it.
-    fn allow_fine(&mut self, _allowed: bool) {}
     /// The law's gain on the full error state at `t`, when it has one.
     fn gain_at(&self, _t: f64) -> Option<nalgebra::DMatrix<f64>> {
         None

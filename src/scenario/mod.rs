@@ -122,21 +122,6 @@ fn cancel_disturbances(filter: Option<&crate::estimate::HoseFilter>, offsets: &m
     }
 }
 
-/// How long the warm-up law's command is blended into the controller's once the estimate
-/// is trusted \[s\] (a bumpless hand-over: the warm-up leaves errors the paper's LQR, switched
-/// in at once, answers with a transient).
-pub const HANDOVER: f64 = 1.0;
-
-/// out ← (1 − α) out + α to, per input.
-fn blend(out: &mut Inputs, to: &Inputs, alpha: f64) {
-    for (a, b) in out.f.iter_mut().zip(&to.f) {
-        *a += alpha * (b - *a);
-    }
-    for (a, b) in out.M.iter_mut().zip(&to.M) {
-        *a += alpha * (b - *a);
-    }
-}
-
 /// Records the paper's errors of `s` against `traj` at time `t`.
 struct Recorder<'a> {
     sc: &'a Scenario,
@@ -219,8 +204,6 @@ pub fn fly(
     // directly measured, states).
     let mut warmup = Baseline::new(&sc.system, traj, sc.control.ff, sc.control.limits.clone());
     let mut offsets = sc.control.offset_free.then(|| vec![Vector3::zeros(); sc.system.n_q()]);
-    let mut handed_over: Option<f64> = None;
-    let mut lqr_out = Inputs::zeros(nq);
     let mut law = |t: f64, s: &State, out: &mut Inputs| {
         let mut src = source.borrow_mut();
         let estimate = src.observe(sc, t, s).clone();
@@ -229,19 +212,8 @@ pub fn fly(
                 cancel_disturbances(src.filter(), o);
                 controller.set_force_offsets(o);
             }
-            let since = *handed_over.get_or_insert(t);
-            let alpha = ((t - since) / HANDOVER).clamp(0.0, 1.0);
-            // A fine gain blended with the warm-up's command was seen to oscillate.
-            controller.allow_fine(alpha >= 1.0);
-            if alpha < 1.0 {
-                warmup.control(t, &estimate, out);
-                controller.control(t, &estimate, &mut lqr_out);
-                blend(out, &lqr_out, alpha);
-            } else {
-                controller.control(t, &estimate, out);
-            }
+            controller.control(t, &estimate, out);
         } else {
-            handed_over = None;
             warmup.control(t, &estimate, out);
         }
         src.command(sc, t, s, out);
