@@ -100,7 +100,7 @@ pub fn closed_loop_floor(
     G.view_mut((0, 0), (nz, C.nrows())).copy_from(&(-(&BK * &Lg)));
     G.view_mut((nz, 0), (nz, C.nrows())).copy_from(&(-(&Ad * &Lg)));
     let rho = spectral_radius(&F);
-    if !(rho < 1.0) {
+    if rho.is_nan() || rho >= 1.0 {
         return Err(FloorError::Unstable(format!("{rho}")));
     }
     let W = &G * &R * G.transpose();
@@ -193,8 +193,9 @@ fn process_noise(p: &SystemParams, q: &ProcessNoise, dt: f64) -> DMatrix<f64> {
     Q
 }
 
-/// The prior covariance of the steady Kalman filter, P = A P Aᵀ − A P Cᵀ (C P Cᵀ + R)⁻¹ C P Aᵀ
-/// + Q, by the structure-preserving doubling algorithm (the control form's dual:
+/// The prior covariance of the steady Kalman filter,
+/// P = A P Aᵀ − A P Cᵀ (C P Cᵀ + R)⁻¹ C P Aᵀ + Q,
+/// by the structure-preserving doubling algorithm (the control form's dual:
 /// A_0 = Aᵀ, G_0 = Cᵀ R⁻¹ C, H_0 = Q; H_k → P quadratically). None if it does not converge.
 pub fn filter_riccati(A: &DMatrix<f64>, C: &DMatrix<f64>, R: &[f64], Q: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = A.nrows();
