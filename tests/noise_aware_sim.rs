@@ -91,12 +91,15 @@ fn offset_free_control_holds_in_wind() {
     assert!(ours.late_x0_error <= 0.025 && ours.final_x0_error <= 0.012, "{ours:?}");
 }
 
-/// On the paper's fast trajectory the thrust's room at its peak keeps the fine gain's engage
-/// radius at 6 mm, so the paper's gain flies it: the noise-aware law must be no worse.
+/// On the paper's fast trajectory the thrust's room shrinks to 1.2 N at its peak; the fine
+/// gain's engage radius follows the room at each time, so the fine gain flies where there is
+/// room (measured 5.2 mm RMS against a floor of 4.0 mm, the paper's 27 mm).
 #[test]
-fn noise_aware_gains_fly_the_trajectory_no_worse() {
+fn noise_aware_gains_fly_the_trajectory_to_their_floor() {
     let (paper, _) = flight("trajectory-2quad", "");
-    let (aware, _) = flight("trajectory-2quad", NOISE_AWARE);
+    let (aware, floor) = flight("trajectory-2quad", NOISE_AWARE);
     assert_eq!(aware.outcome, "completed");
-    assert!(aware.late_x0_rms <= 1.1 * paper.late_x0_rms + 1e-3, "{aware:?} vs {paper:?}");
+    assert_eq!(aware.saturated_fraction, 0.0, "{aware:?}");
+    assert!(aware.late_x0_rms <= 2.0 * floor && aware.late_x0_rms <= 8e-3, "{aware:?}");
+    assert!(aware.late_x0_rms * 3.0 <= paper.late_x0_rms, "{aware:?} vs {paper:?}");
 }

@@ -345,7 +345,7 @@ fn print_noise_aware_choice(sc: &Scenario) -> Result<()> {
         }
     }
     println!(
-        "  chosen: {:.3} (flown inside {:.3} m of position error, the configured gain outside)",
+        "  chosen: {:.3} (flown inside {:.3} m of position error at the least, the configured gain outside)",
         choice.x0_weight, choice.engage_radius
     );
     Ok(())

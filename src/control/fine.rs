@@ -16,11 +16,33 @@ pub const FINE_BLEND: f64 = 1.0;
 /// The fine gain leaves at this multiple of its engage radius.
 pub const RELEASE_FACTOR: f64 = 2.0;
 
+/// The engage radius over time: `values[k]` from k × `step` \[s\] on (the last beyond).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngageRadius {
+    /// Spacing \[s\].
+    pub step: f64,
+    /// Radii \[m\], at least one.
+    pub values: Vec<f64>,
+}
+
+impl EngageRadius {
+    /// One radius for all time.
+    pub fn constant(r: f64) -> Self {
+        Self { step: 1.0, values: vec![r] }
+    }
+
+    /// The radius at `t` (the sample at or before it).
+    pub fn at(&self, t: f64) -> f64 {
+        let k = if t.is_finite() && t > 0.0 { (t / self.step).floor() as usize } else { 0 };
+        self.values.get(k).or(self.values.last()).copied().unwrap_or(0.0)
+    }
+}
+
 /// The fine schedule and the state of the switch.
 #[derive(Debug, Clone)]
 pub struct FineGain {
     schedule: GainSchedule,
-    engage: f64,
+    engage: EngageRadius,
     engaged: bool,
     /// Share of the fine gain in the law, 0..1.
     beta: f64,
@@ -29,9 +51,9 @@ pub struct FineGain {
 }
 
 impl FineGain {
-    /// `schedule` engages once ‖δx_0‖ ≤ `engage` \[m\] and releases beyond
-    /// [`RELEASE_FACTOR`] × `engage`.
-    pub fn new(schedule: GainSchedule, engage: f64, shape: (usize, usize)) -> Self {
+    /// `schedule` engages once ‖δx_0‖ ≤ `engage` at the time \[m\] and releases beyond
+    /// [`RELEASE_FACTOR`] × that.
+    pub fn new(schedule: GainSchedule, engage: EngageRadius, shape: (usize, usize)) -> Self {
         Self { schedule, engage, engaged: false, beta: 0.0, last_t: None, K: DMatrix::zeros(shape.0, shape.1) }
     }
 
@@ -53,9 +75,10 @@ impl FineGain {
     /// into `K` (the coarse gain at `t`): K ← K + β (K_fine − K). A non-finite error
     /// releases the fine gain.
     pub fn blend_into(&mut self, t: f64, x0_error: f64, K: &mut DMatrix<f64>) {
-        if !x0_error.is_finite() || x0_error > RELEASE_FACTOR * self.engage {
+        let engage = self.engage.at(t);
+        if !x0_error.is_finite() || x0_error > RELEASE_FACTOR * engage {
             self.engaged = false;
-        } else if x0_error <= self.engage {
+        } else if x0_error <= engage {
             self.engaged = true;
         }
         let dt = self.last_t.map_or(0.0, |last| (t - last).max(0.0));
@@ -81,7 +104,7 @@ mod tests {
     /// beyond it and on a NaN.
     #[test]
     fn switch_blends_with_hysteresis() {
-        let mut f = FineGain::new(schedule(10.0), 0.05, (1, 1));
+        let mut f = FineGain::new(schedule(10.0), EngageRadius::constant(0.05), (1, 1));
         let mut K = DMatrix::from_element(1, 1, 1.0);
         let mut at = |f: &mut FineGain, t: f64, e: f64| {
             K[(0, 0)] = 1.0;
@@ -94,5 +117,20 @@ mod tests {
         assert_eq!(at(&mut f, 1.25, 0.11), 1.0 + 9.0 * 0.75); // released: blends out
         assert_eq!(at(&mut f, 1.5, f64::NAN), 1.0 + 9.0 * 0.5);
         assert_eq!(at(&mut f, 3.0, 0.08), 1.0); // the band does not engage
+    }
+}
+
+#[cfg(test)]
+mod radius_tests {
+    use super::EngageRadius;
+
+    #[test]
+    fn the_radius_is_the_sample_at_or_before_t() {
+        let r = EngageRadius { step: 0.5, values: vec![0.1, 0.2, 0.3] };
+        assert_eq!(
+            (r.at(-1.0), r.at(0.0), r.at(0.49), r.at(0.5), r.at(1.2), r.at(9.0)),
+            (0.1, 0.1, 0.1, 0.2, 0.3, 0.3)
+        );
+        assert_eq!(r.at(f64::NAN), 0.1);
     }
 }

@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
-use super::fine::FineGain;
+use super::fine::{EngageRadius, FineGain};
 use super::offset::shifted_attitude;
 use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant, solve_time_varying};
 use super::{Controller, Limits};
@@ -99,7 +99,7 @@ impl Lqr {
 
     /// Flies `fine` instead of this law's schedule once ‖δx_0‖ ≤ `engage` \[m\] (dual
     /// mode, module `fine`).
-    pub fn with_fine_gain(mut self, fine: GainSchedule, engage: f64) -> Self {
+    pub fn with_fine_gain(mut self, fine: GainSchedule, engage: EngageRadius) -> Self {
         self.fine = Some(FineGain::new(fine, engage, self.K.shape()));
         self
     }

@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 
 use super::FlightError;
 use crate::config::Scenario;
+use crate::control::fine::EngageRadius;
 use crate::control::{Controller, LqrWeights, solve_time_invariant};
 use crate::estimate::floor::{Floor, FloorError, closed_loop_floor};
 use crate::estimate::observability::SensorKind;
@@ -56,9 +57,11 @@ pub struct NoiseAwareChoice {
     pub weights: LqrWeights,
     /// The chosen δx_0 weight.
     pub x0_weight: f64,
-    /// The position error inside which its gain takes over from the configured one \[m\]
-    /// (`Lqr::with_fine_gain`): the error whose answer through it takes [`ERROR_ROOM`] of
-    /// the thrust's room.
+    /// The position error inside which its gain takes over from the configured one, over
+    /// the flight (`Lqr::with_fine_gain`): the error whose answer through it takes
+    /// [`ERROR_ROOM`] of the thrust's room at the time.
+    pub engage: EngageRadius,
+    /// Its least value \[m\].
     pub engage_radius: f64,
     /// Its floor.
     pub floor: Floor,
@@ -82,8 +85,9 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
     let lin = linearize(p, &d);
     let tel = &sc.telemetry;
     let base = &sc.control.lqr;
-    let (thrust_room, moment_room) = headroom(sc, traj)?;
+    let (thrust_room, moment_room, room_series) = headroom(sc, traj)?;
     let mut candidates = Vec::new();
+    let mut gains = Vec::new();
     for w in x0_weight_grid() {
         let mut weights = base.clone();
         (0..3).for_each(|k| weights.Q[k] = w);
@@ -99,13 +103,15 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
             COMMAND_SIGMAS * f.moment_axis_rms <= moment_room && COMMAND_SIGMAS * f.thrust_rms <= thrust_room
         });
         candidates.push((w, floor, ok, limit_for(&K, p, thrust_room)));
+        gains.push(K);
     }
     let best = candidates
         .iter()
-        .filter(|c| c.2)
-        .filter_map(|(w, f, _, r)| f.as_ref().ok().map(|f| (*w, f.clone(), *r)))
+        .zip(&gains)
+        .filter(|(c, _)| c.2)
+        .filter_map(|((w, f, _, r), K)| f.as_ref().ok().map(|f| (*w, f.clone(), *r, K)))
         .min_by(|a, b| a.1.x0_rms.total_cmp(&b.1.x0_rms));
-    let Some((x0_weight, floor, engage_radius)) = best else {
+    let Some((x0_weight, floor, engage_radius, K)) = best else {
         return Err(FlightError::NoiseAware(format!(
             "no δx_0 weight of {:?} keeps {COMMAND_SIGMAS} σ of command noise within the limits",
             x0_weight_grid()
@@ -113,27 +119,34 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
     };
     let mut weights = base.clone();
     (0..3).for_each(|k| weights.Q[k] = x0_weight);
-    Ok(NoiseAwareChoice { weights, x0_weight, engage_radius, floor, candidates })
+    let engage =
+        EngageRadius { step: HEADROOM_STEP, values: room_series.iter().map(|room| limit_for(K, p, *room)).collect() };
+    Ok(NoiseAwareChoice { weights, x0_weight, engage, engage_radius, floor, candidates })
 }
 
 /// Spacing of the samples [`headroom`] takes along the trajectory \[s\].
 const HEADROOM_STEP: f64 = 0.02;
 
 /// The least room the desired inputs leave to the limits over the flight: (thrust: the
-/// nearer of 0 and f_max from f_jd, moment: max_moment − |M_jd| on the worst axis).
-fn headroom(sc: &Scenario, traj: &crate::flatness::FlatTrajectory) -> Result<(f64, f64), FlightError> {
+/// nearer of 0 and f_max from f_jd, moment: max_moment − |M_jd| on the worst axis), and
+/// the thrust's room at every [`HEADROOM_STEP`].
+fn headroom(sc: &Scenario, traj: &crate::flatness::FlatTrajectory) -> Result<(f64, f64, Vec<f64>), FlightError> {
     let (p, limits) = (&sc.system, &sc.control.limits);
     let steps = (sc.run.duration / HEADROOM_STEP).ceil() as usize;
-    let (mut thrust, mut moment) = (f64::INFINITY, f64::INFINITY);
+    let mut moment = f64::INFINITY;
+    let mut series = Vec::with_capacity(steps + 1);
     for k in 0..=steps {
         let t = (k as f64 * HEADROOM_STEP).min(sc.run.duration);
         let d = traj.sample(p, t).map_err(|e| FlightError::NoiseAware(format!("{e:?}")))?;
+        let mut thrust = f64::INFINITY;
         for (j, q) in d.quads.iter().enumerate() {
             thrust = thrust.min(limits.max_thrust[j] - q.f).min(q.f);
             moment = moment.min(limits.max_moment - q.M.amax());
         }
+        series.push(thrust);
     }
-    Ok((thrust, moment))
+    let thrust = series.iter().copied().fold(f64::INFINITY, f64::min);
+    Ok((thrust, moment, series))
 }
 
 /// The share of the inputs' room a position error may take (the rest for the hose's

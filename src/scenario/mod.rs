@@ -100,7 +100,7 @@ pub fn build_controller(
                     .map_err(FlightError::Riccati)?;
                 let coarse = Lqr::new(p, traj, &c.lqr, c.limits.clone(), |f| progress(0.5 + 0.5 * f))
                     .map_err(FlightError::Riccati)?;
-                Box::new(coarse.with_fine_gain(fine.schedule().clone(), choice.engage_radius))
+                Box::new(coarse.with_fine_gain(fine.schedule().clone(), choice.engage))
             } else {
                 Box::new(Lqr::new(p, traj, &c.lqr, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
             }
