@@ -13,7 +13,8 @@ use skyhose::config::Scenario;
 use skyhose::config::schema::ControllerKind;
 use skyhose::estimate::EkfConfig;
 use skyhose::model::{ChainDynamics, DenseDynamics, Dynamics, SystemParams};
-use skyhose::scenario::{EstimatorKind, FlightRecord, StateSource, build_controller, fly, summarize};
+use skyhose::scenario::floor::NoiseAwareChoice;
+use skyhose::scenario::{EstimatorKind, FlightRecord, StateSource, build_controller_with, fly, summarize};
 use skyhose::sim::{Accuracy, RunOutcome, Sample, run_open_loop};
 use skyhose::trace::TraceWriter;
 
@@ -232,12 +233,16 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
     let snapshots: Vec<f64> = SNAPSHOT_FRACTIONS.iter().map(|f| f * sc.run.duration).collect();
     let mut records: Vec<FlightRecord> = Vec::new();
     let mut summaries = Vec::new();
-    if sc.control.noise_aware {
-        print_noise_aware_choice(sc)?;
-    }
+    let choice = if sc.control.noise_aware {
+        let choice = skyhose::scenario::floor::noise_aware_weights(sc, &EkfConfig::default())?;
+        print_noise_aware_choice(&choice);
+        Some(choice)
+    } else {
+        None
+    };
     for (k, &c) in controllers.iter().enumerate() {
         let mut design = LazyProgress::new("solving the Riccati equation");
-        let mut controller = build_controller(sc, kind(c), |f| design.set(f))?;
+        let mut controller = build_controller_with(sc, kind(c), choice.as_ref(), |f| design.set(f))?;
         let design_time = design.elapsed();
         drop(design);
         let p = &sc.plant;
@@ -326,8 +331,7 @@ fn closed_loop(sc: &Scenario, controllers: &[ControllerArg], args: &SimArgs) -> 
 }
 
 /// `[control.lqr] noise_aware`: every candidate δx_0 weight with its floor and command noise.
-fn print_noise_aware_choice(sc: &Scenario) -> Result<()> {
-    let choice = skyhose::scenario::floor::noise_aware_weights(sc, &EkfConfig::default())?;
+fn print_noise_aware_choice(choice: &NoiseAwareChoice) {
     println!(
         "noise-aware δx0 weight (floor about the desired state at the end; admissible: 3 σ of command noise within the limits):"
     );
@@ -348,5 +352,4 @@ fn print_noise_aware_choice(sc: &Scenario) -> Result<()> {
         "  chosen: {:.3} (flown inside {:.3} m of position error at the least, the configured gain outside)",
         choice.x0_weight, choice.engage_radius
     );
-    Ok(())
 }

@@ -427,7 +427,9 @@ pub fn is_finite(M: &DMatrix<f64>) -> bool {
     M.iter().all(|v| v.is_finite())
 }
 
-fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt: f64) {
+/// Adds one period's process noise q² dt on the diagonal of `P` (base velocity, link rates,
+/// body rates and, unless frozen, the disturbance random walks).
+pub(crate) fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatrix<f64>, dt: f64) {
     let z = ZLayout::of(&crate::linearize::Layout::of(p));
     let mut add = |at: usize, len: usize, q: f64| {
         for k in at..at + len {

@@ -174,22 +174,10 @@ fn measurements(
 
 /// The EKF's process noise over one period (its `add_process_noise`, without disturbances).
 fn process_noise(p: &SystemParams, q: &ProcessNoise, dt: f64) -> DMatrix<f64> {
-    let z = ZLayout::of(&Layout::of(p));
-    let mut Q = DMatrix::zeros(z.nz(), z.nz());
-    let mut add = |at: usize, len: usize, s: f64| {
-        for k in at..at + len {
-            Q[(k, k)] += s * s * dt;
-        }
-    };
-    if z.has_base() {
-        add(z.dv0(), 3, q.base);
-    }
-    for i in 1..=p.n() {
-        add(z.varpi(i), 2, q.link);
-    }
-    for j in 0..p.n_q() {
-        add(z.dOmega(j), 3, q.body);
-    }
+    let nz = ZLayout::of(&Layout::of(p)).nz();
+    let mut Q = DMatrix::zeros(nz, nz);
+    let cfg = super::EkfConfig { process: *q, disturbance: None, ..Default::default() };
+    super::ekf::add_process_noise(p, &cfg, &mut Q, dt);
     Q
 }
 

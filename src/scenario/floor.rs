@@ -89,8 +89,7 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
     let mut candidates = Vec::new();
     let mut gains = Vec::new();
     for w in x0_weight_grid() {
-        let mut weights = base.clone();
-        (0..3).for_each(|k| weights.Q[k] = w);
+        let weights = with_x0_weight(base, w);
         let Q = DMatrix::from_diagonal(&weights.Q);
         let R = DMatrix::from_diagonal(&weights.R);
         let P_T = DMatrix::identity(Q.nrows(), Q.nrows()) * weights.P_T;
@@ -117,8 +116,7 @@ pub fn noise_aware_weights(sc: &Scenario, ekf: &EkfConfig) -> Result<NoiseAwareC
             x0_weight_grid()
         )));
     };
-    let mut weights = base.clone();
-    (0..3).for_each(|k| weights.Q[k] = x0_weight);
+    let weights = with_x0_weight(base, x0_weight);
     let engage =
         EngageRadius { step: HEADROOM_STEP, values: room_series.iter().map(|room| limit_for(K, p, *room)).collect() };
     Ok(NoiseAwareChoice { weights, x0_weight, engage, engage_radius, floor, candidates })
@@ -163,4 +161,11 @@ fn limit_for(K: &DMatrix<f64>, p: &crate::model::SystemParams, thrust_room: f64)
         limit = limit.min(thrust_room / gain(L.df(j)));
     }
     ERROR_ROOM * limit
+}
+
+/// `base` with the weight `w` on each δx_0 coordinate (the first three of Q).
+fn with_x0_weight(base: &LqrWeights, w: f64) -> LqrWeights {
+    let mut weights = base.clone();
+    weights.Q.iter_mut().take(3).for_each(|q| *q = w);
+    weights
 }

@@ -89,18 +89,33 @@ pub fn build_controller(
     kind: ControllerKind,
     progress: impl FnMut(f64),
 ) -> Result<Box<dyn Controller>, FlightError> {
+    let choice = match (kind, sc.control.noise_aware) {
+        (ControllerKind::Lqr, true) => Some(floor::noise_aware_weights(sc, &crate::estimate::EkfConfig::default())?),
+        _ => None,
+    };
+    build_controller_with(sc, kind, choice.as_ref(), progress)
+}
+
+/// [`build_controller`] with the noise-aware choice already made (`[control.lqr]
+/// noise_aware`; None flies the configured weights alone), so a caller that reports the
+/// choice computes it once.
+pub fn build_controller_with(
+    sc: &Scenario,
+    kind: ControllerKind,
+    choice: Option<&floor::NoiseAwareChoice>,
+    progress: impl FnMut(f64),
+) -> Result<Box<dyn Controller>, FlightError> {
     let traj = sc.trajectory.as_ref().ok_or(FlightError::NoTrajectory)?;
     let (p, c) = (&sc.system, &sc.control);
     Ok(match kind {
         ControllerKind::Lqr => {
-            if c.noise_aware {
-                let choice = floor::noise_aware_weights(sc, &crate::estimate::EkfConfig::default())?;
+            if let Some(choice) = choice {
                 let mut progress = progress;
                 let fine = Lqr::new(p, traj, &choice.weights, c.limits.clone(), |f| progress(0.5 * f))
                     .map_err(FlightError::Riccati)?;
                 let coarse = Lqr::new(p, traj, &c.lqr, c.limits.clone(), |f| progress(0.5 + 0.5 * f))
                     .map_err(FlightError::Riccati)?;
-                Box::new(coarse.with_fine_gain(fine.schedule().clone(), choice.engage))
+                Box::new(coarse.with_fine_gain(fine.schedule().clone(), choice.engage.clone()))
             } else {
                 Box::new(Lqr::new(p, traj, &c.lqr, c.limits.clone(), progress).map_err(FlightError::Riccati)?)
             }
