@@ -1,7 +1,7 @@
 #!/bin/sh
 # Issue 18's table of docs/robustness.md: each row a `skyhose rehearse` of SEEDS seeds of
-# configs/missions/faults.json by the air-start team, the controller as it was
-# (configs/bench-air.toml, the default) and the offset-free one
+# configs/missions/faults.json by the air-start team, the default cascade
+# (configs/bench-air.toml) and the offset-free one
 # (configs/bench-air-offset-free.toml: `[control] offset_free = true`) side by side.
 # Prints a Markdown table.
 # Usage: scripts/wind-table.sh [SEEDS] (default 32), from the repository after a release build.
@@ -16,7 +16,7 @@ cell() {
     --conditions "$tmp/c.toml" --seeds "$seeds" --report "$tmp/r.json" > "$tmp/out.txt" 2>&1 || true
   jq -r '"\(.outcomes.completed // 0)/\(.flights) | \(if .x0_error then "\(.x0_error.median*1000|round/1000) | \(.x0_error.p95*1000|round/1000) | \(.x0_error.worst*1000|round/1000)" else "– | – | –" end) | \(.failsafes|to_entries|map("\(.key) \(.value)")|join(", "))"' "$tmp/r.json"
 }
-echo "| condition | as it was: completed | median [m] | p95 [m] | worst [m] | failsafes | offset-free: completed | median [m] | p95 [m] | worst [m] | failsafes |"
+echo "| condition | default: completed | median [m] | p95 [m] | worst [m] | failsafes | offset-free: completed | median [m] | p95 [m] | worst [m] | failsafes |"
 echo "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |"
 row() {
   printf '%b' "$2" > "$tmp/c.toml"

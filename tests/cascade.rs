@@ -97,3 +97,75 @@ fn a_nan_estimate_gives_commands_that_are_flagged_non_finite() {
     let cmds = ctrl.commands(0.01, &bad).unwrap();
     assert!(cmds.iter().any(|c| !c.is_finite()));
 }
+
+/// Dual mode (the service's cascade): the fine gain's answer to a position error of its
+/// engage radius takes at most `FINE_THRUST_SHARE` of a vehicle's thrust room, and all of
+/// it along the worst direction (checked on the commands over 500 directions); outside the
+/// radius the law is the coarse gain's command for command; inside, the fine gain blends
+/// in over FINE_BLEND and stays in the hysteresis band.
+#[test]
+fn the_fine_gain_engages_inside_its_radius_where_it_takes_the_stated_share_of_the_thrust_room() {
+    use skyhose::control::fine::FINE_BLEND;
+    use skyhose::service::core::{
+        CASCADE_R, FINE_GAINS, FINE_THRUST_SHARE, fine_weights, service_cascade, service_weights,
+    };
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let traj = sc.trajectory.clone().unwrap();
+    let max_thrust: Vec<f64> = p.quads().iter().map(|q| 2.5 * q.mass * p.g()).collect();
+    let d = traj.sample(p, 0.0).unwrap();
+    let desired: Vec<_> = d.quads.iter().map(|q| q.thrust_vector).collect();
+    let fine = ThrustVectorLqr::new(p, &traj, &fine_weights(p, FINE_GAINS[0].0), CASCADE_R, 0.01, 25.0).unwrap();
+    let r = ThrustVectorLqr::engage_radius(fine.gain(), &desired, &max_thrust, FINE_THRUST_SHARE);
+    assert!(r > 0.01 && r < 0.5, "engage radius {r} m");
+    let offset = |v: nalgebra::Vector3<f64>| {
+        let mut x = d.state();
+        x.x0 += v;
+        x
+    };
+    let mut used = 0.0f64;
+    let n = 500;
+    for k in 0..n {
+        // A Fibonacci sphere of directions.
+        let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+        let phi = k as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let v = nalgebra::Vector3::new((1.0 - z * z).sqrt() * phi.cos(), (1.0 - z * z).sqrt() * phi.sin(), z);
+        let cmds = fine.clone().commands(0.0, &offset(v * r)).unwrap();
+        for (j, c) in cmds.iter().enumerate() {
+            used = used.max((c.F - desired[j]).norm() / (max_thrust[j] - desired[j].norm()));
+        }
+    }
+    eprintln!("engage radius {r:.4} m; the fine answer there takes {used:.4} of the thrust room at most");
+    assert!(used <= FINE_THRUST_SHARE + 1e-9 && used > 0.97 * FINE_THRUST_SHARE, "{used}");
+
+    let (dual, designs) = service_cascade(p, &traj, &max_thrust).unwrap();
+    assert_eq!(designs[0].radius, r);
+    let mut dual = dual.with_fine_gain(designs[0].K.clone(), r);
+    let mut coarse = ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).unwrap();
+    let dt = 0.02;
+    let far = offset(nalgebra::Vector3::x() * 3.0 * r);
+    for k in 0..75 {
+        let t = k as f64 * dt;
+        let (a, b) = (dual.commands(t, &far).unwrap(), coarse.commands(t, &far).unwrap());
+        assert_eq!(dual.fine_share(), 0.0);
+        assert!(a.iter().zip(&b).all(|(a, b)| (a.F - b.F).norm() < 1e-12));
+    }
+    let near = offset(nalgebra::Vector3::x() * 0.5 * r);
+    let t0 = 75.0 * dt;
+    let share_at = |dual: &mut ThrustVectorLqr, t: f64, x| {
+        dual.commands(t, x).unwrap();
+        dual.fine_share()
+    };
+    for k in 0..=25 {
+        let s = share_at(&mut dual, t0 + k as f64 * dt, &near);
+        assert!((s - (k + 1) as f64 * dt / FINE_BLEND).abs() < 1e-9, "share {s} after {} s", (k + 1) as f64 * dt);
+    }
+    for k in 26..=60 {
+        share_at(&mut dual, t0 + k as f64 * dt, &near);
+    }
+    assert_eq!(dual.fine_share(), 1.0);
+    let band = offset(nalgebra::Vector3::x() * 1.5 * r);
+    assert_eq!(share_at(&mut dual, t0 + 61.0 * dt, &band), 1.0);
+    let out = offset(nalgebra::Vector3::x() * 2.5 * r);
+    assert!(share_at(&mut dual, t0 + 62.0 * dt, &out) < 1.0);
+}

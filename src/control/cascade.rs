@@ -12,7 +12,8 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
 
-use super::riccati::{RiccatiStatus, solve_time_invariant};
+use super::fine::{EngageRadius, FineGain};
+use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant};
 use crate::flatness::{Desired, FlatSample, FlatTrajectory, attitude_from_thrust};
 use crate::linearize::{Layout, error_state, linearize};
 use crate::math::so3::hat;
@@ -89,6 +90,10 @@ pub struct ThrustVectorLqr {
     /// time. (Read at t the schedule would fade to the terminal gain R⁻¹BᵀP_T near the end of
     /// its horizon; a service flies for longer than any horizon.)
     K: DMatrix<f64>,
+    /// A high gain blended in near the goal (dual mode, module `control::fine`).
+    fine: Option<FineGain>,
+    /// The gain flown at the last call (`K` with the fine gain's share blended in).
+    K_flown: DMatrix<f64>,
     /// The controller's model of each vehicle's actual thrust vector (the lag state).
     F_model: Vec<Vector3<f64>>,
     last_t: Option<f64>,
@@ -126,7 +131,53 @@ impl ThrustVectorLqr {
         let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, 0.1)?;
         let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
         let K = schedule.gain(0.0);
-        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), K, F_model, last_t: None })
+        let K_flown = K.clone();
+        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), K, fine: None, K_flown, F_model, last_t: None })
+    }
+
+    /// The steady gain (δF_cmd = −K [δx_T; δF]), 3 n_Q × (6 + 6n + 3 n_Q).
+    pub fn gain(&self) -> &DMatrix<f64> {
+        &self.K
+    }
+
+    /// Dual mode: `K_fine` (the gain of another design of the same system, see
+    /// [`Self::gain`]) blends in over [`super::fine::FINE_BLEND`] once ‖δx_0‖ ≤ `radius`
+    /// \[m\] and out beyond twice that; this design's gain flies outside.
+    pub fn with_fine_gain(mut self, K_fine: DMatrix<f64>, radius: f64) -> Self {
+        self.set_fine_gain(Some((K_fine, radius)));
+        self
+    }
+
+    /// Replaces the fine gain (None: the coarse gain alone from now on); a new one blends
+    /// in from nothing, as at the start.
+    pub fn set_fine_gain(&mut self, fine: Option<(DMatrix<f64>, f64)>) {
+        self.fine = fine.map(|(K, radius)| {
+            let shape = K.shape();
+            FineGain::new(GainSchedule::constant(K, DMatrix::zeros(0, 0)), EngageRadius::constant(radius), shape)
+        });
+    }
+
+    /// The share of the fine gain in the law now (0 without one).
+    pub fn fine_share(&self) -> f64 {
+        self.fine.as_ref().map_or(0.0, FineGain::share)
+    }
+
+    /// The ‖δx_0‖ whose answer through `K` takes `share` of the thrust room of the
+    /// vehicle with the least, the room of vehicle j being `max_thrust[j]` − ‖F_jd‖ at the
+    /// design's setpoint (F_jd: its desired thrust vector) \[m\].
+    pub fn engage_radius(K: &DMatrix<f64>, desired: &[Vector3<f64>], max_thrust: &[f64], share: f64) -> f64 {
+        let mut radius = f64::INFINITY;
+        for (j, (F, max)) in desired.iter().zip(max_thrust).enumerate() {
+            let gain = K.view((3 * j, 0), (3, 3)).clone_owned().singular_values().max();
+            radius = radius.min(share * (max - F.norm()).max(0.0) / gain.max(1e-12));
+        }
+        radius
+    }
+
+    /// The desired thrust vectors at the design's start (t = 0 of its trajectory).
+    pub fn desired_thrust(&self) -> Option<Vec<Vector3<f64>>> {
+        let d = self.desired.trajectory().sample(&self.p, 0.0).ok()?;
+        Some(d.quads.iter().map(|q| q.thrust_vector).collect())
     }
 
     /// Follows `trajectory` from now on, with the same gains: it must keep the design's
@@ -173,7 +224,11 @@ impl ThrustVectorLqr {
             let dF = self.F_model[j] - (q.thrust_vector - against(j));
             e_aug.fixed_rows_mut::<3>(idx.len() + 3 * j).copy_from(&dF);
         }
-        let dF_cmd = &self.K * e_aug;
+        self.K_flown.copy_from(&self.K);
+        if let Some(fine) = self.fine.as_mut() {
+            fine.blend_into(t, e.rows(0, 3).norm(), &mut self.K_flown);
+        }
+        let dF_cmd = &self.K_flown * e_aug;
         let dt = self.last_t.map_or(0.0, |s| (t - s).max(0.0));
         self.last_t = Some(t);
         Some(

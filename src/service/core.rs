@@ -2,6 +2,8 @@
 //! the hose filter's estimate, the cascaded thrust-vector LQR, one SET_ATTITUDE_TARGET per
 //! vehicle out. `skyhose bench latency` times it; `serve` drives it over UDP.
 
+#![allow(non_snake_case)]
+
 use mavlink::dialects::common::MavMessage;
 use nalgebra::{Matrix3, Vector3};
 
@@ -78,6 +80,71 @@ pub fn service_weights(p: &crate::model::SystemParams) -> nalgebra::DVector<f64>
     w
 }
 
+/// The weights of a fine gain of the cascade (dual mode): [`service_weights`] with
+/// `weight` on δx_0.
+pub fn fine_weights(p: &crate::model::SystemParams, weight: f64) -> nalgebra::DVector<f64> {
+    let mut w = service_weights(p);
+    w.rows_mut(0, 3).fill(weight);
+    w
+}
+
+/// One fine gain of the cascade, flown while the round trip to every vehicle is short
+/// enough for it.
+#[derive(Debug, Clone)]
+pub struct FineDesign {
+    /// Its weight on δx_0.
+    pub weight: f64,
+    /// The longest round trip it is flown at \[s\].
+    pub max_rtt: f64,
+    /// The gain.
+    pub K: nalgebra::DMatrix<f64>,
+    /// Its engage radius: its answer there takes [`FINE_THRUST_SHARE`] of the thrust room,
+    /// or the highest gain's radius if that is less \[m\].
+    pub radius: f64,
+}
+
+/// The cascade for `trajectory` ([`service_weights`]) and its fine gains, one per entry of
+/// [`FINE_GAINS`], highest first.
+pub fn service_cascade(
+    p: &crate::model::SystemParams,
+    trajectory: &crate::flatness::FlatTrajectory,
+    max_thrust: &[f64],
+) -> Result<(ThrustVectorLqr, Vec<FineDesign>), RiccatiStatus> {
+    let coarse = ThrustVectorLqr::new(p, trajectory, &service_weights(p), CASCADE_R, 0.01, 25.0)?;
+    let desired = coarse.desired_thrust().ok_or(RiccatiStatus::Singular)?;
+    let mut fine = Vec::new();
+    for &(weight, max_rtt) in FINE_GAINS {
+        let K = ThrustVectorLqr::new(p, trajectory, &fine_weights(p, weight), CASCADE_R, 0.01, 25.0)?.gain().clone();
+        let radius = ThrustVectorLqr::engage_radius(&K, &desired, max_thrust, FINE_THRUST_SHARE);
+        // No lower gain engages farther out than the highest: at 50 ms each way, weight
+        // 400 engaged at its own 0.43 m saturated the thrust during a hand-over (0.11 m).
+        let radius = fine.first().map_or(radius, |f: &FineDesign| radius.min(f.radius));
+        fine.push(FineDesign { weight, max_rtt, K, radius });
+    }
+    Ok((coarse, fine))
+}
+
+/// The fine gains (weight on δx_0, the longest round trip flown with it \[s\]), highest
+/// first: the one flown is the first whose round trip admits the longest measured to any
+/// vehicle (none until every vehicle has answered TIMESYNC, nor beyond the last). A high
+/// gain has little delay margin. Measured by `skyhose rehearse` (faults mission, latency
+/// each way plus 0–10 ms jitter, 8 seeds; the fine gain alone): 6400 completes every flight
+/// up to 40 ms each way and none at 60 ms (5 of 16 at 50 ms); 1600 up to 60 ms, none at
+/// 80 ms; 400 up to 120 ms. The limits here are those round trips with about 1.3× margin
+/// on the loop's whole delay (round trip plus ~30 ms of attitude and motor lag).
+///
+/// Why dual mode: at the default 20 ms each way (faults mission, 16 seeds, worst true
+/// ‖x₀ − x₀d‖) the coarse gain alone gives 4.7 cm (3.8 cm median: the hand-over's and the
+/// move's lag); single gains of 400, 1600, 6400 give 2.7, 1.6, 1.2 cm, but at 6400 every
+/// flight's hand-over held on thrust saturation, and at 25 600 one of 8 diverged. Dual mode
+/// with 3200, 6400, 12 800: 1.02, 0.97, 0.98 cm (median 8 mm): the filter's noise, not the
+/// gain, is what is left.
+pub const FINE_GAINS: &[(f64, f64)] = &[(6400.0, 0.07), (1600.0, 0.09), (400.0, 0.185)];
+
+/// The share of the thrust room the fine gain's answer to a position error may take at
+/// its engage radius.
+pub const FINE_THRUST_SHARE: f64 = 0.5;
+
 /// Estimator + cascaded controller for one fleet.
 pub struct ControlCore {
     p: crate::model::SystemParams,
@@ -88,6 +155,9 @@ pub struct ControlCore {
     origin: f64,
     filter: HoseFilter,
     ctrl: ThrustVectorLqr,
+    /// The cascade's fine gains, highest first, and the one flown (see [`FINE_GAINS`]).
+    fine: Vec<FineDesign>,
+    fine_flown: Option<usize>,
     inputs: Inputs,
     max_thrust: Vec<f64>,
     /// Per vehicle: its clock mapped to the ground clock (TIMESYNC, else the fastest delivery).
@@ -113,8 +183,8 @@ impl ControlCore {
     pub fn new(sc: &Scenario) -> Result<Self, CoreError> {
         let p = &sc.system;
         let traj = sc.trajectory.clone().ok_or_else(|| CoreError::NoTrajectory(sc.name.clone()))?;
-        let ctrl =
-            ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).map_err(CoreError::Design)?;
+        let max_thrust: Vec<f64> = p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect();
+        let (ctrl, fine) = service_cascade(p, &traj, &max_thrust).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         let mut filter_cfg = service_filter(p, &nominal);
         if sc.control.offset_free {
@@ -127,8 +197,10 @@ impl ControlCore {
             filter: HoseFilter::new(p, filter_cfg.clone(), 0.0, nominal.state()),
             filter_cfg,
             ctrl,
+            fine,
+            fine_flown: None,
             inputs: Inputs::zeros(p.n_q()),
-            max_thrust: p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect(),
+            max_thrust,
             clocks: vec![ClockSync::default(); p.n_q()],
             reported: vec![None; p.n_q()],
             setpoints: vec![None; p.n_q()],
@@ -186,6 +258,7 @@ impl ControlCore {
         // Feedback on the estimate from the first tick: no trust gate. (A gate that fed
         // the desired state until the filter was confident made it worse: 3.9 m drift.)
         // The setpoints reach the vehicles half a round trip from now: command for then.
+        self.choose_fine_gain();
         let lead = self.uplink_delay();
         let x = self.filter.estimate(t + lead).clone();
         self.learn_effectiveness();
@@ -233,6 +306,26 @@ impl ControlCore {
     /// at most [`MAX_LEAD`]; 0 before any answer) \[s\].
     pub fn uplink_delay(&self) -> f64 {
         self.clocks.iter().filter_map(ClockSync::rtt).fold(0.0, f64::max).min(2.0 * MAX_LEAD) / 2.0
+    }
+
+    /// The longest round trip to any vehicle, once every vehicle has answered TIMESYNC \[s\].
+    pub fn round_trip(&self) -> Option<f64> {
+        self.clocks.iter().map(ClockSync::rtt).try_fold(0.0, |m: f64, r| r.map(|r| m.max(r)))
+    }
+
+    /// The fine gain flown: its weight on δx_0 and its share in the law now (None: the
+    /// coarse gain alone).
+    pub fn fine_gain(&self) -> Option<(f64, f64)> {
+        self.fine_flown.map(|k| (self.fine[k].weight, self.ctrl.fine_share()))
+    }
+
+    /// Flies the highest fine gain the measured round trip admits ([`FINE_GAINS`]).
+    fn choose_fine_gain(&mut self) {
+        let choice = self.round_trip().and_then(|rtt| self.fine.iter().position(|f| rtt <= f.max_rtt));
+        if choice != self.fine_flown {
+            self.fine_flown = choice;
+            self.ctrl.set_fine_gain(choice.map(|k| (self.fine[k].K.clone(), self.fine[k].radius)));
+        }
     }
 
     /// Vehicle `j`'s clock mapping.

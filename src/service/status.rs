@@ -128,6 +128,11 @@ pub struct TrackingStatus {
     pub psi_q_links: Vec<f64>,
     /// Ψ_R per vehicle.
     pub psi_R_vehicles: Vec<f64>,
+    /// The cascade's fine gain (dual mode): its weight on δx_0, chosen by the measured
+    /// round trip (null: the coarse gain alone, as until every vehicle answers TIMESYNC).
+    pub fine_gain_weight: Option<f64>,
+    /// Its share in the law now, 0..1 (it blends in near the goal, out far from it).
+    pub fine_gain_share: f64,
 }
 
 /// The hose estimate and the estimator's health.
@@ -309,6 +314,8 @@ impl Status {
                 psi_R: psi_R_vehicles.iter().copied().fold(0.0, f64::max),
                 psi_q_links,
                 psi_R_vehicles,
+                fine_gain_weight: core.fine_gain().map(|(w, _)| w),
+                fine_gain_share: core.fine_gain().map_or(0.0, |(_, s)| s),
             }
         });
         let (mode, since, reason) = fm.mode();
