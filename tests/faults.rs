@@ -127,6 +127,9 @@ fn packet_loss_up_to_40_percent_and_latency_up_to_100_ms_with_jitter_keep_tracki
         let o = fly(&Fault { loss, ..Default::default() });
         rows.push(row("packet loss", &format!("{:.0} %", loss * 100.0), &o));
         assert!(completed_within(&o, 0.12), "loss {loss}: {o:?}");
+        // The dual-mode cascade holds the calm mission to about 1 cm (issue 18; 32 seeds:
+        // worst 0.010 m, docs/robustness.md).
+        assert!(loss > 0.0 || o.worst < 0.015, "no fault: {o:?}");
     }
     for ms in [0.0, 25.0, 50.0, 100.0] {
         let faults = Faults { jitter: 0.01, ..Default::default() };
