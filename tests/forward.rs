@@ -53,7 +53,12 @@ fn an_observer_sees_every_vehicle_and_its_commands_are_refused() {
         let v = &systems[sysid];
         assert_eq!((v["type"].as_u64(), v["autopilot"].as_u64()), (Some(2), Some(12)), "vehicle {sysid}: {v}");
         assert!(v["heartbeats"].as_u64().unwrap() >= 5, "{v}");
-        assert_eq!(v["mode"], "OFFBOARD", "its mode as the vehicle reports it: {v}");
+        // OFFBOARD while the service flies the team; PX4's own hold (LOITER) if a flight
+        // failsafe held it (seen under a loaded machine: 2 of 6 live air starts held on
+        // tilt or separation, with the dual-mode cascade or without; not this test's point).
+        let flying = status["team"]["mode"] == "flying";
+        let expected: &[&str] = if flying { &["OFFBOARD"] } else { &["OFFBOARD", "LOITER"] };
+        assert!(expected.iter().any(|m| v["mode"] == *m), "its mode as the vehicle reports it: {v}");
     }
     assert_eq!(systems["255"]["type"], 6, "the service's GCS heartbeat (MAV_TYPE_GCS)");
     assert_eq!(seen["disarm_ack"]["result"], 2, "the observer's force-disarm: MAV_RESULT_DENIED");
