@@ -204,6 +204,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         conditions,
     });
     let readers = std::sync::Arc::new(skyhose::service::readers::ReadCounters::default());
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
     let cfg = ServeConfig {
         readers: Some((readers.clone(), c.read_limits.clone())),
         forward: c.forward.clone(),
@@ -220,6 +221,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         signing_key: c.signing_key,
         background: None,
         realtime_priority: c.realtime_priority,
+        ready: Some(ready_tx),
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {
@@ -279,11 +281,16 @@ pub fn run(args: ServeArgs) -> Result<()> {
             // of their own, on SCHED_FIFO one below the control thread (normal scheduling when
             // it is), so that a loaded ground machine does not starve them into a lost link.
             let priority = c.realtime_priority.saturating_sub(1);
-            tokio::spawn(skyhose::realtime::on_own_thread("emulator", priority, move || {
-                udp::run(fleet, emu, async {
-                    let _ = stop_rx.await;
+            // It starts when the service's loop does (ServeConfig::ready).
+            tokio::spawn(async move {
+                let _ = ready_rx.await;
+                skyhose::realtime::on_own_thread("emulator", priority, move || {
+                    udp::run(fleet, emu, async {
+                        let _ = stop_rx.await;
+                    })
                 })
-            }))
+                .await
+            })
         });
         let ctrl_c = async {
             let _ = tokio::signal::ctrl_c().await;

@@ -66,6 +66,10 @@ pub struct ServeConfig {
     /// The control thread's SCHED_FIFO priority with [`serve_on_control_thread`] (0: the
     /// normal scheduler).
     pub realtime_priority: u8,
+    /// Told once the controller is designed and the links are bound, just before the loop's
+    /// clock starts (an in-process emulated fleet waits for it, so that its clock and the
+    /// ground's start together however long the design takes).
+    pub ready: Option<tokio::sync::oneshot::Sender<()>>,
 }
 
 /// What a serve run did.
@@ -217,6 +221,9 @@ pub async fn serve(
     let mut events = EventTracker::default();
     let mut recent: std::collections::VecDeque<EventStatus> = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
     tracing::info!("{}", cfg.profile.requirement());
+    if let Some(ready) = cfg.ready.take() {
+        let _ = ready.send(());
+    }
     let start = tokio::time::Instant::now();
     report.started = Some(start.into_std());
     let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.rate));
