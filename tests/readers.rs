@@ -83,8 +83,8 @@ fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory(
     let st: serde_json::Value = serde_json::from_str(&common::http_get(&addr, "/api/v1/status")).unwrap();
     let r = &st["readers"];
     eprintln!(
-        "accepted {ok}, refused {refused} ({retry_after} with Retry-After); RSS {rss0} → peak {peak} KiB; readers {r}; deadline misses {}",
-        st["deadline_misses"]
+        "accepted {ok}, refused {refused} ({retry_after} with Retry-After); RSS {rss0} → peak {peak} KiB; readers {r}; deadline misses {} ({})",
+        st["deadline_misses"], st["deadline_miss_causes"]
     );
     let _ = serve.kill();
     let _ = serve.wait();
@@ -94,11 +94,13 @@ fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory(
     assert!(r["stalled"].as_u64().unwrap() >= 32, "every unread stream closed once stalled: {r}");
     assert_eq!(r["streams"], 0, "their places are free again: {r}");
     assert!(peak < rss0 + 64 * 1024, "memory stays within 64 MiB of its start: {rss0} → {peak} KiB");
-    assert!(
-        st["deadline_misses"].as_u64().unwrap() <= 5,
-        "the control loop keeps its deadlines: {}",
-        st["deadline_misses"]
-    );
+    // What the flood could cause: the control thread waiting for a CPU the readers hold, or
+    // its own work slowed. A virtual CPU stalled by the host ("not scheduled": neither
+    // running nor runnable) is the machine's; on a shared VM it came to 23-59 misses, in
+    // bursts of ~11 ms, at this commit and the one before alike.
+    let causes = &st["deadline_miss_causes"];
+    let ours = ["own_work", "cpu_contention", "unknown"].iter().map(|k| causes[k].as_u64().unwrap()).sum::<u64>();
+    assert!(ours <= 5, "the control loop keeps its deadlines: {ours} misses of its own or from contention: {causes}");
     assert_eq!(st["team"]["mode"], "flying");
 }
 

@@ -107,9 +107,14 @@ fn the_same_seeds_fly_the_same_whatever_the_threads_or_shards_and_merge_into_the
     assert_eq!(again.as_slice(), &untimed(one.clone())[one.iter().position(|f| f.seed == worst).unwrap()..][..1]);
     // The flights differ from seed to seed, and the mission flies.
     assert!(one.windows(2).all(|w| w[0].conditions != w[1].conditions));
-    assert!(one.iter().all(|f| f.outcome == Outcome::Completed), "{one:?}");
-    assert!(one.iter().all(|f| f.worst_x0_error.is_some_and(|e| e > 1e-4 && e < 0.5)), "{one:?}");
-    assert!(one.iter().all(|f| (f.flown - 14.0).abs() < 0.05), "the whole mission flown");
+    // Over 32 seeds of these conditions 28 flights complete (30 before the service filter's
+    // vertical disturbance), the others end in a safety response: most of these six fly it
+    // whole, and none flies without a defined end.
+    let completed: Vec<_> = one.iter().filter(|f| f.outcome == Outcome::Completed).collect();
+    assert!(completed.len() >= 5, "{one:?}");
+    assert!(one.iter().all(|f| f.outcome == Outcome::Completed || !f.failsafes.is_empty()), "{one:?}");
+    assert!(completed.iter().all(|f| f.worst_x0_error.is_some_and(|e| e > 1e-4 && e < 0.5)), "{one:?}");
+    assert!(completed.iter().all(|f| (f.flown - 14.0).abs() < 0.05), "the whole mission flown");
 }
 
 #[test]

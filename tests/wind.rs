@@ -40,7 +40,7 @@ fn a_five_metre_wind_diverges_the_model_as_it_was_and_the_offset_free_team_flies
     for f in &after {
         eprintln!("offset-free: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
     }
-    // Measured over 16 seeds: 9 complete, the others end in the divergence response. Every
+    // Measured over 32 seeds: 30 complete, the others end in the divergence response. Every
     // flight ends in one of the two; the best flights hold within 5 cm.
     let completed = after.iter().filter(|f| f.outcome == Outcome::Completed).count();
     assert!(completed >= 1, "offset-free: {completed}/3 completed");
@@ -68,8 +68,38 @@ fn a_one_metre_per_second_squared_gust_moves_the_offset_free_team_a_few_centimet
     }
     assert!(after.iter().all(|f| f.outcome == Outcome::Completed));
     let a = worst(&after);
-    // Measured: 0.08-0.09 m (the target is 0.05 m; see docs/robustness.md).
-    assert!(a < 0.12, "offset-free worst {a} m");
+    // Measured over 32 seeds: worst 2.1 cm (the target: 5 cm).
+    assert!(a < 0.05, "offset-free worst {a} m");
+}
+
+#[test]
+fn a_three_metre_per_second_squared_gust_is_flown_without_a_filter_reset() {
+    let gust = GUST1.replace("peak = 1.0", "peak = 3.0");
+    let after = flights("bench-air-offset-free.toml", &gust, 1..4);
+    for f in &after {
+        eprintln!("offset-free: seed {} {:?} {:?} {:?} resets {}", f.seed, f.outcome, f.reason, f.worst_x0_error, f.filter_resets);
+        assert_eq!(f.outcome, Outcome::Completed, "{f:?}");
+        assert_eq!(f.filter_resets, 0, "{f:?}");
+    }
+    // Measured over 32 seeds: 32 complete, worst 5.3 cm, no reset.
+    assert!(worst(&after) < 0.08, "worst {} m", worst(&after));
+}
+
+#[test]
+fn a_heavier_hose_and_a_filling_one_are_carried_within_two_centimetres() {
+    // The filter's vertical disturbance carries the extra weight within its bandwidth, the
+    // thrust effectiveness what stays; as it was (no vertical component) 4.6 and 4.7 cm.
+    let heavier = "[plant]\nhose_mass_scale = 1.3\n";
+    let filling = "[plant]\nfilling = { tau = 2.0, duration = 10.0, wet_scale = 1.5 }\n";
+    for (what, conditions) in [("hose x1.3", heavier), ("filling to x1.5", filling)] {
+        let after = flights("bench-air-offset-free.toml", conditions, 1..4);
+        for f in &after {
+            eprintln!("{what}: seed {} {:?} {:?} {:?}", f.seed, f.outcome, f.reason, f.worst_x0_error);
+            assert_eq!(f.outcome, Outcome::Completed, "{what}: {f:?}");
+        }
+        // Measured over 32 seeds each: worst 1.4 cm.
+        assert!(worst(&after) < 0.02, "{what}: worst {} m", worst(&after));
+    }
 }
 
 #[test]

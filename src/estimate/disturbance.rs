@@ -7,10 +7,14 @@
 //! appended to the reduced error state z as z_a = [z; d_1x, d_1y, …]. The accelerometer
 //! sees d_j directly (it is a force on the vehicle's point: the specific force changes by
 //! its effect on a_j), and positions and velocities see its integral, so each d_j is
-//! observable in hover (`skyhose observability --disturbance`). Vertical forces stay with
-//! the thrust-effectiveness estimate (κ_j, [`super::ThrustEffectiveness`]), which a vertical
-//! d_j could not be told apart from at constant thrust, and which already carries a
-//! heavier hose's extra weight.
+//! observable in hover (`skyhose observability --disturbance`). With [`DisturbanceModel::vertical`]
+//! d_j has a vertical component too: a heavier or filling hose's pull, a weak vehicle's
+//! missing thrust. Beside the service's thrust-effectiveness estimate (κ_j,
+//! [`super::ThrustEffectiveness`], learnt outside the filter from the accelerometer residual
+//! the filter leaves along the thrust axis), the two share that axis in time rather than
+//! fight over it: d_j,z answers within the filter's bandwidth, so the residual κ_j learns
+//! from is what d_j,z has not yet caught, and κ_j, which outlives a filter reset, keeps what
+//! was learnt while the reset filter's d_j starts again from zero.
 //!
 //! The effect of d on the dynamics is exact: the accelerations are affine in the point
 //! forces, so one chain solve per force component gives its column of ∂ż/∂d.
@@ -31,6 +35,8 @@ pub struct DisturbanceModel {
     /// ±5 %, vehicles up to 8 % weak): 4 → 9/16 flights complete, 1 → 9/16, 0.5 → 15/16;
     /// a 1 m/s² gust completes 16/16 at every rate (the accelerometer sees it directly).
     pub rate: f64,
+    /// σ_ḋ of the vertical component \[N/s /√Hz\] (with [`Self::vertical`]).
+    pub vertical_rate: f64,
     /// τ \[s\] (a long τ: nearly a random walk, so a steady wind is carried without offset).
     pub tau: f64,
     /// Initial standard deviation \[N\].
@@ -40,9 +46,11 @@ pub struct DisturbanceModel {
     pub max: f64,
     /// Held where they are by updates (while the filter converges after a start or reset).
     pub frozen: bool,
-    /// A vertical component too (world z): for a team whose thrust is what it is commanded
-    /// (`skyhose sim`), where nothing else carries a heavier hose's pull; the service's
-    /// vehicles leave it to their thrust effectiveness κ_j.
+    /// A vertical component too (world z). In `skyhose sim` (thrust is what it is
+    /// commanded) nothing else carries a heavier hose's pull. In the service (beside κ_j)
+    /// it carries what κ_j's 1.5 s has not learnt: measured on `skyhose rehearse`, 32 seeds,
+    /// a hose 30 % heavier worst 4.6 → 1.4 cm, filling to 1.5× 4.7 → 1.4 cm
+    /// (docs/robustness.md).
     pub vertical: bool,
     /// Held (as [`Self::frozen`]) while the filter converges after a start or reset, when its
     /// residuals are its own initial errors. A flight whose disturbance is there from the
@@ -62,6 +70,7 @@ impl Default for DisturbanceModel {
     fn default() -> Self {
         Self {
             rate: 0.5,
+            vertical_rate: 0.5,
             tau: 60.0,
             initial: 1.0,
             max: 8.0,

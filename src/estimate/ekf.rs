@@ -168,6 +168,24 @@ impl Belief {
         }
     }
 
+    /// Re-opens quadrotor `j`'s disturbance estimate: its variance to at least `initial²`,
+    /// its correlations dropped. For when its accelerometer was refused in the rotor plane:
+    /// the force changed more than the filter believed it could (a wind, a gust), and is to
+    /// be learnt again rather than refused until the refusals look like a lost filter.
+    pub fn reopen_disturbance(&mut self, j: usize, m: &disturbance::DisturbanceModel) {
+        let (per_quad, n) = (m.per_quad(), self.P.nrows());
+        let Some(first) = n.checked_sub(per_quad * self.d.len()) else { return };
+        if j >= self.d.len() {
+            return;
+        }
+        for k in first + per_quad * j..first + per_quad * (j + 1) {
+            let v = self.P[(k, k)].max(m.initial * m.initial);
+            self.P.row_mut(k).fill(0.0);
+            self.P.column_mut(k).fill(0.0);
+            self.P[(k, k)] = v;
+        }
+    }
+
     /// The external forces on the points that the disturbance estimates are (empty without).
     pub fn external(&self, p: &SystemParams) -> Vec<Vector3<f64>> {
         if self.d.is_empty() { Vec::new() } else { disturbance::point_forces(p, &self.d) }
@@ -446,7 +464,10 @@ pub(crate) fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatr
         add(z.dOmega(j), 3, cfg.process.body);
     }
     if let Some(m) = cfg.disturbance.filter(|m| !m.frozen) {
-        add(z.nz(), disturbance::count(p, &m), m.rate);
+        let per_quad = m.per_quad();
+        for k in 0..disturbance::count(p, &m) {
+            add(z.nz() + k, 1, if k % per_quad == 2 { m.vertical_rate } else { m.rate });
+        }
     }
 }
 
@@ -465,6 +486,9 @@ pub struct UpdateReport {
     /// specific force measured − predicted \[m/s²\]): what a thrust-effectiveness estimate
     /// learns from (the axis the thrust acts along).
     pub thrust_residuals: Vec<(usize, f64)>,
+    /// The quadrotors whose accelerometer the gate refused on its rotor-plane rows (what
+    /// the horizontal disturbances answer for).
+    pub gated_force: Vec<usize>,
 }
 
 /// Stacked residual, Jacobian in full coordinates δx (disturbance columns after them), and noise variances of
@@ -540,6 +564,7 @@ pub fn update(
     let mut accepted: Vec<&Measurement> = Vec::with_capacity(batch.len());
     let mut rows: Vec<usize> = Vec::with_capacity(r_all.len());
     let mut thrust_residuals = Vec::new();
+    let mut gated_force = Vec::new();
     let mut at = 0;
     for m in batch {
         let d = m.dim();
@@ -548,8 +573,13 @@ pub fn update(
         }
         let S = S_all.view((at, at), (d, d)).into_owned();
         let r = r_all.rows(at, d).into_owned();
-        let nis = S.cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
+        let nis = S.clone().cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
         if nis > gate * d as f64 / 3.0 {
+            if matches!(m.observation, super::measurement::Observation::SpecificForce(_))
+                && plane_nis(&S, &r) > gate * 2.0 / 3.0
+            {
+                gated_force.push(m.quad);
+            }
             gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
         } else {
             accepted.push(m);
@@ -559,7 +589,7 @@ pub fn update(
     }
     let dof = rows.len();
     if dof == 0 {
-        return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0, thrust_residuals });
+        return Some(UpdateReport { accepted: 0, gated, nis: 0.0, dof: 0, thrust_residuals, gated_force });
     }
     let nz = b.P.nrows();
     let prior = b.x.clone();
@@ -627,7 +657,13 @@ pub fn update(
     b.P = P;
     b.d = d;
     refresh_axes(p, b);
-    Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals })
+    Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals, gated_force })
+}
+
+/// The NIS of an accelerometer residual's rotor-plane rows (body x, y) alone.
+fn plane_nis(S: &DMatrix<f64>, r: &DVector<f64>) -> f64 {
+    let (S2, r2) = (S.view((0, 0), (2, 2)).into_owned(), r.rows(0, 2).into_owned());
+    S2.cholesky().map_or(f64::INFINITY, |c| (r2.transpose() * c.solve(&r2))[(0, 0)])
 }
 
 /// [H_x T, H_d]: a Jacobian in full coordinates (and disturbance columns after them) in the

@@ -307,6 +307,11 @@ impl HoseFilter {
     }
 
     fn account(&mut self, r: UpdateReport, group: &[Measurement]) {
+        if let Some(m) = self.cfg.disturbance.filter(|_| group[0].t - self.since >= self.cfg.grace) {
+            for &j in &r.gated_force {
+                self.committed.reopen_disturbance(j, &m);
+            }
+        }
         if self.thrust_residuals.len() < MAX_THRUST_RESIDUALS {
             self.thrust_residuals.extend(&r.thrust_residuals);
         }

@@ -60,6 +60,10 @@ pub struct FlightRecord {
     pub reason: Option<String>,
     /// The safety responses that fired, in order (`link_lost`, `geofence`, `divergence`, ...).
     pub failsafes: Vec<String>,
+    /// Filter resets while the mission's clock ran (a reset is a defined response, but a
+    /// flight that needed none is the one the estimate carried).
+    #[serde(default)]
+    pub filter_resets: usize,
     /// Worst true ‖x₀ − x₀d‖ while the mission flew \[m\] (None: it never flew).
     pub worst_x0_error: Option<f64>,
     /// Worst distance of any hose point from its desired place \[m\].
@@ -219,6 +223,7 @@ impl Rehearsal {
             outcome: Outcome::Timeout,
             reason: None,
             failsafes: Vec::new(),
+            filter_resets: 0,
             worst_x0_error: None,
             worst_point_error: None,
             lowest_point: None,
@@ -274,11 +279,15 @@ impl Rehearsal {
                             peak: Vector3::from(g.peak),
                         })
                         .collect();
+                    flight.resets_at_origin = fm.core().filter().health(t).resets;
                     let faults = Faults { gusts, ..fleet.faults().clone() };
                     fleet.set_faults(faults);
                     if c.environment.filling.is_some() {
                         fleet.set_environment(c.environment.environment(flight.origin, turbulence_seed));
                     }
+                }
+                if flight.origin.is_some() {
+                    record.filter_resets = fm.core().filter().health(t).resets - flight.resets_at_origin;
                 }
                 let judged = matches!(state, MissionState::Running | MissionState::Paused)
                     && fm.mode().0 == TeamMode::Flying
@@ -331,6 +340,8 @@ struct Progress {
     next_snapshot: f64,
     /// Ticks judged so far.
     judged: usize,
+    /// The filter's resets when the mission's clock started.
+    resets_at_origin: usize,
 }
 
 impl Progress {

@@ -116,6 +116,9 @@ pub struct Report {
     pub completion_rate: f64,
     /// How often each safety response fired, over all flights.
     pub failsafes: BTreeMap<String, usize>,
+    /// Flights whose filter reset while the mission flew, and the resets over all.
+    #[serde(default)]
+    pub filter_resets: (usize, usize),
     /// The flights' worst true ‖x₀ − x₀d‖ \[m\].
     pub x0_error: Option<Spread>,
     /// The flights' worst distance of a hose point from its desired place \[m\].
@@ -152,6 +155,10 @@ impl Report {
                 *failsafes.entry(k.clone()).or_insert(0) += 1;
             }
         }
+        let filter_resets = (
+            r.iter().filter(|f| f.filter_resets > 0).count(),
+            r.iter().map(|f| f.filter_resets).sum(),
+        );
         let completed = r.iter().filter(|f| f.outcome == Outcome::Completed).count();
         let completion_rate = if n == 0 { 0.0 } else { completed as f64 / n as f64 };
         let x0_error = Spread::of(r.iter().filter_map(|f| f.worst_x0_error), false);
@@ -213,6 +220,7 @@ impl Report {
             outcomes,
             completion_rate,
             failsafes,
+            filter_resets,
             x0_error,
             point_error,
             lowest_point,
@@ -239,6 +247,7 @@ mod tests {
             outcome,
             reason: None,
             failsafes: if outcome == Outcome::Aborted { vec!["geofence".into()] } else { vec![] },
+            filter_resets: usize::from(outcome == Outcome::Aborted),
             worst_x0_error: Some(worst),
             worst_point_error: Some(2.0 * worst),
             lowest_point: Some(1.0 - worst),
@@ -266,6 +275,7 @@ mod tests {
         assert_eq!(r.completion_rate, 0.99);
         assert_eq!(r.outcomes["aborted"], 1);
         assert_eq!(r.failsafes["geofence"], 1);
+        assert_eq!(r.filter_resets, (1, 1), "the one aborted flight's reset");
         assert_eq!(r.worst.iter().map(|w| w.seed).collect::<Vec<_>>(), vec![100, 99, 98, 97, 96]);
         assert_eq!(r.envelope.len(), 2);
         assert_eq!(r.envelope[1].error.worst, 1.0);

@@ -62,6 +62,13 @@ pub const CASCADE_R: f64 = 5.0;
 /// 4 ms on setpoint-3quad, ω_max = 21 rad/s).
 pub const MEAN_STEP_H_OMEGA: f64 = 0.2;
 
+/// σ_ḋ of the service filter's vertical disturbances \[N/s /√Hz\]: slow, since what they
+/// carry (a hose's weight as it fills, a weak vehicle's missing thrust) changes slowly. At
+/// 0.5, as horizontally, the field-day conditions completed 25/32 flights (p95 9.0 cm); at
+/// 0.1, 27/32 (p95 3.3 cm); without the vertical component 28/32 (p95 6.3 cm) but a hose
+/// 30 % heavier flew to 4.6 cm instead of 1.3 (`skyhose rehearse`, 32 seeds).
+pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
+
 /// The filter the service runs for system `p` about its formation (see
 /// [`BODY_PROCESS_NOISE`] and [`MEAN_STEP_H_OMEGA`]).
 pub fn service_filter(p: &crate::model::SystemParams, formation: &crate::flatness::FlatSample) -> EkfConfig {
@@ -188,7 +195,12 @@ impl ControlCore {
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         let mut filter_cfg = service_filter(p, &nominal);
         if sc.control.offset_free {
-            filter_cfg.disturbance = Some(crate::estimate::DisturbanceModel::default());
+            // With a vertical component beside κ_j (see [`VERTICAL_DISTURBANCE_RATE`]).
+            filter_cfg.disturbance = Some(crate::estimate::DisturbanceModel {
+                vertical: true,
+                vertical_rate: VERTICAL_DISTURBANCE_RATE,
+                ..Default::default()
+            });
         }
         Ok(Self {
             p: p.clone(),
@@ -374,7 +386,7 @@ impl ControlCore {
         self.learn_effectiveness();
     }
 
-    /// The estimated horizontal disturbance force on vehicle `j` (model frame; zero without
+    /// The estimated disturbance force on vehicle `j` (model frame; zero without
     /// `[control] offset_free`) \[N\].
     pub fn disturbance(&self, j: usize) -> Vector3<f64> {
         self.filter.belief().d.get(j).copied().unwrap_or_else(Vector3::zeros)

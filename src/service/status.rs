@@ -49,7 +49,8 @@ pub struct VehicleStatus {
     /// The thrust the safety monitor allows before it calls saturation (the margin kept
     /// below full throttle) \[N\].
     pub thrust_ceiling: f64,
-    /// The horizontal external force estimated on it (wind, a gust; model frame, z up;
+    /// The external force estimated on it (wind, a gust, a heavier hose's pull; model
+    /// frame, z up;
     /// zeros without `[control] offset_free`) \[N\].
     pub disturbance: [f64; 3],
     /// Its safety settings: reading, safe, unsafe (which and why) or unanswered.

@@ -147,8 +147,8 @@ impl FlightManager {
                             "disturbance",
                             Some(j),
                             format!(
-                                "estimated force [{:.2}, {:.2}] N on vehicle {j}: {why} (thrust needed {need:.1} N, ceiling {ceiling:.1} N)",
-                                force.x, force.y
+                                "estimated force [{:.2}, {:.2}, {:.2}] N on vehicle {j}: {why} (thrust needed {need:.1} N, ceiling {ceiling:.1} N)",
+                                force.x, force.y, force.z
                             ),
                         ));
                         break;
