@@ -49,7 +49,7 @@ pub struct DisturbanceModel {
     /// A vertical component too (world z). In `skyhose sim` (thrust is what it is
     /// commanded) nothing else carries a heavier hose's pull. In the service (beside κ_j)
     /// it carries what κ_j's 1.5 s has not learnt: measured on `skyhose rehearse`, 32 seeds,
-    /// a hose 30 % heavier worst 4.6 → 1.4 cm, filling to 1.5× 4.7 → 1.4 cm
+    /// a hose 30 % heavier worst 4.6 → 1.3 cm, filling to 1.5× 11.5 → 1.4 cm
     /// (docs/robustness.md).
     pub vertical: bool,
     /// Held (as [`Self::frozen`]) while the filter converges after a start or reset, when its

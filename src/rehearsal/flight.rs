@@ -287,7 +287,7 @@ impl Rehearsal {
                     }
                 }
                 if flight.origin.is_some() {
-                    record.filter_resets = fm.core().filter().health(t).resets - flight.resets_at_origin;
+                    record.filter_resets = fm.core().filter().health(t).resets.saturating_sub(flight.resets_at_origin);
                 }
                 let judged = matches!(state, MissionState::Running | MissionState::Paused)
                     && fm.mode().0 == TeamMode::Flying
