@@ -77,7 +77,10 @@ fn a_three_metre_per_second_squared_gust_is_flown_without_a_filter_reset() {
     let gust = GUST1.replace("peak = 1.0", "peak = 3.0");
     let after = flights("bench-air-offset-free.toml", &gust, 1..4);
     for f in &after {
-        eprintln!("offset-free: seed {} {:?} {:?} {:?} resets {}", f.seed, f.outcome, f.reason, f.worst_x0_error, f.filter_resets);
+        eprintln!(
+            "offset-free: seed {} {:?} {:?} {:?} resets {}",
+            f.seed, f.outcome, f.reason, f.worst_x0_error, f.filter_resets
+        );
         assert_eq!(f.outcome, Outcome::Completed, "{f:?}");
         assert_eq!(f.filter_resets, 0, "{f:?}");
     }

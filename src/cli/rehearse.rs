@@ -208,7 +208,10 @@ fn print_summary(r: &Report) {
     println!("worst hose point error [m]: {}", spread(r.point_error));
     println!("lowest hose point above ground [m]: {}", spread(r.lowest_point));
     println!("peak thrust fraction: {}", spread(r.peak_thrust));
-    println!("filter resets while flying: {} of {} flights, {} in all", r.filter_resets.0, r.flights, r.filter_resets.1);
+    println!(
+        "filter resets while flying: {} of {} flights, {} in all",
+        r.filter_resets.0, r.flights, r.filter_resets.1
+    );
     if !r.failsafes.is_empty() {
         println!("failsafes: {:?}", r.failsafes);
     }

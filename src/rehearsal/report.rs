@@ -155,10 +155,7 @@ impl Report {
                 *failsafes.entry(k.clone()).or_insert(0) += 1;
             }
         }
-        let filter_resets = (
-            r.iter().filter(|f| f.filter_resets > 0).count(),
-            r.iter().map(|f| f.filter_resets).sum(),
-        );
+        let filter_resets = (r.iter().filter(|f| f.filter_resets > 0).count(), r.iter().map(|f| f.filter_resets).sum());
         let completed = r.iter().filter(|f| f.outcome == Outcome::Completed).count();
         let completion_rate = if n == 0 { 0.0 } else { completed as f64 / n as f64 };
         let x0_error = Spread::of(r.iter().filter_map(|f| f.worst_x0_error), false);
