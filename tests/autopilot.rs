@@ -10,11 +10,8 @@ use skyhose::math::so3;
 
 fn airframe() -> Airframe {
     Airframe {
-        mass: 0.85,
-        J: Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)),
-        max_thrust: 20.0,
-        attitude: Default::default(),
         motor_tau: 0.0,
+        ..Airframe::new(0.85, Matrix3::from_diagonal(&Vector3::new(0.0557, 0.0557, 0.1050)), 20.0)
     }
 }
 

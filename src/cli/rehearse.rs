@@ -208,6 +208,8 @@ fn print_summary(r: &Report) {
     println!("worst hose point error [m]: {}", spread(r.point_error));
     println!("lowest hose point above ground [m]: {}", spread(r.lowest_point));
     println!("peak thrust fraction: {}", spread(r.peak_thrust));
+    println!("longest sustained moment saturation [s]: {}", spread(r.longest_saturation));
+    println!("most saturated vehicle's share of flown time: {}", spread(r.saturated_share));
     println!(
         "filter resets while flying: {} of {} flights, {} in all",
         r.filter_resets.0, r.flights, r.filter_resets.1

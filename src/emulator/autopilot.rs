@@ -9,6 +9,7 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Matrix3, Vector3};
 
+use super::onboard::{Goal, Loops, NativeLoops, RotorSpec};
 use super::params::ParamTable;
 pub use super::params::{DEFAULT_TAKEOFF_HEIGHT, LAND_SPEED, TAKEOFF_SPEED};
 use crate::estimate::AttitudeServo;
@@ -71,6 +72,46 @@ pub struct Airframe {
     /// First-order time constant of the motors (thrust and moments follow the loops'
     /// demand with it) \[s\]; 0: instantaneous.
     pub motor_tau: f64,
+    /// Centre to rotor \[m\] (the native loops' torque authority).
+    pub arm_length: f64,
+    /// Rotor reaction moment per unit thrust \[m\].
+    pub yaw_coefficient: f64,
+    /// The motors' thrust curve: fraction (1 − a) c + a c² of command c (PX4's THR_MDL_FAC
+    /// form); 0 is linear.
+    pub thrust_curve: f64,
+}
+
+/// Default arm length \[m\] (a 450 mm frame).
+pub const DEFAULT_ARM_LENGTH: f64 = 0.225;
+/// Default rotor reaction moment per thrust \[m\] (10-inch propellers, about 0.016).
+pub const DEFAULT_YAW_COEFFICIENT: f64 = 0.016;
+
+impl Airframe {
+    /// The paper's vehicle of `mass` and inertia `J` with `max_thrust`, the default loop,
+    /// motors, frame and a linear thrust curve.
+    pub fn new(mass: f64, J: Matrix3<f64>, max_thrust: f64) -> Self {
+        Self {
+            mass,
+            J,
+            max_thrust,
+            attitude: AttitudeServo::default(),
+            motor_tau: DEFAULT_MOTOR_TAU,
+            arm_length: DEFAULT_ARM_LENGTH,
+            yaw_coefficient: DEFAULT_YAW_COEFFICIENT,
+            thrust_curve: 0.0,
+        }
+    }
+
+    /// Its rotors.
+    pub fn rotors(&self) -> RotorSpec {
+        RotorSpec {
+            arm_length: self.arm_length,
+            yaw_coefficient: self.yaw_coefficient,
+            max_thrust: self.max_thrust,
+            curve: self.thrust_curve,
+            tau: self.motor_tau,
+        }
+    }
 }
 
 /// The emulated motors' time constant \[s\] (multicopter motors and ESCs: 10–30 ms). The
@@ -96,6 +137,8 @@ pub struct Autopilot {
     /// ArduPilot: the mode taking attitude targets (GUIDED_NOGPS, or GUIDED).
     offboard_mode: u32,
     airframe: Airframe,
+    /// Its own attitude and rate loops, when it flies them (None: the geometric loop).
+    native: Option<NativeLoops>,
     armed: bool,
     /// Height at which it was armed (its ground; −∞ when it started armed in the air).
     armed_z: f64,
@@ -116,6 +159,10 @@ pub struct Autopilot {
     ramp: Option<(f64, f64, f64)>,
     /// Integral of the position-hold error (carries unknown loads such as the hose) \[m s\].
     integral: Vector3<f64>,
+    /// Whether the geometric loop's moment hit its limit at the last step.
+    moment_limited: bool,
+    /// Plant time spent with the moments saturated \[s\].
+    saturated_time: f64,
     /// The pack.
     pub battery: super::battery::Battery,
 }
@@ -200,6 +247,7 @@ impl Autopilot {
             last_gcs_heartbeat: None,
             offboard_mode: ap::GUIDED_NOGPS,
             airframe,
+            native: None,
             armed: false,
             armed_z: f64::NEG_INFINITY,
             mode: Mode::Hold,
@@ -208,6 +256,8 @@ impl Autopilot {
             last_setpoint: None,
             failsafe_since: None,
             integral: Vector3::zeros(),
+            moment_limited: false,
+            saturated_time: 0.0,
             still_since: None,
             ramp: None,
             applied: None,
@@ -219,6 +269,49 @@ impl Autopilot {
     /// Its motors' first-order time constant \[s\] (0: instantaneous).
     pub fn set_motor_tau(&mut self, tau: f64) {
         self.airframe.motor_tau = tau.max(0.0);
+        if let Some(n) = &mut self.native {
+            n.set_motor_tau(tau);
+        }
+    }
+
+    /// Flies `loops`: the geometric loop, or its autopilot's own (rebuilt from the present
+    /// parameters and airframe).
+    pub fn set_loops(&mut self, loops: Loops) {
+        self.native = match loops {
+            Loops::Geometric => None,
+            Loops::Native => Some(NativeLoops::new(self.profile, &self.params, self.airframe.rotors())),
+        };
+    }
+
+    /// Which loops it flies.
+    pub fn loops(&self) -> Loops {
+        if self.native.is_some() { Loops::Native } else { Loops::Geometric }
+    }
+
+    /// Its native loops, if it flies them.
+    pub fn native(&self) -> Option<&NativeLoops> {
+        self.native.as_ref()
+    }
+
+    /// Its airframe.
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
+    }
+
+    /// Replaces its airframe (the loops rebuilt on it).
+    pub fn set_airframe(&mut self, airframe: Airframe) {
+        self.airframe = airframe;
+        let loops = self.loops();
+        self.set_loops(loops);
+    }
+
+    /// Whether the mixer gave up roll, pitch or the collective at the last step (native
+    /// loops), or a moment hit its limit (geometric).
+    pub fn moment_saturated(&self) -> bool {
+        match &self.native {
+            Some(n) => n.saturated(),
+            None => self.moment_limited,
+        }
     }
 
     /// An armed vehicle already flying in position hold at `position` (the emulator's start
@@ -237,6 +330,8 @@ impl Autopilot {
         a.battery = self.battery;
         a.profile = self.profile;
         a.params = self.params.clone();
+        a.set_loops(self.loops());
+        a.native.iter_mut().for_each(NativeLoops::stop);
         a
     }
 
@@ -248,6 +343,8 @@ impl Autopilot {
             Profile::Px4 => u32::from(MAIN_MODE_POSCTL),
             Profile::ArduPilot => ap::STABILIZE,
         };
+        let loops = self.loops();
+        self.set_loops(loops);
     }
 
     /// Its autopilot family.
@@ -285,6 +382,7 @@ impl Autopilot {
         self.armed = false;
         self.mode = Mode::Hold;
         self.motors = Some((0.0, Vector3::zeros()));
+        self.native.iter_mut().for_each(NativeLoops::stop);
     }
 
     /// Its system id.
@@ -611,12 +709,36 @@ impl Autopilot {
     }
 
     /// The onboard loops over the next `dt`: (thrust f \[N\], moment M \[N m\]) for `state`
-    /// under gravity `g`. Attitude tracking is Lee's geometric controller (ω_n ≈ 20 rad/s,
-    /// critically damped for the paper's airframe); position hold is a PID on the vehicle's
-    /// own mass whose integral carries unknown loads (the hose).
+    /// under gravity `g`. The attitude goal comes from the setpoint in OFFBOARD (or
+    /// GUIDED_NOGPS), else from the position hold: a PID on the vehicle's own mass whose
+    /// integral carries unknown loads (the hose).
     ///
-    /// The motors follow the demand with the first-order lag [`Airframe::motor_tau`].
+    /// The geometric loop is Lee's controller (ω_n ≈ 20 rad/s, critically damped for the
+    /// paper's airframe), its thrust and moment lagging by [`Airframe::motor_tau`]. The native
+    /// loops ([`super::onboard`]) drive the mixer and motors themselves.
     pub fn control(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
+        let out = self.loops_output(state, g, dt);
+        if self.moment_saturated() {
+            self.saturated_time += dt;
+        }
+        out
+    }
+
+    /// Plant time it has spent with its moments saturated \[s\].
+    pub fn saturated_time(&self) -> f64 {
+        self.saturated_time
+    }
+
+    fn loops_output(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
+        if self.native.is_some() {
+            let goal = self.goal(state, g, dt);
+            let native = self.native.as_mut().expect("checked");
+            let Some((goal, f)) = goal else {
+                native.stop();
+                return (0.0, Vector3::zeros());
+            };
+            return native.step(&self.params, goal, f / self.airframe.max_thrust, &state.R, &state.Omega, dt);
+        }
         let (f, M) = self.demand(state, g, dt);
         let tau = self.airframe.motor_tau;
         let k = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
@@ -626,23 +748,34 @@ impl Autopilot {
         (*mf, *mM)
     }
 
-    /// What the onboard loops ask of the motors.
+    /// What the geometric loop asks of the motors.
     fn demand(&mut self, state: &VehicleState, g: f64, dt: f64) -> (f64, Vector3<f64>) {
+        let Some((goal, f)) = self.goal(state, g, dt) else { return (0.0, Vector3::zeros()) };
+        let a = self.airframe;
+        let M = match goal {
+            Goal::Rates(w) => {
+                // Rate loop: M = −k_Ω (Ω − Ω_c) + Ω × JΩ.
+                let (_, k_W) = a.attitude.gains(&a.J);
+                -(state.Omega - w) * k_W + state.Omega.cross(&(a.J * state.Omega))
+            }
+            Goal::Attitude(R_c) => a.attitude.moment(&a.J, &state.R, &state.Omega, &R_c),
+        };
+        let limit = MOMENT_LIMIT_PER_INERTIA * a.J.trace() / 3.0;
+        self.moment_limited = M.iter().any(|m| m.abs() > limit);
+        (f, M.map(|m| m.clamp(-limit, limit)))
+    }
+
+    /// What the loops track and the thrust \[N\] they ask for (None: disarmed).
+    fn goal(&mut self, state: &VehicleState, g: f64, dt: f64) -> Option<(Goal, f64)> {
         if !self.armed {
-            return (0.0, Vector3::zeros());
+            return None;
         }
         let a = self.airframe;
-        let j_mean = a.J.trace() / 3.0;
-        let (_, k_W) = a.attitude.gains(&a.J);
-        let limit = MOMENT_LIMIT_PER_INERTIA * j_mean;
-        let saturate = |M: Vector3<f64>| M.map(|m| m.clamp(-limit, limit));
         let (R_c, f) = match (self.mode, self.setpoint) {
             (Mode::Offboard, Some(Setpoint::Rates(w, thrust))) => {
-                // Rate loop: M = −k_Ω (Ω − Ω_c) + Ω × JΩ.
-                let M = -(state.Omega - w) * k_W + state.Omega.cross(&(a.J * state.Omega));
                 let f = (thrust * a.max_thrust).clamp(0.0, a.max_thrust);
                 self.applied = Some((state.R, f / a.max_thrust));
-                return (f, saturate(M));
+                return Some((Goal::Rates(w), f));
             }
             (Mode::Offboard, Some(Setpoint::Attitude(R, thrust))) => (R, thrust * a.max_thrust),
             (Mode::Offboard, Some(Setpoint::Climb(R, rate))) => {
@@ -671,9 +804,8 @@ impl Autopilot {
                 (R, F.dot(&(state.R * Vector3::z())).clamp(0.0, a.max_thrust))
             }
         };
-        let M = a.attitude.moment(&a.J, &state.R, &state.Omega, &R_c);
         let f = f.clamp(0.0, a.max_thrust);
         self.applied = Some((R_c, f / a.max_thrust));
-        (f, saturate(M))
+        Some((Goal::Attitude(R_c), f))
     }
 }

@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 use mavlink::dialects::common::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 
-use super::autopilot::{Airframe, Autopilot, DEFAULT_MOTOR_TAU, VehicleState, ack};
+use super::autopilot::{Airframe, Autopilot, VehicleState, ack};
 use super::faults::{Faults, VehicleClock};
 use super::status::{attitude_target_echo, battery_status, global_position, sys_status};
 use super::streams::{Schedule, Stream};
@@ -69,13 +69,7 @@ impl Fleet {
             .iter()
             .enumerate()
             .map(|(j, q)| {
-                let airframe = Airframe {
-                    mass: q.mass,
-                    J: q.J,
-                    max_thrust: thrust_factor * q.mass * p.g(),
-                    attitude: crate::estimate::AttitudeServo::default(),
-                    motor_tau: DEFAULT_MOTOR_TAU,
-                };
+                let airframe = Airframe::new(q.mass, q.J, thrust_factor * q.mass * p.g());
                 Autopilot::flying(first_sysid + j as u8, airframe, x[q.index])
             })
             .collect();
@@ -127,6 +121,25 @@ impl Fleet {
                 a.params_mut().set(name, *value);
             }
         }
+    }
+
+    /// Vehicle `j` speaks `profile` and flies `loops` on `airframe`, with its profile's
+    /// default parameters and then `params` (names not of that profile are skipped).
+    pub fn set_vehicle(
+        &mut self,
+        j: usize,
+        profile: crate::link::profile::Profile,
+        loops: super::onboard::Loops,
+        airframe: Airframe,
+        params: &std::collections::BTreeMap<String, f64>,
+    ) {
+        let Some(a) = self.autopilots.get_mut(j) else { return };
+        a.set_profile(profile);
+        for (name, value) in params {
+            a.params_mut().set(name, *value);
+        }
+        a.set_airframe(airframe);
+        a.set_loops(loops);
     }
 
     /// Puts `ground` under the team (contact and friction on every point).

@@ -5,6 +5,7 @@ pub mod autopilot;
 pub mod battery;
 pub mod faults;
 pub mod fleet;
+pub mod onboard;
 pub mod params;
 pub mod status;
 pub mod streams;

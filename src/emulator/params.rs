@@ -26,6 +26,8 @@ pub struct Param {
 pub struct ParamTable {
     profile: Profile,
     params: Vec<Param>,
+    /// Counts the changes (the onboard loops re-read their gains when it moves).
+    generation: u64,
 }
 
 /// Climb rate of a take-off \[m/s\] (PX4 MPC_TKO_SPEED, set low on a hose team: measured in
@@ -58,6 +60,34 @@ impl ParamTable {
                 p("MIS_TAKEOFF_ALT", REAL, DEFAULT_TAKEOFF_HEIGHT),
                 p("MAV_SYS_ID", INT, f64::from(sysid)),
                 p("SYS_AUTOSTART", INT, 4001.0),
+                // The multicopter attitude and rate loops (PX4's parameter reference).
+                p("MC_ROLL_P", REAL, 6.5),
+                p("MC_PITCH_P", REAL, 6.5),
+                p("MC_YAW_P", REAL, 2.8),
+                p("MC_YAW_WEIGHT", REAL, 0.4),
+                p("MC_ROLLRATE_MAX", REAL, 220.0),
+                p("MC_PITCHRATE_MAX", REAL, 220.0),
+                p("MC_YAWRATE_MAX", REAL, 200.0),
+                p("MC_ROLLRATE_P", REAL, 0.15),
+                p("MC_ROLLRATE_I", REAL, 0.2),
+                p("MC_ROLLRATE_D", REAL, 0.003),
+                p("MC_ROLLRATE_FF", REAL, 0.0),
+                p("MC_ROLLRATE_K", REAL, 1.0),
+                p("MC_RR_INT_LIM", REAL, 0.3),
+                p("MC_PITCHRATE_P", REAL, 0.15),
+                p("MC_PITCHRATE_I", REAL, 0.2),
+                p("MC_PITCHRATE_D", REAL, 0.003),
+                p("MC_PITCHRATE_FF", REAL, 0.0),
+                p("MC_PITCHRATE_K", REAL, 1.0),
+                p("MC_PR_INT_LIM", REAL, 0.3),
+                p("MC_YAWRATE_P", REAL, 0.2),
+                p("MC_YAWRATE_I", REAL, 0.1),
+                p("MC_YAWRATE_D", REAL, 0.0),
+                p("MC_YAWRATE_FF", REAL, 0.0),
+                p("MC_YAWRATE_K", REAL, 1.0),
+                p("MC_YR_INT_LIM", REAL, 0.3),
+                p("IMU_DGYRO_CUTOFF", REAL, 30.0),
+                p("THR_MDL_FAC", REAL, 0.0),
             ],
             Profile::ArduPilot => vec![
                 p("GUID_OPTIONS", INT, 0.0),
@@ -70,9 +100,39 @@ impl ParamTable {
                 p("PILOT_TKOFF_ALT", INT, 0.0),
                 p("SYSID_THISMAV", INT, f64::from(sysid)),
                 p("FRAME_CLASS", INT, 1.0),
+                // Attitude control (AC_AttitudeControl's and AC_PID's defaults).
+                p("ATC_INPUT_TC", REAL, 0.15),
+                p("ATC_ACCEL_R_MAX", REAL, 110_000.0),
+                p("ATC_ACCEL_P_MAX", REAL, 110_000.0),
+                p("ATC_ACCEL_Y_MAX", REAL, 27_000.0),
+                p("ATC_ANG_RLL_P", REAL, 4.5),
+                p("ATC_ANG_PIT_P", REAL, 4.5),
+                p("ATC_ANG_YAW_P", REAL, 4.5),
+                p("ATC_RAT_RLL_P", REAL, 0.135),
+                p("ATC_RAT_RLL_I", REAL, 0.135),
+                p("ATC_RAT_RLL_D", REAL, 0.0036),
+                p("ATC_RAT_RLL_IMAX", REAL, 0.5),
+                p("ATC_RAT_RLL_FLTT", REAL, 20.0),
+                p("ATC_RAT_RLL_FLTE", REAL, 0.0),
+                p("ATC_RAT_RLL_FLTD", REAL, 20.0),
+                p("ATC_RAT_PIT_P", REAL, 0.135),
+                p("ATC_RAT_PIT_I", REAL, 0.135),
+                p("ATC_RAT_PIT_D", REAL, 0.0036),
+                p("ATC_RAT_PIT_IMAX", REAL, 0.5),
+                p("ATC_RAT_PIT_FLTT", REAL, 20.0),
+                p("ATC_RAT_PIT_FLTE", REAL, 0.0),
+                p("ATC_RAT_PIT_FLTD", REAL, 20.0),
+                p("ATC_RAT_YAW_P", REAL, 0.18),
+                p("ATC_RAT_YAW_I", REAL, 0.018),
+                p("ATC_RAT_YAW_D", REAL, 0.0),
+                p("ATC_RAT_YAW_IMAX", REAL, 0.5),
+                p("ATC_RAT_YAW_FLTT", REAL, 20.0),
+                p("ATC_RAT_YAW_FLTE", REAL, 2.5),
+                p("ATC_RAT_YAW_FLTD", REAL, 0.0),
+                p("MOT_THST_EXPO", REAL, 0.65),
             ],
         };
-        Self { profile, params }
+        Self { profile, params, generation: 0 }
     }
 
     /// The value of `name`, if it is one of ours.
@@ -86,10 +146,16 @@ impl ParamTable {
         match self.params.iter_mut().find(|p| p.name == name) {
             Some(p) if value.is_finite() => {
                 p.value = if p.kind == INT { value.round() } else { f64::from(value as f32) };
+                self.generation += 1;
                 true
             }
             _ => false,
         }
+    }
+
+    /// How many changes there have been since the defaults.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// How many there are.

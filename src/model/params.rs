@@ -223,6 +223,26 @@ impl SystemParams {
         .unwrap_or_else(|_| self.clone())
     }
 
+    /// The same system with quadrotor `j` (in attachment order) of `mass` and inertia `J`
+    /// (a real vehicle against the configured one).
+    pub fn with_quadrotor(&self, j: usize, mass: f64, J: Matrix3<f64>) -> Result<SystemParams, ModelError> {
+        SystemParams::new(SystemSpec {
+            lengths: self.lengths().to_vec(),
+            masses: self.hose_masses().to_vec(),
+            quadrotors: self
+                .quads()
+                .iter()
+                .enumerate()
+                .map(|(k, q)| {
+                    let (mass, inertia) = if k == j { (mass, J) } else { (q.mass, q.J) };
+                    QuadrotorSpec { index: q.index, mass, inertia }
+                })
+                .collect(),
+            gravity: self.g(),
+            tether: self.tether(),
+        })
+    }
+
     /// Number of links n.
     pub fn n(&self) -> usize {
         self.l.len()

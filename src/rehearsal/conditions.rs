@@ -38,6 +38,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::RehearsalError;
+use super::vehicles::draw_vehicles;
+pub use super::vehicles::{AutopilotKind, DrawnVehicle, VehicleConditions};
 use crate::math::rng::Rng;
 
 /// A value per seed: fixed, uniform between two bounds, or normal (mean, standard
@@ -60,7 +62,7 @@ pub enum Dist {
 }
 
 impl Dist {
-    fn check(&self, field: &str, range: (f64, f64)) -> Result<(), RehearsalError> {
+    pub(super) fn check(&self, field: &str, range: (f64, f64)) -> Result<(), RehearsalError> {
         let (lo, hi) = range;
         let within = |v: f64| v.is_finite() && v >= lo && v <= hi;
         let bad =
@@ -79,7 +81,7 @@ impl Dist {
 
     /// A draw, kept within `range`. Always takes two numbers from `rng` (the draws of
     /// the fields after it do not depend on this one's kind).
-    fn draw(&self, rng: &mut Rng, range: (f64, f64)) -> f64 {
+    pub(super) fn draw(&self, rng: &mut Rng, range: (f64, f64)) -> f64 {
         let (u, z) = (rng.uniform(), rng.uniform());
         let v = match *self {
             Self::Fixed(v) => v,
@@ -233,6 +235,11 @@ pub struct Conditions {
     /// `[thresholds]`.
     #[serde(default)]
     pub thresholds: Thresholds,
+    /// `[autopilot]`: every emulated vehicle's autopilot, parameters and airframe.
+    pub autopilot: Option<VehicleConditions>,
+    /// `[[vehicle]]`: vehicle j's, over `[autopilot]`.
+    #[serde(default)]
+    pub vehicle: Vec<VehicleConditions>,
 }
 
 /// Ranges each field's draws are kept within.
@@ -282,6 +289,9 @@ pub struct Drawn {
     /// The air and the hose's unmodelled physics (absent in records of older versions).
     #[serde(default)]
     pub environment: DrawnEnvironment,
+    /// Per vehicle: its autopilot, parameters and airframe (empty: today's vehicles).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vehicles: Vec<DrawnVehicle>,
 }
 
 /// Wind, drag, bending and filling as drawn (all zero: none).
@@ -397,6 +407,12 @@ impl Conditions {
             }
             None => {}
         }
+        if let Some(a) = &self.autopilot {
+            a.check("autopilot")?;
+        }
+        for (j, v) in self.vehicle.iter().enumerate() {
+            v.check(&format!("vehicle[{j}]"))?;
+        }
         if let Some(g) = &self.gusts {
             if g.count > MAX_GUSTS {
                 return Err(RehearsalError::Conditions {
@@ -509,6 +525,7 @@ impl Conditions {
             motor_lag,
             gusts,
             environment,
+            vehicles: draw_vehicles(self.autopilot.as_ref(), &self.vehicle, seed, n_q),
         }
     }
 }

@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::RehearsalError;
-use super::conditions::{Conditions, Drawn};
+use super::conditions::{AutopilotKind, Conditions, Drawn};
 use crate::config::Scenario;
 use crate::config::service::{FleetStart, ServiceConfig};
 use crate::emulator::{Faults, Fleet, Gust};
@@ -82,6 +82,13 @@ pub struct FlightRecord {
     pub x0_error: Vec<Option<f64>>,
     /// Wall-clock time the flight took \[s\] (the only figure that differs between runs).
     pub wall_seconds: f64,
+    /// The longest run of judged ticks in which some vehicle's moments were saturated for
+    /// more than half the tick \[s\] (sustained saturation: an oscillating loop).
+    #[serde(default)]
+    pub longest_saturation: f64,
+    /// The most saturated vehicle's share of the judged time.
+    #[serde(default)]
+    pub saturated_share: f64,
 }
 
 /// A hose snapshot: the true and the desired point positions at a mission time.
@@ -117,6 +124,36 @@ pub struct Rehearsal {
 }
 
 impl Rehearsal {
+    /// Each emulated vehicle as the conditions drew it (autopilot, parameters, airframe);
+    /// returns the protocol profile of each (the service's where none was drawn).
+    fn apply_vehicles(&self, fleet: &mut Fleet, plant: &SystemParams, c: &Drawn) -> Vec<Profile> {
+        use crate::emulator::onboard::Loops;
+        let mut profiles = vec![self.profile; plant.n_q()];
+        for (j, v) in c.vehicles.iter().enumerate() {
+            let Some(q) = plant.quads().get(j) else { break };
+            let profile = v.kind.profile(self.profile);
+            let loops = if v.kind == AutopilotKind::Geometric { Loops::Geometric } else { Loops::Native };
+            let max_thrust = v.max_thrust.unwrap_or(crate::control::DEFAULT_THRUST_FACTOR * q.mass * plant.g());
+            let airframe = crate::emulator::Airframe {
+                arm_length: v.arm_length,
+                thrust_curve: v.thrust_curve,
+                motor_tau: c.motor_lag,
+                ..crate::emulator::Airframe::new(q.mass, q.J, max_thrust)
+            };
+            // The service's parameters; on an ArduPilot, set up as the service asks
+            // (GUID_OPTIONS = 8, the GCS failsafe landing); then its own.
+            let mut params = self.params.clone();
+            if profile == Profile::ArduPilot {
+                params.entry("GUID_OPTIONS".into()).or_insert(8.0);
+                params.entry("FS_GCS_ENABLE".into()).or_insert(5.0);
+            }
+            params.extend(v.params.iter().map(|(k, x)| (k.clone(), *x)));
+            fleet.set_vehicle(j, profile, loops, airframe, &params);
+            profiles[j] = profile;
+        }
+        profiles
+    }
+
     /// The rehearsal of `mission` by the service `config` flies (its scenario `scenario`,
     /// already loaded) under `conditions`. The mission is compiled here, so a mission that
     /// cannot be flown at all is refused before any flight.
@@ -185,8 +222,15 @@ impl Rehearsal {
     pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
         let c = self.drawn(seed);
         let sc = &self.scenario;
-        let plant = sc.plant.scaled(c.hose_mass_scale, c.link_length_scale);
+        let mut plant = sc.plant.scaled(c.hose_mass_scale, c.link_length_scale);
         let thrust = crate::control::DEFAULT_THRUST_FACTOR;
+        for (j, v) in c.vehicles.iter().enumerate() {
+            let Some(q) = plant.quads().get(j) else { break };
+            let inertia = v.inertia.map_or(q.J, |d| nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(d)));
+            if let Ok(p) = plant.with_quadrotor(j, v.mass.unwrap_or(q.mass), inertia) {
+                plant = p;
+            }
+        }
         let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
         let mut fleet = match self.start {
             FleetStart::Ground => {
@@ -207,6 +251,7 @@ impl Rehearsal {
         telemetry.seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x7E1E;
         fleet.set_sensors(telemetry);
         fleet.set_profile(self.profile, &self.params);
+        let profiles = self.apply_vehicles(&mut fleet, &plant, &c);
         fleet.set_motor_tau(c.motor_lag);
         fleet.set_faults(Faults {
             thrust_scale: c.thrust_effectiveness.clone(),
@@ -233,6 +278,8 @@ impl Rehearsal {
             simulated: 0.0,
             x0_error: Vec::new(),
             wall_seconds: 0.0,
+            longest_saturation: 0.0,
+            saturated_share: 0.0,
         };
         let core = match ControlCore::new(sc) {
             Ok(core) => core,
@@ -242,7 +289,8 @@ impl Rehearsal {
                 return (record, Vec::new());
             }
         };
-        let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage);
+        let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage)
+            .with_profiles(&profiles);
         let mut flight = Progress::default();
         let mut snapshots = Vec::new();
         let seconds = self.max_seconds();
@@ -295,6 +343,7 @@ impl Rehearsal {
                 if judged {
                     let tau = t - flight.origin.unwrap_or(t);
                     judge(t, tau, flight.judged, fm, fleet, &plant, ground, clearance, &mut record);
+                    flight.watch_saturation(t, fleet, &mut record);
                     flight.judged += 1;
                     if let Some(every) = snapshot_every {
                         if tau >= flight.next_snapshot {
@@ -342,6 +391,40 @@ struct Progress {
     judged: usize,
     /// The filter's resets when the mission's clock started.
     resets_at_origin: usize,
+    /// Saturation bookkeeping: the last judged tick's time and each vehicle's saturated time
+    /// then, since when ticks have been saturated, and each vehicle's judged saturated time.
+    saturation: Option<(f64, Vec<f64>)>,
+    saturated_since: Option<f64>,
+    saturated: Vec<f64>,
+    judged_time: f64,
+}
+
+impl Progress {
+    /// Updates the saturation figures of `record` at judged tick `t`.
+    fn watch_saturation(&mut self, t: f64, fleet: &Fleet, record: &mut FlightRecord) {
+        let now: Vec<f64> = fleet.autopilots().iter().map(|a| a.saturated_time()).collect();
+        if let Some((t0, before)) = self.saturation.take().filter(|(t0, _)| t > *t0) {
+            let dt = t - t0;
+            self.judged_time += dt;
+            self.saturated.resize(now.len(), 0.0);
+            let mut any = false;
+            for (j, (a, b)) in now.iter().zip(&before).enumerate() {
+                self.saturated[j] += a - b;
+                any |= (a - b) > 0.5 * dt;
+            }
+            match (any, self.saturated_since) {
+                (true, None) => self.saturated_since = Some(t0),
+                (false, _) => self.saturated_since = None,
+                _ => {}
+            }
+            if let Some(s) = self.saturated_since {
+                record.longest_saturation = record.longest_saturation.max(t - s);
+            }
+            let worst = self.saturated.iter().copied().fold(0.0, f64::max);
+            record.saturated_share = worst / self.judged_time;
+        }
+        self.saturation = Some((t, now));
+    }
 }
 
 impl Progress {

@@ -7,6 +7,7 @@
 pub mod conditions;
 pub mod flight;
 pub mod report;
+pub mod vehicles;
 
 pub use conditions::{Conditions, Drawn, Thresholds};
 pub use flight::{FlightRecord, Outcome, Rehearsal, Snapshot};

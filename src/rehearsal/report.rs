@@ -129,6 +129,12 @@ pub struct Report {
     pub clearance_margin: Option<Spread>,
     /// The flights' peak thrust fractions.
     pub peak_thrust: Option<Spread>,
+    /// The flights' longest sustained moment saturation \[s\] (flights that flew).
+    #[serde(default)]
+    pub longest_saturation: Option<Spread>,
+    /// The flights' worst vehicle's share of flown time with its moments saturated.
+    #[serde(default)]
+    pub saturated_share: Option<Spread>,
     /// The flights' worst true ‖x₀ − x₀d‖, binned.
     pub histogram: Histogram,
     /// The worst flights by outcome, then error.
@@ -163,6 +169,9 @@ impl Report {
         let lowest_point = Spread::of(r.iter().filter_map(|f| f.lowest_point), true);
         let clearance_margin = Spread::of(r.iter().filter_map(|f| f.clearance_margin), true);
         let peak_thrust = Spread::of(r.iter().filter_map(|f| f.peak_thrust), false);
+        let flew = || r.iter().filter(|f| f.worst_x0_error.is_some());
+        let longest_saturation = Spread::of(flew().map(|f| f.longest_saturation), false);
+        let saturated_share = Spread::of(flew().map(|f| f.saturated_share), false);
         // Worst: not completed first, then by error, then by seed.
         let mut worst: Vec<&&FlightRecord> = r.iter().collect();
         worst.sort_by(|a, b| {
@@ -223,6 +232,8 @@ impl Report {
             lowest_point,
             clearance_margin,
             peak_thrust,
+            longest_saturation,
+            saturated_share,
             histogram: Histogram::of(&r.iter().filter_map(|f| f.worst_x0_error).collect::<Vec<_>>()),
             worst,
             envelope,
@@ -254,6 +265,8 @@ mod tests {
             simulated: 2.0,
             x0_error: vec![Some(worst / 2.0), Some(worst)],
             wall_seconds: seed as f64,
+            longest_saturation: 0.0,
+            saturated_share: 0.0,
         }
     }
 

@@ -59,6 +59,11 @@ pub enum Settings {
 }
 
 impl Session {
+    /// The vehicle's autopilot family.
+    pub fn profile(&self) -> Profile {
+        self.profile
+    }
+
     /// A session with vehicle `sysid` of autopilot `profile`; `arm`: whether the handshake
     /// arms a disarmed vehicle once it is in the setpoint-taking mode.
     pub fn new(profile: Profile, sysid: u8, arm: bool) -> Self {

@@ -86,7 +86,6 @@ pub struct FlightManager {
     core: ControlCore,
     /// The team, one record per vehicle.
     vehicles: Vec<Vehicle>,
-    profile: Profile,
     limits: Limits,
     shape: Equilibrium,
     /// The team's state, the mission flown inside it.
@@ -114,6 +113,17 @@ pub struct FlightManager {
 }
 
 impl FlightManager {
+    /// The same manager before it has flown, vehicle j speaking `profiles[j]` (a mixed
+    /// team; vehicles beyond the list keep theirs).
+    pub fn with_profiles(mut self, profiles: &[Profile]) -> Self {
+        for (v, &p) in self.vehicles.iter_mut().zip(profiles) {
+            if v.session.profile() != p {
+                *v = Vehicle::new(v.sysid, p);
+            }
+        }
+        self
+    }
+
     /// A manager for the scenario's team (`core`), vehicles `sysids` of autopilot
     /// `profile`, the formation `shape`, within `limits`. `engage`: take the team on the LQR
     /// at once, holding the scenario's formation (vehicles already flying).
@@ -128,7 +138,6 @@ impl FlightManager {
         Self {
             core,
             vehicles: sysids.iter().map(|&s| Vehicle::new(s, profile)).collect(),
-            profile,
             limits,
             shape,
             state: if engage { TeamState::Flying(Flight::default()) } else { TeamState::Idle },
@@ -188,11 +197,10 @@ impl FlightManager {
             TeamMode::TakingOff => self.takeoff_tick(t, &mut out),
             TeamMode::Flying => self.fly_tick(t, &mut out),
             TeamMode::Holding => {
-                let name = self.profile.hold_name();
                 self.repeat(
                     t,
                     &mut out,
-                    |s| s.hold_accepted() || s.mode_name().as_deref() == Some(name),
+                    |s| s.hold_accepted() || s.mode_name().as_deref() == Some(s.profile().hold_name()),
                     |s, t| s.request_hold(t),
                 );
                 let lost = self.vehicles.iter().any(|v| v.lost);
@@ -204,11 +212,14 @@ impl FlightManager {
                 }
             }
             TeamMode::Landing => {
-                let name = self.profile.land_name();
                 self.repeat(
                     t,
                     &mut out,
-                    |s| s.armed() == Some(false) || s.hold_accepted() || s.mode_name().as_deref() == Some(name),
+                    |s| {
+                        s.armed() == Some(false)
+                            || s.hold_accepted()
+                            || s.mode_name().as_deref() == Some(s.profile().land_name())
+                    },
                     |s, t| s.request_land(t),
                 );
                 if self.sessions().all(|s| s.armed() == Some(false)) {

@@ -1,0 +1,88 @@
+//! A vehicle's attitude response on its own: the rigid body J Ω̇ = M − Ω × JΩ, Ṙ = R Ω^,
+//! hovering free of the hose, driven by its onboard loops through an attitude step. This is
+//! the truth the ground's identification is checked against, and a quick look at a tuning.
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{Goal, NativeLoops};
+use crate::emulator::autopilot::Airframe;
+use crate::emulator::params::ParamTable;
+use crate::link::profile::Profile;
+use crate::math::so3;
+
+/// Roll angle \[rad\] against time \[s\] after a roll step of `amplitude` \[rad\] at t = 0,
+/// hovering at the thrust `hover` (normalised), sampled every `dt` for `duration`.
+pub fn roll_step(
+    profile: Profile,
+    params: &ParamTable,
+    airframe: &Airframe,
+    hover: f64,
+    amplitude: f64,
+    duration: f64,
+    dt: f64,
+) -> Vec<(f64, f64)> {
+    let mut loops = NativeLoops::new(profile, params, airframe.rotors());
+    let J = airframe.J;
+    let J_inv = J.try_inverse().unwrap_or_else(Matrix3::identity);
+    let (mut R, mut Omega) = (Matrix3::identity(), Vector3::zeros());
+    // Settle at hover first (the motors spun up, the integrals at rest).
+    for _ in 0..(0.5 / dt) as usize {
+        loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &R, &Omega, dt);
+    }
+    let R_sp = so3::exp(&Vector3::new(amplitude, 0.0, 0.0));
+    let steps = (duration / dt).round() as usize;
+    let mut out = Vec::with_capacity(steps + 1);
+    for k in 0..=steps {
+        out.push((k as f64 * dt, so3::log(&R).x));
+        let (_, M) = loops.step(params, Goal::Attitude(R_sp), hover, &R, &Omega, dt);
+        let Omega_dot = J_inv * (M - Omega.cross(&(J * Omega)));
+        R *= so3::exp(&((Omega + Omega_dot * (0.5 * dt)) * dt));
+        Omega += Omega_dot * dt;
+    }
+    out
+}
+
+/// Figures of a step response: the time to 63 % of the final value, the time to 10 %
+/// (a delay's share), the overshoot as a fraction of the step, and the final value over
+/// the last tenth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepFigures {
+    /// Time to 63 % \[s\].
+    pub t63: f64,
+    /// Time to 10 % \[s\].
+    pub t10: f64,
+    /// Peak over the final value, as a fraction of the step.
+    pub overshoot: f64,
+    /// Mean over the last tenth of the record.
+    pub settled: f64,
+}
+
+/// The figures of `response` to a step of `amplitude`.
+pub fn figures(response: &[(f64, f64)], amplitude: f64) -> StepFigures {
+    let first = |level: f64| response.iter().find(|(_, y)| *y / amplitude >= level).map_or(f64::INFINITY, |(t, _)| *t);
+    let tail = &response[response.len() * 9 / 10..];
+    let settled = tail.iter().map(|(_, y)| y).sum::<f64>() / tail.len().max(1) as f64;
+    let peak = response.iter().map(|(_, y)| y / amplitude).fold(f64::NEG_INFINITY, f64::max);
+    StepFigures { t63: first(0.63), t10: first(0.10), overshoot: peak - settled / amplitude, settled }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn px4_and_ardupilot_defaults_track_a_roll_step_on_a_450_frame() {
+        // A 450-class vehicle: 1.5 kg, J 0.015/0.015/0.026, 0.225 m arms, 2.5 m g of thrust.
+        let J = Matrix3::from_diagonal(&Vector3::new(0.015, 0.015, 0.026));
+        let frame = Airframe::new(1.5, J, 2.5 * 1.5 * 9.81);
+        for profile in [Profile::Px4, Profile::ArduPilot] {
+            let params = ParamTable::defaults(profile, 1);
+            let r = roll_step(profile, &params, &frame, 0.4, 0.1, 2.0, 0.001);
+            let f = figures(&r, 0.1);
+            eprintln!("{profile:?}: {f:?}");
+            assert!((f.settled - 0.1).abs() < 0.005, "{profile:?} {f:?}");
+            assert!(f.t63 < 0.4 && f.overshoot < 0.3, "{profile:?} {f:?}");
+        }
+    }
+}
