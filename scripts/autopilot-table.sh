@@ -32,9 +32,9 @@ row "PX4, attitude loop twice as slow (MC_ROLL_P, MC_PITCH_P 3.25)" "$config" \
 for lag in 0.015 0.030 0.050; do
   row "PX4, motor lag $lag s" "$config" "[plant]\nmotor_lag = $lag\n[autopilot]\nkind = \"px4\"\n$frame"
 done
-for curve in 0.0 0.5; do
-  row "PX4, motors' thrust curve $curve, THR_MDL_FAC 0 (the service assumes linear)" "$config" \
-    "[autopilot]\nkind = \"px4\"\n$frame\nthrust_curve = $curve\n"
-done
+row "PX4, motors' thrust curve 0.5, THR_MDL_FAC 0 (the service assumes linear)" "$config" \
+  "[autopilot]\nkind = \"px4\"\n$frame\nthrust_curve = 0.5\n"
+row "PX4, linear motors, THR_MDL_FAC 0.5" "$config" \
+  "[autopilot]\nkind = \"px4\"\n$frame\nthrust_curve = 0.0\nparams = { THR_MDL_FAC = 0.5 }\n"
 row "mixed: PX4 0.85 kg + ArduPilot 1.5 kg" "$config-mixed" \
   "[autopilot]\nkind = \"px4\"\n$frame\n[[vehicle]]\n[[vehicle]]\nkind = \"ardupilot\"\ninertia = [0.015, 0.015, 0.026]\n"

@@ -138,7 +138,7 @@ fn the_fine_gain_engages_inside_its_radius_where_it_takes_the_stated_share_of_th
     eprintln!("engage radius {r:.4} m; the fine answer there takes {used:.4} of the thrust room at most");
     assert!(used <= FINE_THRUST_SHARE + 1e-9 && used > 0.97 * FINE_THRUST_SHARE, "{used}");
 
-    let (dual, designs) = service_cascade(p, &traj, &max_thrust).unwrap();
+    let (dual, designs) = service_cascade(p, &traj, &max_thrust, &[]).unwrap();
     assert_eq!(designs[0].radius, r);
     let mut dual = dual.with_fine_gain(designs[0].K.clone(), r);
     let mut coarse = ThrustVectorLqr::new(p, &traj, &service_weights(p), CASCADE_R, 0.01, 25.0).unwrap();

@@ -174,11 +174,12 @@ struct ControlSection {
     rate: f64,
     engage: bool,
     realtime_priority: u8,
+    identify: bool,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { rate: 100.0, engage: false, realtime_priority: DEFAULT_REALTIME_PRIORITY }
+        Self { rate: 100.0, engage: false, realtime_priority: DEFAULT_REALTIME_PRIORITY, identify: false }
     }
 }
 
@@ -233,6 +234,9 @@ pub struct ServiceConfig {
     pub start: FleetStart,
     /// Take the team on the LQR at start (vehicles already flying), holding the formation.
     pub engage: bool,
+    /// Identify each vehicle's attitude loop before the first mission and design the
+    /// cascade on it (`[control] identify`, default false: the fixed 0.08 s lag).
+    pub identify: bool,
     /// The bearer token commands need (None: one is generated at start and printed).
     pub token: Option<String>,
     /// The safety limits.
@@ -276,6 +280,7 @@ impl ServiceConfig {
             journal: None,
             start: FleetStart::Air,
             engage: true,
+            identify: false,
             token: None,
             signing_key: None,
             emulated_params: Default::default(),
@@ -366,6 +371,7 @@ impl ServiceConfig {
             token: f.api.and_then(|a| a.token),
             start: f.fleet.start,
             engage: f.control.engage,
+            identify: f.control.identify,
             limits: f.safety,
             duration: None,
             tlog: f.logs.tlog.map(|t| dir.join(t)),

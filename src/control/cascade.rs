@@ -96,6 +96,8 @@ pub struct ThrustVectorLqr {
     K_flown: DMatrix<f64>,
     /// The controller's model of each vehicle's actual thrust vector (the lag state).
     F_model: Vec<Vector3<f64>>,
+    /// Each vehicle's modelled lag \[s\].
+    lags: Vec<f64>,
     last_t: Option<f64>,
 }
 
@@ -111,6 +113,21 @@ impl ThrustVectorLqr {
         p_t: f64,
         horizon: f64,
     ) -> Result<Self, RiccatiStatus> {
+        Self::with_lags(p, trajectory, q, r, p_t, horizon, &vec![ATTITUDE_LAG; p.n_q()])
+    }
+
+    /// [`Self::new`] with vehicle j's attitude loop modelled as a lag of `lags[j]` \[s\]
+    /// (each vehicle's own, as identified; vehicles beyond the list: [`ATTITUDE_LAG`]).
+    pub fn with_lags(
+        p: &SystemParams,
+        trajectory: &FlatTrajectory,
+        q: &DVector<f64>,
+        r: f64,
+        p_t: f64,
+        horizon: f64,
+        lags: &[f64],
+    ) -> Result<Self, RiccatiStatus> {
+        let lags: Vec<f64> = (0..p.n_q()).map(|j| lags.get(j).copied().unwrap_or(ATTITUDE_LAG).max(1e-3)).collect();
         let d = trajectory.sample(p, 0.0).map_err(|_| RiccatiStatus::Singular)?;
         let (A_T, B_F) = thrust_vector_system(p, &d);
         let (nt, nf) = (A_T.nrows(), B_F.ncols());
@@ -121,8 +138,9 @@ impl ThrustVectorLqr {
         A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
         let mut B = DMatrix::zeros(n, nf);
         for k in 0..nf {
-            A[(nt + k, nt + k)] = -1.0 / ATTITUDE_LAG;
-            B[(nt + k, k)] = 1.0 / ATTITUDE_LAG;
+            let lag = lags[k / 3];
+            A[(nt + k, nt + k)] = -1.0 / lag;
+            B[(nt + k, k)] = 1.0 / lag;
         }
         let mut qa = DVector::zeros(n);
         qa.rows_mut(0, nt).copy_from(q);
@@ -132,7 +150,30 @@ impl ThrustVectorLqr {
         let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
         let K = schedule.gain(0.0);
         let K_flown = K.clone();
-        Ok(Self { p: p.clone(), desired: Desired::new(p, trajectory), K, fine: None, K_flown, F_model, last_t: None })
+        Ok(Self {
+            p: p.clone(),
+            desired: Desired::new(p, trajectory),
+            K,
+            fine: None,
+            K_flown,
+            F_model,
+            lags,
+            last_t: None,
+        })
+    }
+
+    /// Takes over `other`'s lag states and clock (a redesign of the same team swapped in
+    /// mid-flight).
+    pub fn carry_state_from(&mut self, other: &ThrustVectorLqr) {
+        if other.F_model.len() == self.F_model.len() {
+            self.F_model.clone_from(&other.F_model);
+        }
+        self.last_t = other.last_t;
+    }
+
+    /// Each vehicle's modelled attitude lag \[s\].
+    pub fn lags(&self) -> &[f64] {
+        &self.lags
     }
 
     /// The steady gain (δF_cmd = −K [δx_T; δF]), 3 n_Q × (6 + 6n + 3 n_Q).
@@ -240,7 +281,7 @@ impl ThrustVectorLqr {
                         - against(j)
                         - Vector3::new(dF_cmd[3 * j], dF_cmd[3 * j + 1], dF_cmd[3 * j + 2]);
                     // The lag model: the vehicle's thrust vector follows the command.
-                    let alpha = (dt / ATTITUDE_LAG).min(1.0);
+                    let alpha = (dt / self.lags[j]).min(1.0);
                     let lagged = self.F_model[j];
                     self.F_model[j] = lagged + (F - lagged) * alpha;
                     let heading = q.R.column(0);

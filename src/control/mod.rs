@@ -3,6 +3,7 @@
 
 pub mod baseline;
 pub mod cascade;
+pub mod excitation;
 pub mod fine;
 mod limits;
 pub mod lqr;

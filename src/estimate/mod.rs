@@ -9,6 +9,7 @@ pub mod disturbance;
 pub mod ekf;
 pub mod filter;
 pub mod floor;
+pub mod identify;
 pub mod measurement;
 pub mod observability;
 pub mod quasi_static;

@@ -89,6 +89,9 @@ pub struct FlightRecord {
     /// The most saturated vehicle's share of the judged time.
     #[serde(default)]
     pub saturated_share: f64,
+    /// Each vehicle's identified attitude loop (empty: identification off).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub identified: Vec<Option<crate::estimate::identify::VehicleFit>>,
 }
 
 /// A hose snapshot: the true and the desired point positions at a mission time.
@@ -112,6 +115,8 @@ pub struct Rehearsal {
     limits: Limits,
     start: FleetStart,
     engage: bool,
+    /// Identify the attitude loops before the mission (`[control] identify`).
+    identify: bool,
     tick_every: usize,
     dt: f64,
     first_sysid: u8,
@@ -134,12 +139,6 @@ impl Rehearsal {
             let profile = v.kind.profile(self.profile);
             let loops = if v.kind == AutopilotKind::Geometric { Loops::Geometric } else { Loops::Native };
             let max_thrust = v.max_thrust.unwrap_or(crate::control::DEFAULT_THRUST_FACTOR * q.mass * plant.g());
-            let airframe = crate::emulator::Airframe {
-                arm_length: v.arm_length,
-                thrust_curve: v.thrust_curve,
-                motor_tau: c.motor_lag,
-                ..crate::emulator::Airframe::new(q.mass, q.J, max_thrust)
-            };
             // The service's parameters; on an ArduPilot, set up as the service asks
             // (GUID_OPTIONS = 8, the GCS failsafe landing); then its own.
             let mut params = self.params.clone();
@@ -148,6 +147,16 @@ impl Rehearsal {
                 params.entry("FS_GCS_ENABLE".into()).or_insert(5.0);
             }
             params.extend(v.params.iter().map(|(k, x)| (k.clone(), *x)));
+            // Motors as the thrust model assumes unless the conditions say otherwise.
+            let (model, default) =
+                if profile == Profile::ArduPilot { ("MOT_THST_EXPO", 0.65) } else { ("THR_MDL_FAC", 0.0) };
+            let thrust_curve = v.thrust_curve.unwrap_or_else(|| params.get(model).copied().unwrap_or(default));
+            let airframe = crate::emulator::Airframe {
+                arm_length: v.arm_length,
+                thrust_curve,
+                motor_tau: c.motor_lag,
+                ..crate::emulator::Airframe::new(q.mass, q.J, max_thrust)
+            };
             fleet.set_vehicle(j, profile, loops, airframe, &params);
             profiles[j] = profile;
         }
@@ -177,6 +186,7 @@ impl Rehearsal {
             limits: config.limits.clone(),
             start: config.start,
             engage: config.engage,
+            identify: config.identify,
             tick_every,
             dt,
             first_sysid: config.sysid_base,
@@ -280,6 +290,7 @@ impl Rehearsal {
             wall_seconds: 0.0,
             longest_saturation: 0.0,
             saturated_share: 0.0,
+            identified: Vec::new(),
         };
         let core = match ControlCore::new(sc) {
             Ok(core) => core,
@@ -291,6 +302,9 @@ impl Rehearsal {
         };
         let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage)
             .with_profiles(&profiles);
+        if self.identify {
+            fm = fm.with_identification(Default::default());
+        }
         let mut flight = Progress::default();
         let mut snapshots = Vec::new();
         let seconds = self.max_seconds();
@@ -371,6 +385,7 @@ impl Rehearsal {
             },
         );
         record.simulated = end;
+        record.identified = fm.identified().map(<[_]>::to_vec).unwrap_or_default();
         if record.outcome == Outcome::Timeout {
             record.reason = Some(format!("not ended within {seconds:.0} s (team {:?})", fm.mode().0));
         }

@@ -267,6 +267,7 @@ mod tests {
             wall_seconds: seed as f64,
             longest_saturation: 0.0,
             saturated_share: 0.0,
+            identified: Vec::new(),
         }
     }
 

@@ -9,7 +9,8 @@
 //! params = { MC_ROLL_P = 6.5 }        # set after the defaults (names checked per kind)
 //! inertia = [0.01, 0.01, 0.018]       # diag(J) [kg m²] of the real vehicle
 //! arm_length = 0.225                  # [m]
-//! thrust_curve = 0.5                  # the motors' curve, THR_MDL_FAC's form
+//! thrust_curve = 0.5                  # the motors' curve, THR_MDL_FAC's form (default: the
+//!                                     # autopilot's own model, THR_MDL_FAC or MOT_THST_EXPO)
 //! [[vehicle]]                         # vehicle 0: as [autopilot]
 //! [[vehicle]]                         # vehicle 1: an ArduPilot 1.5 kg
 //! kind = "ardupilot"
@@ -92,8 +93,9 @@ pub struct DrawnVehicle {
     pub arm_length: f64,
     /// \[N\] (None: the scenario's factor × mass × g).
     pub max_thrust: Option<f64>,
-    /// The motors' curve.
-    pub thrust_curve: f64,
+    /// The motors' curve (None: the one the autopilot's thrust model assumes, so that
+    /// thrust is linear in the command, as on a vehicle set up for its motors).
+    pub thrust_curve: Option<f64>,
 }
 
 const MASS: (f64, f64) = (0.05, 50.0);
@@ -162,7 +164,7 @@ impl VehicleConditions {
         let mass = pick(self.mass, MASS);
         let arm_length = pick(self.arm_length, ARM).unwrap_or(crate::emulator::autopilot::DEFAULT_ARM_LENGTH);
         let max_thrust = pick(self.max_thrust, THRUST);
-        let thrust_curve = pick(self.thrust_curve, CURVE).unwrap_or(0.0);
+        let thrust_curve = pick(self.thrust_curve, CURVE);
         let params = self.params.iter().map(|(k, d)| (k.clone(), d.draw(rng, PARAM))).collect();
         DrawnVehicle {
             kind: self.kind.unwrap_or_default(),

@@ -11,6 +11,7 @@ use crate::config::Scenario;
 use crate::control::DEFAULT_THRUST_FACTOR;
 use crate::control::RiccatiStatus;
 use crate::control::cascade::{ThrustCommand, ThrustVectorLqr};
+use crate::control::excitation::Doublets;
 use crate::estimate::{EkfConfig, HoseFilter};
 use crate::link::codec::{AttitudeSetpoint, Telemetry, attitude_target, measurements};
 use crate::link::timesync::ClockSync;
@@ -111,17 +112,20 @@ pub struct FineDesign {
 }
 
 /// The cascade for `trajectory` ([`service_weights`]) and its fine gains, one per entry of
-/// [`FINE_GAINS`], highest first.
+/// [`FINE_GAINS`], highest first; vehicle j's attitude loop modelled as a lag of `lags[j]`
+/// (empty: [`crate::control::cascade::ATTITUDE_LAG`] for all).
 pub fn service_cascade(
     p: &crate::model::SystemParams,
     trajectory: &crate::flatness::FlatTrajectory,
     max_thrust: &[f64],
+    lags: &[f64],
 ) -> Result<(ThrustVectorLqr, Vec<FineDesign>), RiccatiStatus> {
-    let coarse = ThrustVectorLqr::new(p, trajectory, &service_weights(p), CASCADE_R, 0.01, 25.0)?;
+    let design = |w: &nalgebra::DVector<f64>| ThrustVectorLqr::with_lags(p, trajectory, w, CASCADE_R, 0.01, 25.0, lags);
+    let coarse = design(&service_weights(p))?;
     let desired = coarse.desired_thrust().ok_or(RiccatiStatus::Singular)?;
     let mut fine = Vec::new();
     for &(weight, max_rtt) in FINE_GAINS {
-        let K = ThrustVectorLqr::new(p, trajectory, &fine_weights(p, weight), CASCADE_R, 0.01, 25.0)?.gain().clone();
+        let K = design(&fine_weights(p, weight))?.gain().clone();
         let radius = ThrustVectorLqr::engage_radius(&K, &desired, max_thrust, FINE_THRUST_SHARE);
         // No lower gain engages farther out than the highest: at 50 ms each way, weight
         // 400 engaged at its own 0.43 m saturated the thrust during a hand-over (0.11 m).
@@ -179,6 +183,8 @@ pub struct ControlCore {
     attitudes: Vec<Option<Matrix3<f64>>>,
     /// Per vehicle: the thrust it produces per unit the model expects.
     effectiveness: crate::estimate::ThrustEffectiveness,
+    /// The identification of the vehicles' attitude loops (doublets and records).
+    identification: super::identification::Identification,
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -191,7 +197,7 @@ impl ControlCore {
         let p = &sc.system;
         let traj = sc.trajectory.clone().ok_or_else(|| CoreError::NoTrajectory(sc.name.clone()))?;
         let max_thrust: Vec<f64> = p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect();
-        let (ctrl, fine) = service_cascade(p, &traj, &max_thrust).map_err(CoreError::Design)?;
+        let (ctrl, fine) = service_cascade(p, &traj, &max_thrust, &[]).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         let mut filter_cfg = service_filter(p, &nominal);
         if sc.control.offset_free {
@@ -219,6 +225,7 @@ impl ControlCore {
             measured: vec![None; p.n_q()],
             attitudes: vec![None; p.n_q()],
             effectiveness: crate::estimate::ThrustEffectiveness::new(p.n_q()),
+            identification: super::identification::Identification::new(p.n_q(), Default::default()),
         })
     }
 
@@ -241,6 +248,7 @@ impl ControlCore {
         }
         let Some(t) = clock.to_ground(ts) else { return };
         if let Telemetry::AttitudeTarget { thrust, R, .. } = telemetry {
+            self.identification.setpoint(j, ts, R);
             // What the vehicle applies, whatever its mode (its own hold before OFFBOARD):
             // the thrust, and the attitude its onboard loop tracks (the moments follow).
             self.inputs.f[j] = thrust * self.max_thrust[j] * self.effectiveness.get(j);
@@ -252,6 +260,7 @@ impl ControlCore {
         if let Telemetry::Attitude { R, .. } = telemetry {
             if R.iter().all(|v| v.is_finite()) {
                 self.attitudes[j] = Some(*R);
+                self.identification.attitude(j, ts, R);
             }
         }
         if let Telemetry::LocalPosition { position, .. } = telemetry {
@@ -284,7 +293,9 @@ impl ControlCore {
         for (j, c) in cmds.iter().enumerate() {
             // The vehicle produces κ_j times what it is asked for: ask for f / κ_j.
             let thrust = c.f / (self.max_thrust[j] * self.effectiveness.get(j));
-            let sp = AttitudeSetpoint { R: c.R, Omega: None, thrust };
+            // While identifying, the doublets ride on the attitude (for when it arrives).
+            let R = Doublets::apply(&self.identification.tilt(j, t + lead), &c.R);
+            let sp = AttitudeSetpoint { R, Omega: None, thrust };
             out.push(attitude_target(&sp, sysids.get(j).copied().unwrap_or(0), (t * 1e3) as u32));
             // The estimator's input model: thrust along the body axis, as the vehicle reports
             // applying it, else as commanded; the moments are tracked onboard and unknown
@@ -292,7 +303,7 @@ impl ControlCore {
             if self.reported[j].is_none_or(|r| t - r > REPORT_STALE) {
                 self.inputs.f[j] = c.f;
                 self.inputs.M[j] = Vector3::zeros();
-                self.setpoints[j] = Some(c.R);
+                self.setpoints[j] = Some(R);
                 commanded = true;
             }
         }
@@ -300,6 +311,51 @@ impl ControlCore {
             self.filter.set_commands(t, &self.inputs, &self.setpoints);
         }
         Ok(out)
+    }
+
+    /// Begins the doublets that identify the vehicles' attitude loops at ground time `t`.
+    pub fn begin_identification(&mut self, t: f64) {
+        self.identification.begin(t);
+    }
+
+    /// Whether the doublets are flown and their record complete at `t` (false when none
+    /// began).
+    pub fn identification_complete(&self, t: f64) -> bool {
+        self.identification.complete(t)
+    }
+
+    /// Whether an identification is under way.
+    pub fn identifying(&self) -> bool {
+        self.identification.running()
+    }
+
+    /// Ends the identification: each vehicle's fit.
+    pub fn finish_identification(&mut self) -> Vec<Option<crate::estimate::identify::VehicleFit>> {
+        self.identification.finish()
+    }
+
+    /// Redesigns the cascade with vehicle j's attitude loop a lag of `lags[j]` \[s\] and
+    /// flies it from the next tick (the reference and the lag states carried over).
+    pub fn adopt_lags(&mut self, lags: &[f64]) -> Result<(), CoreError> {
+        let (ctrl, fine) =
+            service_cascade(&self.p, &self.trajectory, &self.max_thrust, lags).map_err(CoreError::Design)?;
+        self.install_cascade(ctrl, fine);
+        Ok(())
+    }
+
+    /// Flies `ctrl` and its fine gains from the next tick, following the present reference
+    /// and carrying the lag model's state over.
+    pub fn install_cascade(&mut self, mut ctrl: ThrustVectorLqr, fine: Vec<FineDesign>) {
+        ctrl.set_trajectory(&self.trajectory);
+        ctrl.carry_state_from(&self.ctrl);
+        self.ctrl = ctrl;
+        self.fine = fine;
+        self.fine_flown = None;
+    }
+
+    /// Each vehicle's attitude lag in the cascade's model \[s\].
+    pub fn modelled_lags(&self) -> &[f64] {
+        self.ctrl.lags()
     }
 
     /// TIMESYNC requests due at ground time `t`: (vehicle, message), vehicle j addressed as

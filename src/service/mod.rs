@@ -5,6 +5,7 @@
 pub mod core;
 pub mod deadline;
 pub mod flight;
+pub mod identification;
 pub mod journal;
 pub mod logger;
 pub mod lying;

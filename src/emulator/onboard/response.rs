@@ -22,6 +22,21 @@ pub fn roll_step(
     duration: f64,
     dt: f64,
 ) -> Vec<(f64, f64)> {
+    axis_step(0, profile, params, airframe, hover, amplitude, duration, dt)
+}
+
+/// As [`roll_step`], about body axis `axis` (0 roll, 1 pitch, 2 yaw).
+#[allow(clippy::too_many_arguments)]
+pub fn axis_step(
+    axis: usize,
+    profile: Profile,
+    params: &ParamTable,
+    airframe: &Airframe,
+    hover: f64,
+    amplitude: f64,
+    duration: f64,
+    dt: f64,
+) -> Vec<(f64, f64)> {
     let mut loops = NativeLoops::new(profile, params, airframe.rotors());
     let J = airframe.J;
     let J_inv = J.try_inverse().unwrap_or_else(Matrix3::identity);
@@ -30,17 +45,56 @@ pub fn roll_step(
     for _ in 0..(0.5 / dt) as usize {
         loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &R, &Omega, dt);
     }
-    let R_sp = so3::exp(&Vector3::new(amplitude, 0.0, 0.0));
+    let R_sp = so3::exp(&(Vector3::ith(axis, amplitude)));
     let steps = (duration / dt).round() as usize;
     let mut out = Vec::with_capacity(steps + 1);
     for k in 0..=steps {
-        out.push((k as f64 * dt, so3::log(&R).x));
+        out.push((k as f64 * dt, so3::log(&R)[axis]));
         let (_, M) = loops.step(params, Goal::Attitude(R_sp), hover, &R, &Omega, dt);
         let Omega_dot = J_inv * (M - Omega.cross(&(J * Omega)));
         R *= so3::exp(&((Omega + Omega_dot * (0.5 * dt)) * dt));
         Omega += Omega_dot * dt;
     }
     out
+}
+
+/// The attitude loop as the ground's identification would find it with perfect telemetry:
+/// the vehicle alone flies `schedule`'s doublets (vehicle 0's) about hover at thrust
+/// `hover`, sampled every `h` \[s\], and the record is fitted by
+/// [`crate::estimate::identify`]. The emulator's true response, in the fit's terms.
+pub fn doublet_fit(
+    profile: Profile,
+    params: &ParamTable,
+    airframe: &Airframe,
+    hover: f64,
+    schedule: &crate::control::excitation::Doublets,
+    h: f64,
+) -> Option<crate::estimate::identify::VehicleFit> {
+    use crate::control::excitation::Doublets;
+    let dt = 1e-3;
+    let mut loops = NativeLoops::new(profile, params, airframe.rotors());
+    let J = airframe.J;
+    let J_inv = J.try_inverse().unwrap_or_else(Matrix3::identity);
+    let (mut R, mut Omega) = (Matrix3::identity(), Vector3::zeros());
+    for _ in 0..(0.5 / dt) as usize {
+        loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &R, &Omega, dt);
+    }
+    let mut record = crate::estimate::identify::VehicleRecord::default();
+    let steps = ((schedule.duration() + 0.3) / dt).round() as usize;
+    let every = (h / dt).round().max(1.0) as usize;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let R_sp = Doublets::apply(&schedule.tilt(0, t), &Matrix3::identity());
+        if k % every == 0 {
+            record.push_setpoint(t, &R_sp);
+            record.push_attitude(t, &R);
+        }
+        let (_, M) = loops.step(params, Goal::Attitude(R_sp), hover, &R, &Omega, dt);
+        let Omega_dot = J_inv * (M - Omega.cross(&(J * Omega)));
+        R *= so3::exp(&((Omega + Omega_dot * (0.5 * dt)) * dt));
+        Omega += Omega_dot * dt;
+    }
+    record.fit()
 }
 
 /// Figures of a step response: the time to 63 % of the final value, the time to 10 %
@@ -83,6 +137,8 @@ mod tests {
             eprintln!("{profile:?}: {f:?}");
             assert!((f.settled - 0.1).abs() < 0.005, "{profile:?} {f:?}");
             assert!(f.t63 < 0.4 && f.overshoot < 0.3, "{profile:?} {f:?}");
+            let fit = doublet_fit(profile, &params, &frame, 0.4, &Default::default(), 0.005).unwrap();
+            eprintln!("{profile:?} doublets: {fit:?}");
         }
     }
 }

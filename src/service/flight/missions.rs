@@ -309,6 +309,7 @@ impl FlightManager {
         let origin = if plan.takeoff.is_none()
             && self.state.mode() == TeamMode::Flying
             && self.sessions().all(|s| s.offboard_at().is_some())
+            && !self.identification_pending()
         {
             self.core.set_reference(plan.trajectory.clone(), t);
             Some(t)

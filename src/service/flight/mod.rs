@@ -13,6 +13,7 @@
 //! 10 s every vehicle holds on its own; commands not finite for
 //! [`NONFINITE_HOLD`] ticks → team hold; emergency stop → every vehicle force-disarmed.
 
+mod identify;
 mod missions;
 mod monitor;
 mod state;
@@ -110,6 +111,8 @@ pub struct FlightManager {
     estimate_since: f64,
     /// When the recent divergences happened.
     divergences: Vec<f64>,
+    /// The identification of the attitude loops before the first mission.
+    identify: identify::IdentifyGate,
 }
 
 impl FlightManager {
@@ -155,6 +158,7 @@ impl FlightManager {
             outbox: Vec::new(),
             estimate_since: 0.0,
             divergences: Vec::new(),
+            identify: Default::default(),
         }
     }
 
@@ -411,11 +415,16 @@ impl FlightManager {
             self.estimate_since = t;
         }
         flight.all_offboard = all_offboard;
-        let Some(a) = &mut flight.mission else { return };
+        let Some(a) = &flight.mission else { return };
         if a.origin.is_none() && all_offboard {
+            let id = a.id;
+            if !self.identification_gate(t, id, out) {
+                return;
+            }
+            let TeamState::Flying(flight) = &mut self.state else { return };
+            let Some(a) = &mut flight.mission else { return };
             a.origin = Some(t);
             self.core.set_reference(a.plan.trajectory.clone(), t);
-            let id = a.id;
             self.event(t, None, "mission", format!("mission {id}: every vehicle in OFFBOARD, τ = 0"));
         }
         let Some(a) = self.state.mission() else { return };

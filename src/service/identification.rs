@@ -1,0 +1,142 @@
+//! Identifying each vehicle's attitude loop before a mission: the doublets flown
+//! (`control::excitation`), the telemetry recorded meanwhile on each vehicle's own clock
+//! (ATTITUDE_TARGET against ATTITUDE_QUATERNION), the fits (`estimate::identify`), and the
+//! judgement of whether the team can fly them. Pure: time is an argument.
+#![allow(non_snake_case)]
+
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
+use nalgebra::{Matrix3, Vector2};
+
+use crate::control::excitation::Doublets;
+use crate::estimate::identify::{VehicleFit, VehicleRecord};
+
+/// The rate asked for ATTITUDE_QUATERNION and ATTITUDE_TARGET while identifying \[Hz\]
+/// (at the default 50 Hz the setpoint's steps are known only to ±10 ms).
+pub const IDENTIFY_RATE: f64 = 200.0;
+/// The rate they are set back to afterwards (PX4's onboard default) \[Hz\].
+pub const NORMAL_RATE: f64 = 50.0;
+/// After the doublets, the record runs on for this long (the last response) \[s\].
+pub const TAIL: f64 = 0.3;
+
+/// What a team can fly: the bounds an identified loop must keep.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct LoopBounds {
+    /// Longest time to 63 % of a tilt step (delay + time constant) \[s\].
+    pub max_lag: f64,
+    /// Steady gain within [1 − this, 1 + this].
+    pub max_gain_error: f64,
+    /// Largest relative misfit of the first order plus dead time.
+    pub max_misfit: f64,
+}
+
+impl Default for LoopBounds {
+    /// 0.4 s (five times the geometric loop's 0.08 s; the cascade's margins are what decide
+    /// within it), a gain within 25 %, a misfit of at most 0.2.
+    fn default() -> Self {
+        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.2 }
+    }
+}
+
+impl LoopBounds {
+    /// Why `fit` cannot be flown, if it cannot.
+    pub fn refuse(&self, fit: &VehicleFit) -> Option<String> {
+        for (axis, f) in [("x", &fit.x), ("y", &fit.y)] {
+            if !(f.t63().is_finite() && f.t63() <= self.max_lag) {
+                return Some(format!(
+                    "tilt {axis}: delay {:.0} ms + time constant {:.0} ms = {:.0} ms > {:.0} ms",
+                    f.delay * 1e3,
+                    f.tau * 1e3,
+                    f.t63() * 1e3,
+                    self.max_lag * 1e3
+                ));
+            }
+            if !((f.gain - 1.0).abs() <= self.max_gain_error) {
+                return Some(format!("tilt {axis}: gain {:.2}, not within 1 ± {}", f.gain, self.max_gain_error));
+            }
+            if !(f.misfit <= self.max_misfit) {
+                return Some(format!(
+                    "tilt {axis}: misfit {:.2} > {} (not a first order with delay)",
+                    f.misfit, self.max_misfit
+                ));
+            }
+        }
+        None
+    }
+}
+
+/// The identification of one team.
+#[derive(Debug, Clone)]
+pub struct Identification {
+    schedule: Doublets,
+    /// Ground time the doublets began.
+    since: Option<f64>,
+    records: Vec<VehicleRecord>,
+}
+
+impl Identification {
+    /// For `n_q` vehicles, with `schedule`.
+    pub fn new(n_q: usize, schedule: Doublets) -> Self {
+        Self { schedule, since: None, records: vec![VehicleRecord::default(); n_q] }
+    }
+
+    /// Begins the doublets at ground time `t` (records cleared).
+    pub fn begin(&mut self, t: f64) {
+        self.since = Some(t);
+        self.records.iter_mut().for_each(VehicleRecord::clear);
+    }
+
+    /// Whether it has begun and not been taken.
+    pub fn running(&self) -> bool {
+        self.since.is_some()
+    }
+
+    /// Whether the record is complete at `t`.
+    pub fn complete(&self, t: f64) -> bool {
+        self.since.is_some_and(|s| t - s >= self.schedule.duration() + TAIL)
+    }
+
+    /// The tilt to add to vehicle `j`'s setpoint commanded for ground time `t`.
+    pub fn tilt(&self, j: usize, t: f64) -> Vector2<f64> {
+        self.since.map_or_else(Vector2::zeros, |s| self.schedule.tilt(j, t - s))
+    }
+
+    /// The setpoint vehicle `j` reported applying at its time `ts`.
+    pub fn setpoint(&mut self, j: usize, ts: f64, R: &Matrix3<f64>) {
+        if let (true, Some(r)) = (self.running(), self.records.get_mut(j)) {
+            r.push_setpoint(ts, R);
+        }
+    }
+
+    /// The attitude vehicle `j` measured at its time `ts`.
+    pub fn attitude(&mut self, j: usize, ts: f64, R: &Matrix3<f64>) {
+        if let (true, Some(r)) = (self.running(), self.records.get_mut(j)) {
+            r.push_attitude(ts, R);
+        }
+    }
+
+    /// Ends it: each vehicle's fit (None where there was too little to fit).
+    pub fn finish(&mut self) -> Vec<Option<VehicleFit>> {
+        self.since = None;
+        let fits = self.records.iter().map(VehicleRecord::fit).collect();
+        self.records.iter_mut().for_each(VehicleRecord::clear);
+        fits
+    }
+}
+
+/// SET_MESSAGE_INTERVAL for ATTITUDE_QUATERNION (31) and ATTITUDE_TARGET (83) at `rate` to
+/// vehicle `sysid`.
+pub fn stream_rate_commands(sysid: u8, rate: f64) -> Vec<MavMessage> {
+    [31.0, 83.0]
+        .into_iter()
+        .map(|id| {
+            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                param1: id,
+                param2: (1e6 / rate) as f32,
+                target_system: sysid,
+                target_component: 1,
+                ..Default::default()
+            })
+        })
+        .collect()
+}
