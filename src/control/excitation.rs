@@ -25,7 +25,7 @@ pub struct Doublets {
 impl Default for Doublets {
     /// 2.3° pulses of 0.25 s, 0.4 s rests, the pair three times: 5.4 s in all.
     fn default() -> Self {
-        Self { amplitude: 0.04, pulse: 0.25, rest: 0.4, repeats: 3 }
+        Self { amplitude: 0.06, pulse: 0.25, rest: 0.4, repeats: 3 }
     }
 }
 

@@ -5,19 +5,26 @@
 //!
 //!   τ ẏ(t) = g u(t − d) − y(t) + c,
 //!
-//! in integral form, which is robust to the attitude noise. Over the record from t₀:
-//!
-//!   y(t) − y(t₀) = α ∫ u(s − d) ds − β ∫ y ds + γ (t − t₀) + δ,  with α = g/τ, β = 1/τ
-//!   (δ takes the noise of y(t₀)),
-//!
-//! linear least squares in (α, β, γ, δ) for each delay d on a grid, keeping the d of least
-//! residual. u between its samples is interpolated linearly. Pure: samples in, fit out.
+//! by output error: for each (d, τ) the model's response to the recorded setpoints is
+//! linear in (g, c, y(t₀)), found by least squares, and the (d, τ) of least residual is
+//! kept (a coarse grid, then refined about its best). The residual is the measurement noise
+//! alone when the model is right. Equation-error forms (least squares on the integral
+//! equation, or instrumental variables on its increments) were tried first and measured
+//! biased in closed loop: the service's setpoints answer past measurements, whose noise
+//! those forms accumulate into their error. u between its samples is interpolated
+//! linearly. Pure: samples in, fit out.
 #![allow(non_snake_case)]
 
 /// Delays tried \[s\]: 0 to this …
 pub const MAX_DELAY: f64 = 0.12;
 /// … in steps of this.
 pub const DELAY_STEP: f64 = 0.002;
+/// Time constants tried \[s\]: log-spaced from this …
+pub const MIN_TAU: f64 = 0.01;
+/// … to this …
+pub const MAX_TAU: f64 = 1.0;
+/// … in this many (then refined about the best).
+const TAU_GRID: usize = 33;
 
 /// A first order plus dead time fit of one channel.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
@@ -28,7 +35,8 @@ pub struct LoopFit {
     pub delay: f64,
     /// Steady gain g (1: tracks the setpoint).
     pub gain: f64,
-    /// RMS of the fit's residual over the RMS of the response's excursion (0: exact).
+    /// RMS of the fit's residual over the RMS of the response's excursion: 0 exact, about
+    /// 0.5 with the default sensors' attitude noise on 2.3° doublets, 1 no response.
     pub misfit: f64,
     /// Samples fitted.
     pub samples: usize,
@@ -98,73 +106,87 @@ impl ChannelRecord {
         Some(if t1 > t0 { u0 + (u1 - u0) * (t - t0) / (t1 - t0) } else { u1 })
     }
 
-    /// The fit, or None with fewer than 20 usable samples or a degenerate record.
+    /// The fit, or None with too few usable samples or a degenerate record: the (d, τ)
+    /// of least output error, on a coarse grid and then refined about its best.
     pub fn fit(&self) -> Option<LoopFit> {
-        let steps = (MAX_DELAY / DELAY_STEP).round() as usize;
-        let mut best: Option<(f64, [f64; 3], usize, f64)> = None;
-        for k in 0..=steps {
-            let d = k as f64 * DELAY_STEP;
-            if let Some((sse, theta, n)) = self.solve(d) {
-                if best.is_none_or(|(b, ..)| sse < b) {
-                    best = Some((sse, theta, n, d));
+        let mut best: Option<(f64, f64, f64, [f64; 3], usize)> = None; // (sse, d, τ, θ, n)
+        let consider = |d: f64, tau: f64, best: &mut Option<(f64, f64, f64, [f64; 3], usize)>| {
+            if let Some((sse, theta, n)) = self.output_error(d, tau) {
+                if best.is_none_or(|b| sse < b.0) {
+                    *best = Some((sse, d, tau, theta, n));
                 }
             }
+        };
+        let taus: Vec<f64> = (0..TAU_GRID).map(|k| MIN_TAU * (MAX_TAU / MIN_TAU).powf(k as f64 / (TAU_GRID - 1) as f64)).collect();
+        let coarse = (MAX_DELAY / (2.0 * DELAY_STEP)).round() as usize;
+        for k in 0..=coarse {
+            for &tau in &taus {
+                consider(k as f64 * 2.0 * DELAY_STEP, tau, &mut best);
+            }
         }
-        let (sse, [alpha, beta, _], n, delay) = best?;
-        if beta <= 0.0 || !alpha.is_finite() {
-            return None;
+        // Refine: the neighbouring delays, and τ within the grid's step about the best.
+        let (_, d0, tau0, _, _) = best?;
+        let ratio = (MAX_TAU / MIN_TAU).powf(1.0 / (TAU_GRID - 1) as f64);
+        for kd in -2i32..=2 {
+            let d = d0 + f64::from(kd) * DELAY_STEP;
+            if !(0.0..=MAX_DELAY + 1e-9).contains(&d) {
+                continue;
+            }
+            for kt in -8i32..=8 {
+                consider(d, tau0 * ratio.powf(f64::from(kt) / 8.0), &mut best);
+            }
         }
+        let (sse, delay, tau, [gain, _, _], n) = best?;
         let (_, y_rms) = spread(self.y.iter().map(|(_, y)| *y));
         let (_, u_rms) = spread(self.u.iter().map(|(_, u)| *u));
-        // The integral equation's residual, over the response's excursion × the record's
-        // span × β (the size of its terms).
-        let span = self.y.last()?.0 - self.y.first()?.0;
-        let misfit = (sse / n as f64).sqrt() / (y_rms * span * beta).max(1e-12);
-        Some(LoopFit { tau: 1.0 / beta, delay, gain: alpha / beta, misfit, samples: n, excitation: u_rms })
+        // The share of the response's excursion the model leaves (noise included).
+        let misfit = (sse / n as f64).sqrt() / y_rms.max(1e-12);
+        Some(LoopFit { tau, delay, gain, misfit, samples: n, excitation: u_rms })
     }
 
-    /// Least squares of the integral equation at delay `d`: (residual sum of squares,
-    /// [α, β, γ], equations).
-    fn solve(&self, d: f64) -> Option<(f64, [f64; 3], usize)> {
+    /// The integral equation's rows at delay `d`: the samples' times, delayed setpoints and
+    /// responses from the first sample whose delayed setpoint is known.
+    fn samples(&self, d: f64) -> Option<Vec<(f64, f64, f64)>> {
         let mut hint = 0;
-        // Rows from the first response sample whose delayed setpoint is known.
-        let mut rows: Vec<([f64; 4], f64)> = Vec::with_capacity(self.y.len());
-        let mut start: Option<(f64, f64, f64)> = None; // (t, y, u) at the previous sample
-        let (mut iu, mut iy, mut y0, mut t0) = (0.0, 0.0, 0.0, 0.0);
+        let mut out: Vec<(f64, f64, f64)> = Vec::with_capacity(self.y.len());
         for &(t, y) in &self.y {
-            let Some(u) = self.u_at(t - d, &mut hint) else {
-                if start.is_some() {
-                    break;
-                }
-                continue;
-            };
-            match start {
-                None => {
-                    (y0, t0) = (y, t);
-                }
-                Some((tp, yp, up)) => {
-                    let h = t - tp;
-                    iu += 0.5 * h * (u + up);
-                    iy += 0.5 * h * (y + yp);
-                    rows.push(([iu, -iy, t - t0, 1.0], y - y0));
-                }
+            match self.u_at(t - d, &mut hint) {
+                Some(u) => out.push((t, u, y)),
+                None if !out.is_empty() => break,
+                None => {}
             }
-            start = Some((t, y, u));
         }
-        if rows.len() < 20 {
-            return None;
-        }
-        // Normal equations, 4 × 4 (the last unknown takes the noise of y(t₀)).
-        let mut a = nalgebra::Matrix4::<f64>::zeros();
-        let mut b = nalgebra::Vector4::<f64>::zeros();
-        for (x, r) in &rows {
-            let x = nalgebra::Vector4::from(*x);
-            a += x * x.transpose();
-            b += x * *r;
+        (out.len() > 20).then_some(out)
+    }
+
+    /// The output error of the model at delay `d` and time constant `tau`: its response
+    /// to the recorded setpoints, y ≈ g x_u + c (1 − e^{−(t−t₀)/τ}) + y₀ e^{−(t−t₀)/τ},
+    /// with (g, c, y₀) by least squares. Returns (residual sum of squares, [g, c, y₀],
+    /// samples). The residual is the measurement noise alone when the model is right, and
+    /// no setpoint, answering past measurements in closed loop, correlates with it.
+    fn output_error(&self, d: f64, tau: f64) -> Option<(f64, [f64; 3], usize)> {
+        use nalgebra::{Matrix3, Vector3};
+        let s = self.samples(d)?;
+        let t0 = s[0].0;
+        let (mut x_u, mut prev) = (0.0, s[0]);
+        let mut a = Matrix3::<f64>::zeros();
+        let mut b = Vector3::<f64>::zeros();
+        let mut rows = Vec::with_capacity(s.len());
+        for (k, &(t, u, y)) in s.iter().enumerate() {
+            if k > 0 {
+                let decay = (-(t - prev.0) / tau).exp();
+                x_u = x_u * decay + (1.0 - decay) * 0.5 * (u + prev.1);
+            }
+            prev = (t, u, y);
+            let free = (-(t - t0) / tau).exp();
+            let z = Vector3::new(x_u, 1.0 - free, free);
+            a += z * z.transpose();
+            b += z * y;
+            rows.push((z, y));
         }
         let theta = a.lu().solve(&b)?;
-        let sse = rows.iter().map(|(x, r)| (r - nalgebra::Vector4::from(*x).dot(&theta)).powi(2)).sum();
-        Some((sse, [theta.x, theta.y, theta.z], rows.len()))
+        let sse = rows.iter().map(|(z, y)| (y - z.dot(&theta)).powi(2)).sum();
+        Some((sse, [theta[0], theta[1], theta[2]], rows.len()))
     }
 }
 

@@ -31,9 +31,10 @@ pub struct LoopBounds {
 
 impl Default for LoopBounds {
     /// 0.4 s (five times the geometric loop's 0.08 s; the cascade's margins are what decide
-    /// within it), a gain within 25 %, a misfit of at most 0.2.
+    /// within it), a gain within 25 %, a misfit of at most 0.8 (the model explains the
+    /// response; with the default sensors' noise a good fit reads about 0.5).
     fn default() -> Self {
-        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.2 }
+        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.8 }
     }
 }
 
