@@ -76,6 +76,8 @@ pub struct EkfConfig {
     /// The vehicles' onboard attitude loop, when the inputs given are attitude setpoints
     /// rather than moments (the service's case); None: the moments given are applied.
     pub servo: Option<super::servo::AttitudeServo>,
+    /// Vehicle j's own loop where listed (identified), else `servo`.
+    pub vehicle_servos: Vec<super::servo::AttitudeServo>,
     /// Initial standard deviations in z: (positions \[m\], link angles \[rad\], base velocity
     /// \[m/s\], link rates \[rad/s\], attitudes \[rad\], body rates \[rad/s\]).
     pub initial_sigma: [f64; 6],
@@ -100,6 +102,7 @@ impl Default for EkfConfig {
             grace_noise_floor: SensorNoise::default(),
             coalesce: 1e-6,
             servo: None,
+            vehicle_servos: Vec::new(),
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
             disturbance: None,
         }

@@ -144,7 +144,7 @@ impl HoseFilter {
     /// loop when it tracks a setpoint.
     fn inputs_at(
         p: &SystemParams,
-        servo: Option<AttitudeServo>,
+        servos: (Option<AttitudeServo>, &[AttitudeServo]),
         inputs: &VecDeque<Command>,
         t: f64,
         x: &State,
@@ -152,14 +152,22 @@ impl HoseFilter {
         let k = inputs.partition_point(|(s, ..)| *s <= t);
         let (_, u, setpoints) = &inputs[k.saturating_sub(1)];
         let mut u = u.clone();
+        let (servo, each) = servos;
         if let Some(servo) = servo {
             for (j, sp) in setpoints.iter().enumerate() {
                 if let Some(R_sp) = sp {
-                    u.M[j] = servo.moment(&p.quads()[j].J, &x.R[j], &x.Omega[j], R_sp);
+                    let s = each.get(j).unwrap_or(&servo);
+                    u.M[j] = s.moment(&p.quads()[j].J, &x.R[j], &x.Omega[j], R_sp);
                 }
             }
         }
         u
+    }
+
+    /// Vehicle j's attitude loop modelled as `servos[j]` from now on (identified; the others
+    /// keep the configured one).
+    pub fn set_vehicle_servos(&mut self, servos: Vec<AttitudeServo>) {
+        self.cfg.vehicle_servos = servos;
     }
 
     /// How many measurements wait for [`Self::estimate`], and how many inputs are kept.
@@ -249,7 +257,8 @@ impl HoseFilter {
         let steps = ((t - self.now.t) / self.cfg.step).ceil().max(0.0) as usize;
         for s in 0..steps {
             let h = (t - self.now.t) / (steps - s) as f64;
-            let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, self.now.t, &self.now.x);
+            let u =
+                Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, self.now.t, &self.now.x);
             if self.integrator.step(&self.p, &mut self.now.x, &u, &external, h) != crate::model::Solve::Solved
                 || !self.now.x.is_finite()
             {
@@ -285,11 +294,12 @@ impl HoseFilter {
             &cfg,
             &mut self.committed,
             stamp,
-            &|t, x| Self::inputs_at(&self.p, self.cfg.servo, inputs, t, x),
+            &|t, x| Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, t, x),
             &mut self.integrator,
         );
         let report = if ok {
-            let u = Self::inputs_at(&self.p, self.cfg.servo, inputs, stamp, &self.committed.x);
+            let u =
+                Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, stamp, &self.committed.x);
             update(&self.p, &cfg, &mut self.committed, group, &u, gate)
         } else {
             None

@@ -117,7 +117,8 @@ impl ChannelRecord {
                 }
             }
         };
-        let taus: Vec<f64> = (0..TAU_GRID).map(|k| MIN_TAU * (MAX_TAU / MIN_TAU).powf(k as f64 / (TAU_GRID - 1) as f64)).collect();
+        let taus: Vec<f64> =
+            (0..TAU_GRID).map(|k| MIN_TAU * (MAX_TAU / MIN_TAU).powf(k as f64 / (TAU_GRID - 1) as f64)).collect();
         let coarse = (MAX_DELAY / (2.0 * DELAY_STEP)).round() as usize;
         for k in 0..=coarse {
             for &tau in &taus {

@@ -40,6 +40,12 @@ impl AttitudeServo {
         Self { k_R: natural_frequency * natural_frequency, k_Omega: 2.0 * natural_frequency, max_rate: PX4_MAX_RATE }
     }
 
+    /// Critically damped with a tilt step's time to 63 % equal to `t63` \[s\] (a vehicle's
+    /// identified lag: 1 − (1 + ω t) e^{−ω t} = 0.63 at ω t ≈ 2.146).
+    pub fn with_lag(t63: f64) -> Self {
+        Self::critically_damped(2.146 / t63.max(1e-3))
+    }
+
     /// The gains (k_R, k_Ω) for inertia `J`.
     pub fn gains(&self, J: &Matrix3<f64>) -> (f64, f64) {
         let j = J.trace() / 3.0;

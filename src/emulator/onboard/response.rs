@@ -156,7 +156,8 @@ mod scratch {
             let r = roll_step(profile, &params, &frame, 0.4, 0.05, 2.0, 0.001);
             eprintln!("   step {:?}", figures(&r, 0.05));
             if profile == Profile::Px4 {
-                params.set("MC_ROLL_P", 3.25); params.set("MC_PITCH_P", 3.25);
+                params.set("MC_ROLL_P", 3.25);
+                params.set("MC_PITCH_P", 3.25);
                 let fit = doublet_fit(profile, &params, &frame, 0.4, &Default::default(), 0.005).unwrap();
                 eprintln!("{profile:?} slow truth: x tau {:.3} d {:.3} g {:.3}", fit.x.tau, fit.x.delay, fit.x.gain);
             }
