@@ -142,25 +142,3 @@ mod tests {
         }
     }
 }
-#[cfg(test)]
-mod scratch {
-    use super::*;
-    #[test]
-    fn scratch_truth() {
-        let J = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.018));
-        let frame = Airframe::new(0.85, J, 2.5 * 0.85 * 9.81);
-        for profile in [Profile::Px4, Profile::ArduPilot] {
-            let mut params = ParamTable::defaults(profile, 1);
-            let fit = doublet_fit(profile, &params, &frame, 0.4, &Default::default(), 0.005).unwrap();
-            eprintln!("{profile:?} truth: x tau {:.3} d {:.3} g {:.3}", fit.x.tau, fit.x.delay, fit.x.gain);
-            let r = roll_step(profile, &params, &frame, 0.4, 0.05, 2.0, 0.001);
-            eprintln!("   step {:?}", figures(&r, 0.05));
-            if profile == Profile::Px4 {
-                params.set("MC_ROLL_P", 3.25);
-                params.set("MC_PITCH_P", 3.25);
-                let fit = doublet_fit(profile, &params, &frame, 0.4, &Default::default(), 0.005).unwrap();
-                eprintln!("{profile:?} slow truth: x tau {:.3} d {:.3} g {:.3}", fit.x.tau, fit.x.delay, fit.x.gain);
-            }
-        }
-    }
-}
