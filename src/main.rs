@@ -70,6 +70,9 @@ enum Command {
     /// time against the emulated fleet, once per seed, under the conditions of the day; a
     /// report with go/no-go (`rehearse merge` combines shards).
     Rehearse(cli::rehearse::RehearseArgs),
+    /// Identify the vehicles' attitude loops in one rehearsal flight and print the margins
+    /// of the cascade designed on them, per vehicle channel.
+    Margins(cli::margins::MarginsArgs),
     /// Serve a recorded run's journal to the API (and the dashboard) as if live.
     Replay(cli::replay::ReplayArgs),
     /// Print benchmark figures.
@@ -160,7 +163,10 @@ fn main() -> ExitCode {
     use std::io::IsTerminal;
     let cli = Cli::parse();
     // A rehearsal flies hundreds of flights: their team events would drown the report.
-    let quiet = matches!(cli.command, Command::Rehearse(_) | Command::Bench { which: BenchCommand::Rehearsal { .. } });
+    let quiet = matches!(
+        cli.command,
+        Command::Rehearse(_) | Command::Margins(_) | Command::Bench { which: BenchCommand::Rehearsal { .. } }
+    );
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_target(false)
@@ -185,6 +191,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => cli::serve::run(args),
         Command::Replay(args) => cli::replay::run(args),
         Command::Rehearse(args) => cli::rehearse::run(args),
+        Command::Margins(args) => cli::margins::run(args),
         Command::Bench { which } => match which {
             BenchCommand::All => cli::bench_all::run(),
             BenchCommand::Load(args) => cli::bench_load::run(args),

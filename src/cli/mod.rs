@@ -3,6 +3,7 @@
 pub mod bench_all;
 pub mod bench_load;
 pub mod inspect;
+pub mod margins;
 pub mod progress;
 pub mod rehearse;
 pub mod replay;

@@ -88,7 +88,7 @@ pub fn run(args: RehearseArgs) -> Result<()> {
     }
 }
 
-fn load_conditions(path: Option<&Path>) -> Result<Conditions> {
+pub(crate) fn load_conditions(path: Option<&Path>) -> Result<Conditions> {
     match path {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("--conditions {}", p.display()))?;

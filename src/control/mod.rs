@@ -7,6 +7,7 @@ pub mod excitation;
 pub mod fine;
 mod limits;
 pub mod lqr;
+pub mod margins;
 pub mod offset;
 pub mod riccati;
 

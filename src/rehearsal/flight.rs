@@ -92,6 +92,9 @@ pub struct FlightRecord {
     /// Each vehicle's identified attitude loop (empty: identification off).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub identified: Vec<Option<crate::estimate::identify::VehicleFit>>,
+    /// The margins of the cascade designed on them, per channel: (coarse gain, fine gain).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margins: Option<(Vec<crate::control::margins::ChannelMargin>, Vec<crate::control::margins::ChannelMargin>)>,
 }
 
 /// A hose snapshot: the true and the desired point positions at a mission time.
@@ -291,6 +294,7 @@ impl Rehearsal {
             longest_saturation: 0.0,
             saturated_share: 0.0,
             identified: Vec::new(),
+            margins: None,
         };
         let core = match ControlCore::new(sc) {
             Ok(core) => core,
@@ -386,6 +390,7 @@ impl Rehearsal {
         );
         record.simulated = end;
         record.identified = fm.identified().map(<[_]>::to_vec).unwrap_or_default();
+        record.margins = fm.margins().cloned();
         if record.outcome == Outcome::Timeout {
             record.reason = Some(format!("not ended within {seconds:.0} s (team {:?})", fm.mode().0));
         }

@@ -268,6 +268,7 @@ mod tests {
             longest_saturation: 0.0,
             saturated_share: 0.0,
             identified: Vec::new(),
+            margins: None,
         }
     }
 

@@ -12,6 +12,7 @@ use crate::control::DEFAULT_THRUST_FACTOR;
 use crate::control::RiccatiStatus;
 use crate::control::cascade::{ThrustCommand, ThrustVectorLqr};
 use crate::control::excitation::Doublets;
+use crate::control::margins::ChannelMargin;
 use crate::estimate::{EkfConfig, HoseFilter};
 use crate::link::codec::{AttitudeSetpoint, Telemetry, attitude_target, measurements};
 use crate::link::timesync::ClockSync;
@@ -351,6 +352,23 @@ impl ControlCore {
         self.ctrl = ctrl;
         self.fine = fine;
         self.fine_flown = None;
+    }
+
+    /// The cascade's margins per vehicle channel (module `control::margins`) about the
+    /// formation, the vehicles responding as `vehicles` says: for the coarse gain, and for
+    /// the highest fine gain (flown near the goal when the link is quick).
+    pub fn margins(
+        &self,
+        vehicles: &[crate::control::margins::VehicleResponse],
+    ) -> Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)> {
+        use crate::control::margins::{margins, sweep};
+        let d = self.trajectory.sample(&self.p, 0.0).ok()?;
+        let (A_T, B_F) = crate::control::cascade::thrust_vector_system(&self.p, &d);
+        let lags = self.ctrl.lags();
+        let w = sweep();
+        let coarse = margins(&A_T, &B_F, self.ctrl.gain(), lags, vehicles, &w);
+        let fine = self.fine.first().map_or_else(Vec::new, |f| margins(&A_T, &B_F, &f.K, lags, vehicles, &w));
+        Some((coarse, fine))
     }
 
     /// Each vehicle's attitude lag in the cascade's model \[s\].

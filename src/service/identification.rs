@@ -8,6 +8,7 @@ use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use nalgebra::{Matrix3, Vector2};
 
 use crate::control::excitation::Doublets;
+use crate::control::margins::ChannelMargin;
 use crate::estimate::identify::{VehicleFit, VehicleRecord};
 
 /// The rate asked for ATTITUDE_QUATERNION and ATTITUDE_TARGET while identifying \[Hz\]
@@ -27,14 +28,21 @@ pub struct LoopBounds {
     pub max_gain_error: f64,
     /// Largest relative misfit of the first order plus dead time.
     pub max_misfit: f64,
+    /// Smallest delay margin of any vehicle channel of the cascade designed on the fits
+    /// (the coarse gain's and the highest fine gain's) \[s\].
+    pub min_delay_margin: f64,
+    /// Smallest gain margin of any channel.
+    pub min_gain_margin: f64,
 }
 
 impl Default for LoopBounds {
     /// 0.4 s (five times the geometric loop's 0.08 s; the cascade's margins are what decide
     /// within it), a gain within 25 %, a misfit of at most 0.8 (the model explains the
-    /// response; with the default sensors' noise a good fit reads about 0.5).
+    /// response; with the default sensors' noise a good fit reads about 0.5). No floor on the
+    /// margins by default: on the paper's undamped hose model they are set by lightly damped
+    /// hose modes (27–35 rad/s) that the damped hose does not show (docs/robustness.md).
     fn default() -> Self {
-        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.8 }
+        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.8, min_delay_margin: 0.0, min_gain_margin: 0.0 }
     }
 }
 
@@ -62,6 +70,35 @@ impl LoopBounds {
             }
         }
         None
+    }
+
+    /// The margins of the designed cascade below these bounds, if any: the first such, for
+    /// people.
+    pub fn refuse_margins(&self, margins: &[ChannelMargin]) -> Option<String> {
+        let axis = ["x", "y", "z"];
+        margins.iter().find_map(|m| {
+            if !(m.delay_margin >= self.min_delay_margin) {
+                Some(format!(
+                    "vehicle {} channel {}: delay margin {:.0} ms < {:.0} ms (phase margin {:.0}° at {:.1} rad/s)",
+                    m.vehicle,
+                    axis[m.axis.min(2)],
+                    m.delay_margin * 1e3,
+                    self.min_delay_margin * 1e3,
+                    m.phase_margin,
+                    m.crossover
+                ))
+            } else if !(m.gain_margin >= self.min_gain_margin) {
+                Some(format!(
+                    "vehicle {} channel {}: gain margin {:.2} < {}",
+                    m.vehicle,
+                    axis[m.axis.min(2)],
+                    m.gain_margin,
+                    self.min_gain_margin
+                ))
+            } else {
+                None
+            }
+        })
     }
 }
 

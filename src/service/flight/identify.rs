@@ -9,6 +9,7 @@ use mavlink::dialects::common::MavMessage;
 
 use super::FlightManager;
 use super::missions::MissionState;
+use crate::control::margins::{ChannelMargin, VehicleResponse};
 use crate::estimate::identify::VehicleFit;
 use crate::service::identification::{IDENTIFY_RATE, LoopBounds, NORMAL_RATE, stream_rate_commands};
 
@@ -21,6 +22,8 @@ pub(super) struct IdentifyGate {
     pub fits: Option<Vec<Option<VehicleFit>>>,
     /// Whether the fits were adopted.
     pub adopted: bool,
+    /// The margins of the cascade designed on them: the coarse gain's, the fine gain's.
+    pub margins: Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)>,
 }
 
 impl FlightManager {
@@ -33,6 +36,12 @@ impl FlightManager {
     /// The identified attitude loops, per vehicle (None before any identification).
     pub fn identified(&self) -> Option<&[Option<VehicleFit>]> {
         self.identify.fits.as_deref()
+    }
+
+    /// The margins of the cascade designed on the identified loops (coarse gain, highest
+    /// fine gain), once designed.
+    pub fn margins(&self) -> Option<&(Vec<ChannelMargin>, Vec<ChannelMargin>)> {
+        self.identify.margins.as_ref()
     }
 
     /// Whether a mission's clock must wait for identification.
@@ -95,9 +104,36 @@ impl FlightManager {
         let lags: Vec<f64> = fits.iter().map(|f| f.map_or(0.0, |f| f.lag())).collect();
         match self.core.adopt_lags(&lags) {
             Ok(()) => {
-                self.identify.adopted = true;
                 let shown: Vec<String> = lags.iter().map(|l| format!("{:.0} ms", l * 1e3)).collect();
                 self.event(t, None, "identify", format!("cascade redesigned on lags {}", shown.join(", ")));
+                let responses: Vec<VehicleResponse> = fits
+                    .iter()
+                    .map(|f| {
+                        f.map_or(VehicleResponse { tau: 0.0, delay: 0.0 }, |f| VehicleResponse {
+                            tau: f.x.tau.max(f.y.tau),
+                            delay: f.x.delay.max(f.y.delay),
+                        })
+                    })
+                    .collect();
+                let margins = self.core.margins(&responses);
+                let worst = margins.as_ref().and_then(|(c, f)| bounds.refuse_margins(&[c.as_slice(), f].concat()));
+                if let Some((c, f)) = &margins {
+                    let dm = c.iter().chain(f).map(|m| m.delay_margin).fold(f64::INFINITY, f64::min);
+                    let gm = c.iter().chain(f).map(|m| m.gain_margin).fold(f64::INFINITY, f64::min);
+                    self.event(
+                        t,
+                        None,
+                        "identify",
+                        format!("margins: delay {:.0} ms, gain {gm:.2} (worst channel)", dm * 1e3),
+                    );
+                }
+                self.identify.margins = margins;
+                if let Some(why) = worst {
+                    self.event(t, None, "identify", format!("refused: {why}"));
+                    self.set_mission_failed(t, id, &format!("margins below the floor: {why}"));
+                    return false;
+                }
+                self.identify.adopted = true;
                 true
             }
             Err(e) => {
