@@ -175,3 +175,37 @@ fn rate_setpoints_and_thrust_body_follow_px4_semantics() {
     assert!((s.Omega - Vector3::new(0.5, 0.0, 0.0)).norm() < 1e-3, "roll rate 0.5 (FRD x = FLU x): {:?}", s.Omega);
     assert!((f - 6.0).abs() < 1e-5, "thrust_body z = −0.3 of 20 N, not the scalar 0.9: {f}");
 }
+
+/// The emulated vehicle's own loops (issue 19) answer the parameter protocol: a PARAM_SET of
+/// a rate gain retunes the loop it flies, and the roll response changes as that gain says.
+#[test]
+fn a_param_set_retunes_the_native_loops_in_flight() {
+    use mavlink::dialects::common::{MavParamType, PARAM_SET_DATA};
+    use skyhose::emulator::onboard::{Law, Loops};
+    use skyhose::link::profile::Profile;
+    for (profile, name, value) in [(Profile::Px4, "MC_ROLLRATE_K", 2.0), (Profile::ArduPilot, "ATC_RAT_RLL_P", 0.27)] {
+        let mut a = Autopilot::flying(2, airframe(), Vector3::zeros());
+        a.set_profile(profile);
+        a.set_loops(Loops::Native);
+        let roll_gain = |a: &Autopilot| match a.native().unwrap().law() {
+            Law::Px4(l) => l.gains().p.x,
+            Law::ArduCopter(l) => l.gains().p.x,
+        };
+        let before = roll_gain(&a);
+        // The loops read their gains at their next step.
+        let _ = a.control(&rest(), 9.81, 1e-3);
+        let set = MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value as f32,
+            target_system: 2,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        });
+        let replies = a.handle(0.0, (255, 190), &set, &rest());
+        assert!(matches!(&replies[..], [MavMessage::PARAM_VALUE(v)] if (v.param_value - value as f32).abs() < 1e-6));
+        let _ = a.control(&rest(), 9.81, 1e-3);
+        let after = roll_gain(&a);
+        let expected = if profile == Profile::Px4 { 2.0 * before } else { 0.27 };
+        assert!((after - expected).abs() < 1e-6, "{profile:?}: roll rate P {before} → {after}, expected {expected}");
+    }
+}

@@ -216,6 +216,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         tlog: c.tlog.clone(),
         journal: c.journal.clone(),
         idle: !c.engage,
+        identify: c.identify,
         limits: c.limits.clone(),
         commands: api.map(|_| command_rx),
         signing_key: c.signing_key,
@@ -275,6 +276,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
             // The scenario's [wind] and [plant] physics.
             fleet.set_environment(sc.environment.clone());
             fleet.set_profile(profile, &c.emulated_params);
+            fleet.set_loops(c.emulated_loops);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
             // The emulated vehicles stand in for autopilots on hardware of their own: a thread

@@ -140,6 +140,9 @@ struct FleetSection {
     signing_key: Option<String>,
     /// Parameters the emulated vehicles start with, over their profile's defaults.
     params: std::collections::BTreeMap<String, f64>,
+    /// The emulated vehicles' onboard loops: "geometric" (default) or "native" (the
+    /// profile's own PX4 or ArduPilot attitude and rate loops).
+    loops: crate::emulator::onboard::Loops,
 }
 
 /// Where the emulated fleet starts.
@@ -164,6 +167,7 @@ impl Default for FleetSection {
             start: FleetStart::Air,
             signing_key: None,
             params: Default::default(),
+            loops: Default::default(),
         }
     }
 }
@@ -248,6 +252,8 @@ pub struct ServiceConfig {
     /// Parameters the emulated vehicles start with (`[fleet.params]`), over their profile's
     /// defaults.
     pub emulated_params: std::collections::BTreeMap<String, f64>,
+    /// The emulated vehicles' onboard loops (`[fleet] loops`).
+    pub emulated_loops: crate::emulator::onboard::Loops,
     /// The limits on the API's readers (`[api] max_streams`, `stall_seconds`,
     /// `reads_need_token`: by default, reads need the token when the API listens beyond
     /// loopback).
@@ -284,6 +290,7 @@ impl ServiceConfig {
             token: None,
             signing_key: None,
             emulated_params: Default::default(),
+            emulated_loops: Default::default(),
             forward: Vec::new(),
             read_limits: Default::default(),
             rehearsal: RehearsalSettings::default(),
@@ -359,6 +366,7 @@ impl ServiceConfig {
             forward,
             signing_key,
             emulated_params: f.fleet.params.clone(),
+            emulated_loops: f.fleet.loops,
             scenario: dir.join(&f.scenario),
             emulate: f.fleet.emulate,
             vehicles: f.fleet.vehicles.map(|v| dir.join(v)),
@@ -440,6 +448,12 @@ mod tests {
         let ap = "scenario = \"s.toml\"\n[fleet]\nemulate = true\nprofile = \"ardupilot\"\n";
         let ok = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nGUID_OPTIONS = 8\n"), &dir).unwrap();
         assert_eq!(ok.emulated_params.get("GUID_OPTIONS"), Some(&8.0));
+        assert_eq!(ok.emulated_loops, crate::emulator::onboard::Loops::Geometric);
+        let native =
+            ServiceConfig::from_toml(&format!("{ap}loops = \"native\"\n[control]\nidentify = true\n"), &dir).unwrap();
+        assert!(native.emulated_loops == crate::emulator::onboard::Loops::Native && native.identify);
+        let e = ServiceConfig::from_toml(&format!("{ap}loops = \"px5\"\n"), &dir).unwrap_err();
+        assert!(e.to_string().contains("px5"), "{e}");
         let e = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nCOM_OF_LOSS_T = 1\n"), &dir).unwrap_err();
         assert!(
             e.to_string().contains("fleet.params.COM_OF_LOSS_T = 1: not a parameter of the emulated ArduPilot"),

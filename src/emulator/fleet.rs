@@ -142,6 +142,11 @@ impl Fleet {
         a.set_loops(loops);
     }
 
+    /// Every vehicle flies `loops` (the geometric loop, or its profile's own).
+    pub fn set_loops(&mut self, loops: super::onboard::Loops) {
+        self.autopilots.iter_mut().for_each(|a| a.set_loops(loops));
+    }
+
     /// Puts `ground` under the team (contact and friction on every point).
     pub fn set_ground(&mut self, ground: Ground) {
         self.ground = Some(ground);

@@ -189,7 +189,7 @@ pub fn draw_vehicles(
     if every.is_none() && each.is_empty() {
         return Vec::new();
     }
-    let mut rng = Rng::new(seed ^ 0xA07_0_9170_7000_0019);
+    let mut rng = Rng::new(seed ^ 0xA070_9170_7000_0019);
     let base = every.cloned().unwrap_or_default();
     (0..n_q).map(|j| each.get(j).map_or_else(|| base.clone(), |v| v.over(&base)).draw(&mut rng)).collect()
 }

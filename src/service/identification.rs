@@ -50,7 +50,7 @@ impl LoopBounds {
     /// Why `fit` cannot be flown, if it cannot.
     pub fn refuse(&self, fit: &VehicleFit) -> Option<String> {
         for (axis, f) in [("x", &fit.x), ("y", &fit.y)] {
-            if !(f.t63().is_finite() && f.t63() <= self.max_lag) {
+            if !f.t63().is_finite() || f.t63() > self.max_lag {
                 return Some(format!(
                     "tilt {axis}: delay {:.0} ms + time constant {:.0} ms = {:.0} ms > {:.0} ms",
                     f.delay * 1e3,
@@ -59,10 +59,10 @@ impl LoopBounds {
                     self.max_lag * 1e3
                 ));
             }
-            if !((f.gain - 1.0).abs() <= self.max_gain_error) {
+            if f.gain.is_nan() || (f.gain - 1.0).abs() > self.max_gain_error {
                 return Some(format!("tilt {axis}: gain {:.2}, not within 1 ± {}", f.gain, self.max_gain_error));
             }
-            if !(f.misfit <= self.max_misfit) {
+            if f.misfit.is_nan() || f.misfit > self.max_misfit {
                 return Some(format!(
                     "tilt {axis}: misfit {:.2} > {} (not a first order with delay)",
                     f.misfit, self.max_misfit
@@ -77,7 +77,7 @@ impl LoopBounds {
     pub fn refuse_margins(&self, margins: &[ChannelMargin]) -> Option<String> {
         let axis = ["x", "y", "z"];
         margins.iter().find_map(|m| {
-            if !(m.delay_margin >= self.min_delay_margin) {
+            if m.delay_margin.is_nan() || m.delay_margin < self.min_delay_margin {
                 Some(format!(
                     "vehicle {} channel {}: delay margin {:.0} ms < {:.0} ms (phase margin {:.0}° at {:.1} rad/s)",
                     m.vehicle,
@@ -87,7 +87,7 @@ impl LoopBounds {
                     m.phase_margin,
                     m.crossover
                 ))
-            } else if !(m.gain_margin >= self.min_gain_margin) {
+            } else if m.gain_margin.is_nan() || m.gain_margin < self.min_gain_margin {
                 Some(format!(
                     "vehicle {} channel {}: gain margin {:.2} < {}",
                     m.vehicle,

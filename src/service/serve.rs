@@ -49,6 +49,8 @@ pub struct ServeConfig {
     /// Start idle (vehicles on the ground, or on their own) rather than taking the team on
     /// the LQR at once, holding the scenario's formation.
     pub idle: bool,
+    /// Identify each vehicle's attitude loop before the first mission (`[control] identify`).
+    pub identify: bool,
     /// The safety limits.
     pub limits: crate::safety::Limits,
     /// The API's readers: their limits and counts, reported in the status.
@@ -188,6 +190,9 @@ pub async fn serve(
     let shape = sc.equilibrium.clone().ok_or_else(|| ServeError::NoFormation(sc.name.clone()))?;
     let core = ControlCore::new(sc)?;
     let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
+    if cfg.identify {
+        fm = fm.with_identification(Default::default());
+    }
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {
         let mut link = GcsLink::bind(v.listen, v.sysid).await?;
