@@ -304,7 +304,6 @@ mod tests {
         // the default sensors.
         for (tau, delay) in [(0.08, 0.0), (0.13, 0.04), (0.25, 0.07)] {
             let fit = record(tau, delay, 1.0, 0.5f64.to_radians(), 0.005, doublets).fit().expect("a fit");
-            eprintln!("τ {tau} d {delay}: {fit:?}");
             assert!((fit.tau / tau - 1.0).abs() < 0.2, "τ {tau} d {delay}: {fit:?}");
             assert!((fit.delay - delay).abs() <= (0.2 * delay).max(0.01), "τ {tau} d {delay}: {fit:?}");
             assert!((fit.gain - 1.0).abs() < 0.05, "{fit:?}");

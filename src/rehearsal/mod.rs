@@ -5,6 +5,7 @@
 //! for bit, so seeds can be flown on any number of threads, shards or machines, and merged.
 
 pub mod conditions;
+pub mod dist;
 pub mod flight;
 pub mod report;
 pub mod vehicles;

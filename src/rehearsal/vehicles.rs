@@ -26,7 +26,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::RehearsalError;
-use super::conditions::Dist;
+use super::dist::Dist;
 use crate::emulator::params::ParamTable;
 use crate::link::profile::Profile;
 use crate::math::rng::Rng;
