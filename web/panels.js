@@ -34,6 +34,17 @@ function settings(v) {
   }
 }
 
+// The attitude loop as identified (t63 = delay + time constant of its slower channel) and
+// the cascade's least delay margin on it; the lag modelled until then.
+function attitudeLoop(v) {
+  const f = v.attitude_loop;
+  const lag = Number.isFinite(v.modelled_lag) ? `${(1000 * v.modelled_lag).toFixed(0)} ms` : '—';
+  if (!f) return [lag, '', 'the attitude lag the cascade models (not identified)'];
+  const ch = (c, n) => `${n}: τ ${(1000 * c.tau).toFixed(0)} ms, d ${(1000 * c.delay).toFixed(0)} ms, g ${c.gain.toFixed(2)}`;
+  const dm = Number.isFinite(v.delay_margin) ? ` · delay margin ${(1000 * v.delay_margin).toFixed(0)} ms` : '';
+  return [lag, 'ok', `identified ${ch(f.x, 'x')}; ${ch(f.y, 'y')}${dm}`];
+}
+
 export class FleetPanel {
   constructor(tbody, estimator, loop) {
     this.tbody = tbody;
@@ -56,6 +67,7 @@ export class FleetPanel {
         [pct(margin), margin != null && margin < 0.05 ? 'bad' : margin != null && margin < 0.15 ? 'warn' : ''],
         [Number.isFinite(v.thrust_effectiveness) ? v.thrust_effectiveness.toFixed(2) : '—',
           Math.abs((v.thrust_effectiveness ?? 1) - 1) > 0.1 ? 'warn' : ''],
+        attitudeLoop(v),
         refused(v.refused),
         settings(v),
       ];

@@ -57,6 +57,14 @@ pub struct VehicleStatus {
     pub settings: super::session::Settings,
     /// The parameters read from it.
     pub parameters: std::collections::BTreeMap<String, f64>,
+    /// Its attitude loop as identified before the first mission (`[control] identify`;
+    /// None before, or without identification).
+    pub attitude_loop: Option<crate::estimate::identify::VehicleFit>,
+    /// Its attitude lag in the cascade's model \[s\] (0.08 until identified).
+    pub modelled_lag: f64,
+    /// The smallest delay margin of its channels in the cascade designed on the
+    /// identification, coarse and fine gains \[s\] (None before).
+    pub delay_margin: Option<f64>,
 }
 
 /// Control-tick latency over the last [`TICK_WINDOW`] ticks \[ms\]: the work of a tick (from
@@ -291,6 +299,15 @@ impl Status {
                     disturbance: core.disturbance(j).into(),
                     settings: s.settings(t),
                     parameters: s.parameters().clone(),
+                    attitude_loop: fm.identified().and_then(|f| f.get(j).copied().flatten()),
+                    modelled_lag: core.modelled_lags().get(j).copied().unwrap_or(f64::NAN),
+                    delay_margin: fm.margins().map(|(c, f)| {
+                        c.iter()
+                            .chain(f)
+                            .filter(|m| m.vehicle == j)
+                            .map(|m| m.delay_margin)
+                            .fold(f64::INFINITY, f64::min)
+                    }),
                 }
             })
             .collect();
