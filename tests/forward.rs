@@ -66,7 +66,8 @@ fn an_observer_sees_every_vehicle_and_its_commands_are_refused() {
     assert!(systems["1"]["armed"].as_bool().unwrap(), "vehicle 1 still armed");
     assert!(seen["param_set_echo"].is_null(), "the parameter write was refused");
     let params = seen["param_values"]["1"].as_object().expect("the parameter list loads through the service");
-    assert_eq!(params.len(), 10, "{params:?}");
+    let table = skyhose::emulator::params::ParamTable::defaults(skyhose::link::profile::Profile::Px4, 1).len();
+    assert_eq!(params.len(), table, "every parameter of the vehicle's table: {params:?}");
     let f = &status["forwarding"][0];
     assert!(f["forwarded"].as_u64().unwrap() > 1000 && f["refused"].as_u64() == Some(2), "{f}");
     assert!(f["passed"].as_u64().unwrap() >= 1, "{f}");

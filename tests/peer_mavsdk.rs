@@ -36,7 +36,10 @@ fn check_common(doc: &serde_json::Value) {
     assert!(tel["yaw_deg"].as_f64().is_some_and(f64::is_finite), "attitude read: {tel}");
     assert!(tel["battery_remaining_percent"].as_f64().unwrap() > 90.0);
     assert_eq!(tel["health"]["is_armable"], true, "{tel}");
-    assert_eq!(doc["all_params"], 10, "the full list loads");
+    // Every parameter of the emulated vehicle's table: its profile's, the loops' gains included.
+    let profile: skyhose::link::profile::Profile = doc["profile"].as_str().unwrap().parse().unwrap();
+    let table = skyhose::emulator::params::ParamTable::defaults(profile, 1).len();
+    assert_eq!(doc["all_params"].as_u64(), Some(table as u64), "the full list loads");
     assert_eq!(doc["armed_after_arm"], true);
     assert_eq!(doc["climbed"], true, "take-off to 0.6 m: {}", doc["altitude_after_takeoff"]);
     assert_eq!(doc["mode_in_hold"], "HOLD");
