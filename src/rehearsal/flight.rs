@@ -151,9 +151,9 @@ impl Rehearsal {
             }
             params.extend(v.params.iter().map(|(k, x)| (k.clone(), *x)));
             // Motors as the thrust model assumes unless the conditions say otherwise.
-            let (model, default) =
-                if profile == Profile::ArduPilot { ("MOT_THST_EXPO", 0.65) } else { ("THR_MDL_FAC", 0.0) };
-            let thrust_curve = v.thrust_curve.unwrap_or_else(|| params.get(model).copied().unwrap_or(default));
+            let thrust_curve = v
+                .thrust_curve
+                .unwrap_or_else(|| crate::emulator::onboard::thrust_model(profile, |k| params.get(k).copied()));
             let airframe = crate::emulator::Airframe {
                 arm_length: v.arm_length,
                 thrust_curve,

@@ -45,6 +45,16 @@ pub fn lowpass(state: Vector3<f64>, input: Vector3<f64>, hz: f64, dt: f64) -> Ve
     state + (input - state) * (dt / (dt + rc))
 }
 
+/// `profile`'s model of its motors' thrust curve, read by `get` (PX4 THR_MDL_FAC, default
+/// 0; ArduPilot MOT_THST_EXPO, default 0.65), within [0, 1].
+pub fn thrust_model(profile: Profile, get: impl Fn(&str) -> Option<f64>) -> f64 {
+    let (name, default) = match profile {
+        Profile::Px4 => ("THR_MDL_FAC", 0.0),
+        Profile::ArduPilot => ("MOT_THST_EXPO", 0.65),
+    };
+    get(name).unwrap_or(default).clamp(0.0, 1.0)
+}
+
 /// What the loops are asked to track.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Goal {
@@ -108,11 +118,11 @@ impl NativeLoops {
     /// The autopilot's model of its motors' thrust curve (PX4 THR_MDL_FAC, ArduPilot
     /// MOT_THST_EXPO).
     pub fn thrust_model(&self, params: &ParamTable) -> f64 {
-        let (name, default) = match self.law {
-            Law::Px4(_) => ("THR_MDL_FAC", 0.0),
-            Law::ArduCopter(_) => ("MOT_THST_EXPO", 0.65),
+        let profile = match self.law {
+            Law::Px4(_) => Profile::Px4,
+            Law::ArduCopter(_) => Profile::ArduPilot,
         };
-        params.get(name).unwrap_or(default).clamp(0.0, 1.0)
+        thrust_model(profile, |name| params.get(name))
     }
 
     /// Over the next `dt`: the loops tracking `goal` with normalised collective `thrust` at

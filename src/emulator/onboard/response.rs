@@ -11,6 +11,46 @@ use crate::emulator::params::ParamTable;
 use crate::link::profile::Profile;
 use crate::math::so3;
 
+/// One vehicle alone: its loops and its rigid body, settled at hover.
+struct Alone<'a> {
+    loops: NativeLoops,
+    params: &'a ParamTable,
+    J: Matrix3<f64>,
+    J_inv: Matrix3<f64>,
+    R: Matrix3<f64>,
+    Omega: Vector3<f64>,
+    hover: f64,
+}
+
+impl<'a> Alone<'a> {
+    /// Level at hover thrust `hover`, after 0.5 s settling (the motors spun up, the
+    /// integrals at rest).
+    fn new(profile: Profile, params: &'a ParamTable, airframe: &Airframe, hover: f64, dt: f64) -> Self {
+        let J = airframe.J;
+        let mut a = Self {
+            loops: NativeLoops::new(profile, params, airframe.rotors()),
+            params,
+            J,
+            J_inv: J.try_inverse().unwrap_or_else(Matrix3::identity),
+            R: Matrix3::identity(),
+            Omega: Vector3::zeros(),
+            hover,
+        };
+        for _ in 0..(0.5 / dt) as usize {
+            a.loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &a.R, &a.Omega, dt);
+        }
+        a
+    }
+
+    /// One step of `dt` tracking `R_sp`.
+    fn step(&mut self, R_sp: &Matrix3<f64>, dt: f64) {
+        let (_, M) = self.loops.step(self.params, Goal::Attitude(*R_sp), self.hover, &self.R, &self.Omega, dt);
+        let Omega_dot = self.J_inv * (M - self.Omega.cross(&(self.J * self.Omega)));
+        self.R *= so3::exp(&((self.Omega + Omega_dot * (0.5 * dt)) * dt));
+        self.Omega += Omega_dot * dt;
+    }
+}
+
 /// Roll angle \[rad\] against time \[s\] after a roll step of `amplitude` \[rad\] at t = 0,
 /// hovering at the thrust `hover` (normalised), sampled every `dt` for `duration`.
 pub fn roll_step(
@@ -22,38 +62,13 @@ pub fn roll_step(
     duration: f64,
     dt: f64,
 ) -> Vec<(f64, f64)> {
-    axis_step(0, profile, params, airframe, hover, amplitude, duration, dt)
-}
-
-/// As [`roll_step`], about body axis `axis` (0 roll, 1 pitch, 2 yaw).
-#[allow(clippy::too_many_arguments)]
-pub fn axis_step(
-    axis: usize,
-    profile: Profile,
-    params: &ParamTable,
-    airframe: &Airframe,
-    hover: f64,
-    amplitude: f64,
-    duration: f64,
-    dt: f64,
-) -> Vec<(f64, f64)> {
-    let mut loops = NativeLoops::new(profile, params, airframe.rotors());
-    let J = airframe.J;
-    let J_inv = J.try_inverse().unwrap_or_else(Matrix3::identity);
-    let (mut R, mut Omega) = (Matrix3::identity(), Vector3::zeros());
-    // Settle at hover first (the motors spun up, the integrals at rest).
-    for _ in 0..(0.5 / dt) as usize {
-        loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &R, &Omega, dt);
-    }
-    let R_sp = so3::exp(&(Vector3::ith(axis, amplitude)));
+    let mut v = Alone::new(profile, params, airframe, hover, dt);
+    let R_sp = so3::exp(&Vector3::new(amplitude, 0.0, 0.0));
     let steps = (duration / dt).round() as usize;
     let mut out = Vec::with_capacity(steps + 1);
     for k in 0..=steps {
-        out.push((k as f64 * dt, so3::log(&R)[axis]));
-        let (_, M) = loops.step(params, Goal::Attitude(R_sp), hover, &R, &Omega, dt);
-        let Omega_dot = J_inv * (M - Omega.cross(&(J * Omega)));
-        R *= so3::exp(&((Omega + Omega_dot * (0.5 * dt)) * dt));
-        Omega += Omega_dot * dt;
+        out.push((k as f64 * dt, so3::log(&v.R).x));
+        v.step(&R_sp, dt);
     }
     out
 }
@@ -72,13 +87,7 @@ pub fn doublet_fit(
 ) -> Option<crate::estimate::identify::VehicleFit> {
     use crate::control::excitation::Doublets;
     let dt = 1e-3;
-    let mut loops = NativeLoops::new(profile, params, airframe.rotors());
-    let J = airframe.J;
-    let J_inv = J.try_inverse().unwrap_or_else(Matrix3::identity);
-    let (mut R, mut Omega) = (Matrix3::identity(), Vector3::zeros());
-    for _ in 0..(0.5 / dt) as usize {
-        loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &R, &Omega, dt);
-    }
+    let mut v = Alone::new(profile, params, airframe, hover, dt);
     let mut record = crate::estimate::identify::VehicleRecord::default();
     let steps = ((schedule.duration() + 0.3) / dt).round() as usize;
     let every = (h / dt).round().max(1.0) as usize;
@@ -87,12 +96,9 @@ pub fn doublet_fit(
         let R_sp = Doublets::apply(&schedule.tilt(0, t), &Matrix3::identity());
         if k % every == 0 {
             record.push_setpoint(t, &R_sp);
-            record.push_attitude(t, &R);
+            record.push_attitude(t, &v.R);
         }
-        let (_, M) = loops.step(params, Goal::Attitude(R_sp), hover, &R, &Omega, dt);
-        let Omega_dot = J_inv * (M - Omega.cross(&(J * Omega)));
-        R *= so3::exp(&((Omega + Omega_dot * (0.5 * dt)) * dt));
-        Omega += Omega_dot * dt;
+        v.step(&R_sp, dt);
     }
     record.fit()
 }

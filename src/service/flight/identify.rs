@@ -49,9 +49,9 @@ impl FlightManager {
         self.identify.bounds.is_some() && !self.identify.adopted
     }
 
-    /// Runs the gate at `t` for the mission `id` waiting to start; true once its clock may
-    /// start (identification adopted, or off).
-    pub(super) fn identification_gate(&mut self, t: f64, id: u32, out: &mut Vec<(usize, MavMessage)>) -> bool {
+    /// Runs the gate at `t` for the mission waiting to start (a refusal fails it); true
+    /// once its clock may start (identification adopted, or off).
+    pub(super) fn identification_gate(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) -> bool {
         let Some(bounds) = self.identify.bounds else { return true };
         if self.identify.adopted {
             return true;
@@ -98,7 +98,7 @@ impl FlightManager {
         self.identify.fits = Some(fits.clone());
         if let Some(why) = refusal {
             self.event(t, None, "identify", format!("refused: {why}"));
-            self.set_mission_failed(t, id, &format!("identification refused {why}"));
+            self.finish_mission(t, MissionState::Failed, &format!("identification refused {why}"));
             return false;
         }
         let lags: Vec<f64> = fits.iter().map(|f| f.map_or(0.0, |f| f.lag())).collect();
@@ -130,14 +130,18 @@ impl FlightManager {
                 self.identify.margins = margins;
                 if let Some(why) = worst {
                     self.event(t, None, "identify", format!("refused: {why}"));
-                    self.set_mission_failed(t, id, &format!("margins below the floor: {why}"));
+                    self.finish_mission(t, MissionState::Failed, &format!("margins below the floor: {why}"));
                     return false;
                 }
                 self.identify.adopted = true;
                 true
             }
             Err(e) => {
-                self.set_mission_failed(t, id, &format!("cascade redesign on the identified lags failed: {e}"));
+                self.finish_mission(
+                    t,
+                    MissionState::Failed,
+                    &format!("cascade redesign on the identified lags failed: {e}"),
+                );
                 false
             }
         }
@@ -147,10 +151,5 @@ impl FlightManager {
         for (j, v) in self.vehicles.iter().enumerate() {
             out.extend(stream_rate_commands(v.sysid, rate).into_iter().map(|m| (j, m)));
         }
-    }
-
-    fn set_mission_failed(&mut self, t: f64, id: u32, why: &str) {
-        let _ = id;
-        self.finish_mission(t, MissionState::Failed, why);
     }
 }

@@ -418,7 +418,7 @@ impl FlightManager {
         let Some(a) = &flight.mission else { return };
         if a.origin.is_none() && all_offboard {
             let id = a.id;
-            if !self.identification_gate(t, id, out) {
+            if !self.identification_gate(t, out) {
                 return;
             }
             let TeamState::Flying(flight) = &mut self.state else { return };
