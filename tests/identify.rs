@@ -105,3 +105,24 @@ fn ardupilot_defaults_are_identified_within_a_fifth() {
 fn a_px4_attitude_loop_twice_as_slow_is_identified_within_a_fifth() {
     check("px4", Profile::Px4, &[("MC_ROLL_P", 3.25), ("MC_PITCH_P", 3.25)]);
 }
+
+/// Live, the fits and the Riccati designs run beside the control loop and are swapped in
+/// when done (the ticks meanwhile fly the fixed-lag cascade): the same records give the same
+/// fits as in the tick, and the flight still completes within 2 cm.
+#[test]
+fn the_fits_and_design_run_beside_the_control_loop_and_give_the_same_fits() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = ServiceConfig::load(&root.join("configs/bench-air-identify.toml")).unwrap();
+    let text = std::fs::read_to_string(root.join("configs/missions/faults.json")).unwrap();
+    let m: Mission = serde_json::from_str(&text).unwrap();
+    let conditions = Conditions::from_toml("[autopilot]\nkind = \"px4\"\ninertia = [0.01, 0.01, 0.018]\n").unwrap();
+    let inline = Rehearsal::new(&cfg, Scenario::load(&cfg.scenario).unwrap(), m.clone(), conditions.clone()).unwrap();
+    let beside =
+        Rehearsal::new(&cfg, Scenario::load(&cfg.scenario).unwrap(), m, conditions).unwrap().with_background_design();
+    let (a, b) = (inline.fly(1), beside.fly(1));
+    eprintln!("inline {:?} {:?}; beside {:?} {:?}", a.outcome, a.worst_x0_error, b.outcome, b.worst_x0_error);
+    assert_eq!(b.outcome, Outcome::Completed, "{:?}", b.reason);
+    assert!(!b.identified.is_empty() && b.identified.iter().all(Option::is_some));
+    assert_eq!(a.identified, b.identified, "the same records, the same fits");
+    assert!(b.worst_x0_error.is_some_and(|e| e <= 0.02), "{:?}", b.worst_x0_error);
+}

@@ -347,6 +347,28 @@ impl Autopilot {
         self.set_loops(loops);
     }
 
+    /// The normalised thrust that holds it alone in the air under gravity `g`: through its
+    /// thrust model onto the motors' true curve with its native loops, linear with the
+    /// geometric one.
+    pub fn hover_thrust(&self, g: f64) -> f64 {
+        let a = &self.airframe;
+        let share = (a.mass * g / a.max_thrust).clamp(0.0, 1.0);
+        match &self.native {
+            None => share,
+            Some(n) => {
+                let c = super::onboard::rotors::command_for(a.thrust_curve, share);
+                super::onboard::rotors::thrust_fraction(n.thrust_model(&self.params), c)
+            }
+        }
+    }
+
+    /// Sets its hover-thrust parameter to [`Self::hover_thrust`], as its hover-thrust estimate
+    /// (PX4's estimator, ArduPilot's MOT_HOVER_LEARN) has it after earlier flights.
+    pub fn learn_hover(&mut self, g: f64) {
+        let u = self.hover_thrust(g);
+        self.params.set(self.profile.hover_thrust_param(), u);
+    }
+
     /// Its autopilot family.
     pub fn profile(&self) -> Profile {
         self.profile

@@ -70,7 +70,9 @@ impl Fleet {
             .enumerate()
             .map(|(j, q)| {
                 let airframe = Airframe::new(q.mass, q.J, thrust_factor * q.mass * p.g());
-                Autopilot::flying(first_sysid + j as u8, airframe, x[q.index])
+                let mut a = Autopilot::flying(first_sysid + j as u8, airframe, x[q.index]);
+                a.learn_hover(p.g());
+                a
             })
             .collect();
         Self {
@@ -115,11 +117,13 @@ impl Fleet {
         profile: crate::link::profile::Profile,
         params: &std::collections::BTreeMap<String, f64>,
     ) {
+        let g = self.p.g();
         for a in &mut self.autopilots {
             a.set_profile(profile);
             for (name, value) in params {
                 a.params_mut().set(name, *value);
             }
+            learn_hover_unless_given(a, g, params);
         }
     }
 
@@ -140,11 +144,17 @@ impl Fleet {
         }
         a.set_airframe(airframe);
         a.set_loops(loops);
+        learn_hover_unless_given(a, self.p.g(), params);
     }
 
-    /// Every vehicle flies `loops` (the geometric loop, or its profile's own).
+    /// Every vehicle flies `loops` (the geometric loop, or its profile's own), its hover
+    /// thrust learnt on them.
     pub fn set_loops(&mut self, loops: super::onboard::Loops) {
-        self.autopilots.iter_mut().for_each(|a| a.set_loops(loops));
+        let g = self.p.g();
+        for a in &mut self.autopilots {
+            a.set_loops(loops);
+            a.learn_hover(g);
+        }
     }
 
     /// Puts `ground` under the team (contact and friction on every point).
@@ -442,5 +452,13 @@ impl Fleet {
         let mut acc = Accelerations::zeros(&self.p);
         let _ = ChainDynamics::new().accelerations(&self.p, &self.state, &u, &self.inputs.M, &mut acc);
         point_accelerations(&self.p, &self.state, &acc)
+    }
+}
+
+/// Sets `a`'s hover-thrust parameter to what it would have learnt, unless `params` (the
+/// configuration) gives it.
+fn learn_hover_unless_given(a: &mut Autopilot, g: f64, params: &std::collections::BTreeMap<String, f64>) {
+    if !params.contains_key(a.profile().hover_thrust_param()) {
+        a.learn_hover(g);
     }
 }

@@ -16,6 +16,7 @@ pub mod quasi_static;
 pub mod servo;
 pub mod telemetry;
 pub mod thrust_effectiveness;
+pub mod thrust_map;
 
 pub use disturbance::DisturbanceModel;
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
@@ -25,3 +26,4 @@ pub use measurement::{Measurement, Observation, Rejection, SensorNoise};
 pub use quasi_static::quasi_static;
 pub use servo::AttitudeServo;
 pub use thrust_effectiveness::ThrustEffectiveness;
+pub use thrust_map::ThrustMap;

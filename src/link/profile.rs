@@ -65,6 +65,16 @@ fn set_mode(target: u8, mode: f32, sub: f32) -> COMMAND_LONG_DATA {
 }
 
 impl Profile {
+    /// The parameter holding its hover thrust, the normalised thrust that holds the vehicle
+    /// alone in the air (PX4 MPC_THR_HOVER; ArduPilot MOT_THST_HOVER, which MOT_HOVER_LEARN
+    /// keeps learnt).
+    pub fn hover_thrust_param(self) -> &'static str {
+        match self {
+            Profile::Px4 => "MPC_THR_HOVER",
+            Profile::ArduPilot => "MOT_THST_HOVER",
+        }
+    }
+
     /// DO_SET_MODE asking vehicle `target` for the setpoint-taking mode.
     pub fn offboard_request(self, target: u8) -> COMMAND_LONG_DATA {
         let mode = match self {

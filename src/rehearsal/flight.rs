@@ -26,6 +26,9 @@ pub const AIR_SETTLE: f64 = 6.0;
 pub const START_RETRY: f64 = 0.5;
 /// A mission not started by then is refused \[s\].
 pub const START_TIMEOUT: f64 = 20.0;
+/// Simulated seconds a flight is given beyond its own for a design run beside the loop
+/// (virtual time runs tens of times faster than the thread that designs).
+pub const BACKGROUND_DESIGN_ALLOWANCE: f64 = 120.0;
 /// The first second of the flown mission (the hand-over's transient) is not judged \[s\].
 pub const JUDGED_FROM: f64 = 1.0;
 /// The error envelope's step in mission time \[s\].
@@ -120,6 +123,9 @@ pub struct Rehearsal {
     engage: bool,
     /// Identify the attitude loops before the mission (`[control] identify`).
     identify: bool,
+    /// Fit and design on a thread beside the loop, as `serve` does (virtual time does not
+    /// wait for it: the flights are then not reproducible to the tick).
+    background_design: bool,
     tick_every: usize,
     dt: f64,
     first_sysid: u8,
@@ -190,6 +196,7 @@ impl Rehearsal {
             start: config.start,
             engage: config.engage,
             identify: config.identify,
+            background_design: false,
             tick_every,
             dt,
             first_sysid: config.sysid_base,
@@ -200,6 +207,12 @@ impl Rehearsal {
             conditions,
             scenario,
         })
+    }
+
+    /// Fits and designs the identified cascade beside the control loop, as `serve` does.
+    pub fn with_background_design(mut self) -> Self {
+        self.background_design = true;
+        self
     }
 
     /// The conditions file's thresholds.
@@ -217,7 +230,9 @@ impl Rehearsal {
         let start = if self.engage { AIR_SETTLE } else { 0.0 } + START_TIMEOUT;
         let takeoff = if self.takeoff { 60.0 } else { 0.0 };
         let land = if self.land { 60.0 } else { 5.0 };
-        start + takeoff + 1.5 * self.duration + land
+        // Virtual time runs on while the design runs beside it (tens of virtual seconds).
+        let design = if self.background_design { BACKGROUND_DESIGN_ALLOWANCE } else { 0.0 };
+        start + takeoff + 1.5 * self.duration + land + design
     }
 
     /// The conditions flight `seed` is flown under.
@@ -308,6 +323,9 @@ impl Rehearsal {
             .with_profiles(&profiles);
         if self.identify {
             fm = fm.with_identification(Default::default());
+            if self.background_design {
+                fm = fm.with_background_design();
+            }
         }
         let mut flight = Progress::default();
         let mut snapshots = Vec::new();

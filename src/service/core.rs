@@ -112,6 +112,41 @@ pub struct FineDesign {
     pub radius: f64,
 }
 
+/// What an identification ends in: the fits, the lags adopted from them, the cascade
+/// designed on those and its margins (coarse gain, highest fine gain).
+#[derive(Debug, Clone)]
+pub struct Redesign {
+    /// Per vehicle (None: too little telemetry).
+    pub fits: Vec<Option<crate::estimate::identify::VehicleFit>>,
+    /// Per vehicle, the lag the cascade models \[s\].
+    pub lags: Vec<f64>,
+    /// The cascade and its fine gains, or why the design failed.
+    pub cascade: Result<(ThrustVectorLqr, Vec<FineDesign>), String>,
+    /// Its margins.
+    pub margins: Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)>,
+    /// Wall time the job took, where it ran beside the loop \[s\].
+    pub took: Option<f64>,
+}
+
+/// The margins of cascade `ctrl` (and its highest fine gain) about `trajectory`'s start, the
+/// vehicles responding as `vehicles` says (module `control::margins`).
+fn cascade_margins(
+    p: &crate::model::SystemParams,
+    trajectory: &crate::flatness::FlatTrajectory,
+    ctrl: &ThrustVectorLqr,
+    fine: &[FineDesign],
+    vehicles: &[crate::control::margins::VehicleResponse],
+) -> Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)> {
+    use crate::control::margins::{margins, sweep};
+    let d = trajectory.sample(p, 0.0).ok()?;
+    let (A_T, B_F) = crate::control::cascade::thrust_vector_system(p, &d);
+    let lags = ctrl.lags();
+    let w = sweep();
+    let coarse = margins(&A_T, &B_F, ctrl.gain(), lags, vehicles, &w);
+    let fine = fine.first().map_or_else(Vec::new, |f| margins(&A_T, &B_F, &f.K, lags, vehicles, &w));
+    Some((coarse, fine))
+}
+
 /// The cascade for `trajectory` ([`service_weights`]) and its fine gains, one per entry of
 /// [`FINE_GAINS`], highest first; vehicle j's attitude loop modelled as a lag of `lags[j]`
 /// (empty: [`crate::control::cascade::ATTITUDE_LAG`] for all).
@@ -184,6 +219,8 @@ pub struct ControlCore {
     attitudes: Vec<Option<Matrix3<f64>>>,
     /// Per vehicle: the thrust it produces per unit the model expects.
     effectiveness: crate::estimate::ThrustEffectiveness,
+    /// Per vehicle: the thrust fraction a normalised command gives (fitted at hover).
+    thrust_map: crate::estimate::ThrustMap,
     /// The identification of the vehicles' attitude loops (doublets and records).
     identification: super::identification::Identification,
 }
@@ -226,6 +263,7 @@ impl ControlCore {
             measured: vec![None; p.n_q()],
             attitudes: vec![None; p.n_q()],
             effectiveness: crate::estimate::ThrustEffectiveness::new(p.n_q()),
+            thrust_map: crate::estimate::ThrustMap::linear(p.n_q()),
             identification: super::identification::Identification::new(p.n_q(), Default::default()),
         })
     }
@@ -252,7 +290,7 @@ impl ControlCore {
             self.identification.setpoint(j, ts, R);
             // What the vehicle applies, whatever its mode (its own hold before OFFBOARD):
             // the thrust, and the attitude its onboard loop tracks (the moments follow).
-            self.inputs.f[j] = thrust * self.max_thrust[j] * self.effectiveness.get(j);
+            self.inputs.f[j] = self.thrust_map.fraction(j, *thrust) * self.max_thrust[j] * self.effectiveness.get(j);
             self.setpoints[j] = Some(*R);
             self.filter.set_commands(t, &self.inputs, &self.setpoints);
             self.reported[j] = Some(self.reported[j].map_or(t, |r: f64| r.max(t)));
@@ -292,8 +330,9 @@ impl ControlCore {
         let mut out = Vec::with_capacity(cmds.len());
         let mut commanded = false;
         for (j, c) in cmds.iter().enumerate() {
-            // The vehicle produces κ_j times what it is asked for: ask for f / κ_j.
-            let thrust = c.f / (self.max_thrust[j] * self.effectiveness.get(j));
+            // The vehicle produces κ_j g_j(u) of its full thrust for command u: ask for
+            // g_j⁻¹(f / (κ_j f_max)).
+            let thrust = self.thrust_map.command(j, c.f / (self.max_thrust[j] * self.effectiveness.get(j)));
             // While identifying, the doublets ride on the attitude (for when it arrives).
             let R = Doublets::apply(&self.identification.tilt(j, t + lead), &c.R);
             let sp = AttitudeSetpoint { R, Omega: None, thrust };
@@ -330,18 +369,31 @@ impl ControlCore {
         self.identification.running()
     }
 
-    /// Ends the identification: each vehicle's fit.
-    pub fn finish_identification(&mut self) -> Vec<Option<crate::estimate::identify::VehicleFit>> {
-        self.identification.finish()
-    }
-
-    /// Redesigns the cascade with vehicle j's attitude loop a lag of `lags[j]` \[s\] and
-    /// flies it from the next tick (the reference and the lag states carried over).
-    pub fn adopt_lags(&mut self, lags: &[f64]) -> Result<(), CoreError> {
-        let (ctrl, fine) =
-            service_cascade(&self.p, &self.trajectory, &self.max_thrust, lags).map_err(CoreError::Design)?;
-        self.install_cascade(ctrl, fine);
-        Ok(())
+    /// Ends the identification and returns its fit and redesign as a job (the output-error
+    /// fits and the Riccati designs take longer than a control tick: run it beside the loop,
+    /// then [`Self::install_cascade`] its cascade).
+    pub fn redesign_job(&mut self) -> impl FnOnce() -> Redesign + Send + 'static {
+        let records = self.identification.take_records();
+        let (p, trajectory, max_thrust) = (self.p.clone(), self.trajectory.clone(), self.max_thrust.clone());
+        move || {
+            let fits: Vec<_> = records.iter().map(crate::estimate::identify::VehicleRecord::fit).collect();
+            let lags: Vec<f64> = fits.iter().map(|f| f.map_or(0.0, |f| f.lag())).collect();
+            let cascade = service_cascade(&p, &trajectory, &max_thrust, &lags).map_err(|e| format!("{e:?}"));
+            let responses: Vec<_> = fits
+                .iter()
+                .map(|f| {
+                    f.map_or(crate::control::margins::VehicleResponse { tau: 0.0, delay: 0.0 }, |f| {
+                        crate::control::margins::VehicleResponse {
+                            tau: f.x.tau.max(f.y.tau),
+                            delay: f.x.delay.max(f.y.delay),
+                        }
+                    })
+                })
+                .collect();
+            let margins =
+                cascade.as_ref().ok().and_then(|(c, fine)| cascade_margins(&p, &trajectory, c, fine, &responses));
+            Redesign { fits, lags, cascade, margins, took: None }
+        }
     }
 
     /// Flies `ctrl` and its fine gains from the next tick, following the present reference
@@ -361,14 +413,7 @@ impl ControlCore {
         &self,
         vehicles: &[crate::control::margins::VehicleResponse],
     ) -> Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)> {
-        use crate::control::margins::{margins, sweep};
-        let d = self.trajectory.sample(&self.p, 0.0).ok()?;
-        let (A_T, B_F) = crate::control::cascade::thrust_vector_system(&self.p, &d);
-        let lags = self.ctrl.lags();
-        let w = sweep();
-        let coarse = margins(&A_T, &B_F, self.ctrl.gain(), lags, vehicles, &w);
-        let fine = self.fine.first().map_or_else(Vec::new, |f| margins(&A_T, &B_F, &f.K, lags, vehicles, &w));
-        Some((coarse, fine))
+        cascade_margins(&self.p, &self.trajectory, &self.ctrl, &self.fine, vehicles)
     }
 
     /// Each vehicle's attitude lag in the cascade's model \[s\].
@@ -485,6 +530,21 @@ impl ControlCore {
             let nominal = self.inputs.f[j] / self.effectiveness.get(j);
             self.effectiveness.learn(j, r, nominal, q.mass, self.p.g());
         }
+    }
+
+    /// Fits vehicle `j`'s thrust map to its own hover thrust `u_hover` (the normalised
+    /// command that holds it alone gives m_Q g / f_max); the accelerometer's κ_j refines it.
+    /// Returns the curve factor b; refused with the reason (the map left as it was).
+    pub fn fit_hover_thrust(&mut self, j: usize, u_hover: f64) -> Result<f64, String> {
+        let (Some(q), Some(&max)) = (self.p.quads().get(j), self.max_thrust.get(j)) else {
+            return Err(format!("no vehicle {j}"));
+        };
+        self.thrust_map.fit_hover(j, u_hover, q.mass * self.p.g() / max)
+    }
+
+    /// Per vehicle: its thrust map's curve factor b (0: linear, as configured).
+    pub fn thrust_curve(&self, j: usize) -> f64 {
+        self.thrust_map.curve(j)
     }
 
     /// Per vehicle: the thrust it produces per unit the model expects (learnt).

@@ -152,12 +152,11 @@ impl Identification {
         }
     }
 
-    /// Ends it: each vehicle's fit (None where there was too little to fit).
-    pub fn finish(&mut self) -> Vec<Option<VehicleFit>> {
+    /// Ends it and hands over the records, to be fitted elsewhere (off the control loop).
+    pub fn take_records(&mut self) -> Vec<VehicleRecord> {
         self.since = None;
-        let fits = self.records.iter().map(VehicleRecord::fit).collect();
-        self.records.iter_mut().for_each(VehicleRecord::clear);
-        fits
+        let empty = vec![VehicleRecord::default(); self.records.len()];
+        std::mem::replace(&mut self.records, empty)
     }
 }
 

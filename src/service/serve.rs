@@ -191,7 +191,7 @@ pub async fn serve(
     let core = ControlCore::new(sc)?;
     let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
     if cfg.identify {
-        fm = fm.with_identification(Default::default());
+        fm = fm.with_identification(Default::default()).with_background_design();
     }
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {

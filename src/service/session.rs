@@ -39,6 +39,8 @@ pub struct Session {
     holding_since: Option<f64>,
     /// The settings its safe flight depends on, read once it is heard.
     params: ParamReader,
+    /// Its hover thrust, read beside them (not needed to fly: no answer is no refusal).
+    hover: ParamReader,
 }
 
 /// What the ground knows of a vehicle's safety settings.
@@ -81,6 +83,7 @@ impl Session {
             outcomes: Vec::new(),
             holding_since: None,
             params: ParamReader::new(profile, sysid, required(profile)),
+            hover: ParamReader::new(profile, sysid, vec![profile.hover_thrust_param()]),
         }
     }
 
@@ -96,6 +99,12 @@ impl Session {
             Some(p) => Settings::Unanswered { param: p.into() },
             None => Settings::Reading,
         }
+    }
+
+    /// Its hover thrust as read from it (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER), once
+    /// answered.
+    pub fn hover_thrust(&self) -> Option<f64> {
+        self.hover.values().get(self.profile.hover_thrust_param()).copied()
     }
 
     /// The parameter values read from it.
@@ -117,6 +126,7 @@ impl Session {
     /// A message from the vehicle (and its decoding) heard at `t`.
     pub fn heard(&mut self, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
         self.params.heard(msg);
+        self.hover.heard(msg);
         if let Telemetry::Heartbeat { custom_mode, armed } = telemetry {
             self.reported = Some((*custom_mode, *armed));
             if self.profile.is_offboard(*custom_mode) {
@@ -159,6 +169,9 @@ impl Session {
         }
         if self.reported.is_some() && !self.params.complete() {
             out.extend(self.params.outgoing(t));
+        }
+        if self.reported.is_some() && !self.hover.complete() && self.hover.missing(t).is_none() {
+            out.extend(self.hover.outgoing(t));
         }
         // Nothing is asked of a vehicle whose settings are not known to be safe.
         if self.settings(t) != Settings::Safe {
@@ -316,7 +329,18 @@ mod tests {
         s.heard(0.6, &m, &t);
         // Heard: its safety parameters are read before anything is asked of it.
         let reads = s.outgoing(0.7);
-        assert_eq!(reads.iter().filter(|m| matches!(m, MavMessage::PARAM_REQUEST_READ(_))).count(), 2);
+        let asked: Vec<String> = reads
+            .iter()
+            .filter_map(|m| match m {
+                MavMessage::PARAM_REQUEST_READ(r) => Some(crate::link::params::name_of(&r.param_id[..])),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            asked,
+            ["GUID_OPTIONS", "FS_GCS_ENABLE", "MOT_THST_HOVER"],
+            "the safety settings and the hover thrust"
+        );
         assert_eq!(s.settings(0.7), Settings::Reading);
         for (name, value) in [("GUID_OPTIONS", 8.0), ("FS_GCS_ENABLE", 5.0)] {
             let v = mavlink::dialects::common::PARAM_VALUE_DATA {
@@ -327,7 +351,16 @@ mod tests {
             };
             s.heard(0.8, &MavMessage::PARAM_VALUE(v), &Telemetry::Other);
         }
-        assert_eq!(s.settings(0.8), Settings::Safe);
+        assert_eq!(s.settings(0.8), Settings::Safe, "the hover thrust is not needed to fly");
+        assert_eq!(s.hover_thrust(), None);
+        let v = mavlink::dialects::common::PARAM_VALUE_DATA {
+            param_id: "MOT_THST_HOVER".into(),
+            param_value: 0.31,
+            param_type: mavlink::dialects::common::MavParamType::MAV_PARAM_TYPE_REAL32,
+            ..Default::default()
+        };
+        s.heard(0.8, &MavMessage::PARAM_VALUE(v), &Telemetry::Other);
+        assert!(s.hover_thrust().is_some_and(|u| (u - 0.31).abs() < 1e-6));
         s.streaming(1.0);
         assert!(commands(&s.outgoing(2.1)).is_empty(), "pre-roll");
         let out = s.outgoing(2.2);

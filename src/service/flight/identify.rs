@@ -3,15 +3,20 @@
 //! ATTITUDE_QUATERNION and ATTITUDE_TARGET streamed at [`IDENTIFY_RATE`], and each vehicle's
 //! attitude loop is fitted. A vehicle outside the [`LoopBounds`] fails the mission with the
 //! reason. Otherwise the cascade is redesigned on the identified lags, and the mission's
-//! clock starts.
+//! clock starts. Live, the fits and the design run on a thread beside the control loop and
+//! are swapped in when done; the ticks meanwhile fly the fixed-lag cascade.
 
 use mavlink::dialects::common::MavMessage;
 
 use super::FlightManager;
 use super::missions::MissionState;
-use crate::control::margins::{ChannelMargin, VehicleResponse};
+use crate::control::margins::ChannelMargin;
 use crate::estimate::identify::VehicleFit;
+use crate::service::core::Redesign;
 use crate::service::identification::{IDENTIFY_RATE, LoopBounds, NORMAL_RATE, stream_rate_commands};
+
+/// Where a design run beside the loop leaves its result (or why it failed).
+pub(super) type DesignSlot = std::sync::Arc<std::sync::Mutex<Option<Result<Redesign, String>>>>;
 
 /// The identification's state in the flight manager.
 #[derive(Debug, Clone, Default)]
@@ -24,12 +29,24 @@ pub(super) struct IdentifyGate {
     pub adopted: bool,
     /// The margins of the cascade designed on them: the coarse gain's, the fine gain's.
     pub margins: Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)>,
+    /// Fit and design on a thread beside the control loop (`serve`), not in the tick that
+    /// ends the doublets (virtual time, where a tick takes no time).
+    pub background: bool,
+    /// The fit and design running beside the loop: its result, once there.
+    pub job: Option<DesignSlot>,
 }
 
 impl FlightManager {
     /// With identification on, within `bounds` (see the module `identify`).
     pub fn with_identification(mut self, bounds: LoopBounds) -> Self {
         self.identify.bounds = Some(bounds);
+        self
+    }
+
+    /// Fits and designs on a thread beside the control loop (a live service: the fits and
+    /// Riccati designs take longer than a tick).
+    pub fn with_background_design(mut self) -> Self {
+        self.identify.background = true;
         self
     }
 
@@ -56,6 +73,17 @@ impl FlightManager {
         if self.identify.adopted {
             return true;
         }
+        if let Some(slot) = &self.identify.job {
+            let Some(r) = slot.lock().ok().and_then(|mut d| d.take()) else { return false };
+            self.identify.job = None;
+            return match r {
+                Ok(r) => self.adopt(t, r, bounds),
+                Err(why) => {
+                    self.finish_mission(t, MissionState::Failed, &why);
+                    false
+                }
+            };
+        }
         if !self.core.identifying() {
             self.core.begin_identification(t);
             self.rates(IDENTIFY_RATE, out);
@@ -66,7 +94,41 @@ impl FlightManager {
             return false;
         }
         self.rates(NORMAL_RATE, out);
-        let fits = self.core.finish_identification();
+        let job = self.core.redesign_job();
+        if !self.identify.background {
+            return self.adopt(t, job(), bounds);
+        }
+        // Beside the control loop: the ticks go on flying the fixed-lag cascade meanwhile.
+        let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let done = slot.clone();
+        std::thread::spawn(move || {
+            let began = std::time::Instant::now();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(job))
+                .map(|mut r| {
+                    r.took = Some(began.elapsed().as_secs_f64());
+                    r
+                })
+                .map_err(|_| "identification: the fit and redesign failed (panicked)".to_string());
+            if let Ok(mut d) = done.lock() {
+                *d = Some(r);
+            }
+        });
+        self.identify.job = Some(slot);
+        false
+    }
+
+    /// Checks the fits, the design and its margins against `bounds`, and flies the cascade
+    /// from the next tick; a refusal fails the mission waiting to start.
+    fn adopt(&mut self, t: f64, redesign: Redesign, bounds: LoopBounds) -> bool {
+        let Redesign { fits, lags, cascade, margins, took } = redesign;
+        if let Some(took) = took {
+            self.event(
+                t,
+                None,
+                "identify",
+                format!("fits and design took {:.0} ms beside the control loop", took * 1e3),
+            );
+        }
         let mut refusal = None;
         for (j, fit) in fits.iter().enumerate() {
             let sysid = self.vehicles[j].sysid;
@@ -95,56 +157,37 @@ impl FlightManager {
                 (None, None) => {}
             }
         }
-        self.identify.fits = Some(fits.clone());
+        self.identify.fits = Some(fits);
         if let Some(why) = refusal {
             self.event(t, None, "identify", format!("refused: {why}"));
             self.finish_mission(t, MissionState::Failed, &format!("identification refused {why}"));
             return false;
         }
-        let lags: Vec<f64> = fits.iter().map(|f| f.map_or(0.0, |f| f.lag())).collect();
-        match self.core.adopt_lags(&lags) {
-            Ok(()) => {
-                let shown: Vec<String> = lags.iter().map(|l| format!("{:.0} ms", l * 1e3)).collect();
-                self.event(t, None, "identify", format!("cascade redesigned on lags {}", shown.join(", ")));
-                let responses: Vec<VehicleResponse> = fits
-                    .iter()
-                    .map(|f| {
-                        f.map_or(VehicleResponse { tau: 0.0, delay: 0.0 }, |f| VehicleResponse {
-                            tau: f.x.tau.max(f.y.tau),
-                            delay: f.x.delay.max(f.y.delay),
-                        })
-                    })
-                    .collect();
-                let margins = self.core.margins(&responses);
-                let worst = margins.as_ref().and_then(|(c, f)| bounds.refuse_margins(&[c.as_slice(), f].concat()));
-                if let Some((c, f)) = &margins {
-                    let dm = c.iter().chain(f).map(|m| m.delay_margin).fold(f64::INFINITY, f64::min);
-                    let gm = c.iter().chain(f).map(|m| m.gain_margin).fold(f64::INFINITY, f64::min);
-                    self.event(
-                        t,
-                        None,
-                        "identify",
-                        format!("margins: delay {:.0} ms, gain {gm:.2} (worst channel)", dm * 1e3),
-                    );
-                }
-                self.identify.margins = margins;
-                if let Some(why) = worst {
-                    self.event(t, None, "identify", format!("refused: {why}"));
-                    self.finish_mission(t, MissionState::Failed, &format!("margins below the floor: {why}"));
-                    return false;
-                }
-                self.identify.adopted = true;
-                true
-            }
+        let (ctrl, fine) = match cascade {
+            Ok(c) => c,
             Err(e) => {
-                self.finish_mission(
-                    t,
-                    MissionState::Failed,
-                    &format!("cascade redesign on the identified lags failed: {e}"),
-                );
-                false
+                let why = format!("cascade redesign on the identified lags failed: {e}");
+                self.finish_mission(t, MissionState::Failed, &why);
+                return false;
             }
+        };
+        let shown: Vec<String> = lags.iter().map(|l| format!("{:.0} ms", l * 1e3)).collect();
+        let worst = margins.as_ref().and_then(|(c, f)| bounds.refuse_margins(&[c.as_slice(), f].concat()));
+        if let Some((c, f)) = &margins {
+            let dm = c.iter().chain(f).map(|m| m.delay_margin).fold(f64::INFINITY, f64::min);
+            let gm = c.iter().chain(f).map(|m| m.gain_margin).fold(f64::INFINITY, f64::min);
+            self.event(t, None, "identify", format!("margins: delay {:.0} ms, gain {gm:.2} (worst channel)", dm * 1e3));
         }
+        self.identify.margins = margins;
+        if let Some(why) = worst {
+            self.event(t, None, "identify", format!("refused: {why}"));
+            self.finish_mission(t, MissionState::Failed, &format!("margins below the floor: {why}"));
+            return false;
+        }
+        self.core.install_cascade(ctrl, fine);
+        self.event(t, None, "identify", format!("cascade redesigned on lags {}", shown.join(", ")));
+        self.identify.adopted = true;
+        true
     }
 
     fn rates(&self, rate: f64, out: &mut Vec<(usize, MavMessage)>) {

@@ -176,6 +176,7 @@ impl FlightManager {
             _ => {}
         }
         self.core.ingest(j, telemetry, t);
+        self.seed_hover_thrust(t, j);
         let reboots = self.core.clock(j).map_or(0, |c| c.reboots());
         if reboots > self.vehicles[j].reboots {
             self.vehicles[j].reboots = reboots;
@@ -186,6 +187,21 @@ impl FlightManager {
                 "its boot clock restarted: clock mapping and measurements start over".into(),
             );
         }
+    }
+
+    /// Once vehicle `j`'s hover thrust is read: its thrust map is fitted to it (a thrust
+    /// curve the autopilot does not model is then known before the first setpoint's answer
+    /// is).
+    fn seed_hover_thrust(&mut self, t: f64, j: usize) {
+        let v = &mut self.vehicles[j];
+        let Some(u) = v.session.hover_thrust().filter(|_| !v.hover_seeded) else { return };
+        v.hover_seeded = true;
+        let name = v.session.profile().hover_thrust_param();
+        let what = match self.core.fit_hover_thrust(j, u) {
+            Ok(b) => format!("{name} = {u:.3}: thrust map (1 − b) u + b u² with b = {b:.3}"),
+            Err(e) => format!("{name} = {u:.3} not used: {e}"),
+        };
+        self.event(t, Some(j), "hover_thrust", what);
     }
 
     /// Everything to send at ground time `t` (vehicle index, message), given each link's

@@ -23,6 +23,8 @@ pub struct Vehicle {
     pub(super) reboots: usize,
     /// Whether its link is lost now.
     pub(super) lost: bool,
+    /// Whether its hover thrust has seeded the thrust effectiveness.
+    pub(super) hover_seeded: bool,
 }
 
 impl Vehicle {
@@ -37,6 +39,7 @@ impl Vehicle {
             was_armed: false,
             reboots: 0,
             lost: false,
+            hover_seeded: false,
         }
     }
 }
