@@ -217,6 +217,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         journal: c.journal.clone(),
         idle: !c.engage,
         identify: c.identify,
+        identify_bounds: c.identify_bounds,
         limits: c.limits.clone(),
         commands: api.map(|_| command_rx),
         signing_key: c.signing_key,

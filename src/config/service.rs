@@ -179,11 +179,18 @@ struct ControlSection {
     engage: bool,
     realtime_priority: u8,
     identify: bool,
+    identify_bounds: crate::service::identification::LoopBounds,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { rate: 100.0, engage: false, realtime_priority: DEFAULT_REALTIME_PRIORITY, identify: false }
+        Self {
+            rate: 100.0,
+            engage: false,
+            realtime_priority: DEFAULT_REALTIME_PRIORITY,
+            identify: false,
+            identify_bounds: Default::default(),
+        }
     }
 }
 
@@ -241,6 +248,10 @@ pub struct ServiceConfig {
     /// Identify each vehicle's attitude loop before the first mission and design the
     /// cascade on it (`[control] identify`, default false: the fixed 0.08 s lag).
     pub identify: bool,
+    /// What an identified vehicle and the cascade designed on it must keep to be flown
+    /// (`[control.identify_bounds]`: max_lag, max_gain_error, max_misfit, min_delay_margin,
+    /// min_gain_margin).
+    pub identify_bounds: crate::service::identification::LoopBounds,
     /// The bearer token commands need (None: one is generated at start and printed).
     pub token: Option<String>,
     /// The safety limits.
@@ -287,6 +298,7 @@ impl ServiceConfig {
             start: FleetStart::Air,
             engage: true,
             identify: false,
+            identify_bounds: Default::default(),
             token: None,
             signing_key: None,
             emulated_params: Default::default(),
@@ -380,6 +392,7 @@ impl ServiceConfig {
             start: f.fleet.start,
             engage: f.control.engage,
             identify: f.control.identify,
+            identify_bounds: f.control.identify_bounds,
             limits: f.safety,
             duration: None,
             tlog: f.logs.tlog.map(|t| dir.join(t)),
@@ -412,6 +425,9 @@ impl ServiceConfig {
             }
         }
         if let Err((field, value, reason)) = self.limits.check() {
+            return Err(invalid(&field, value, reason));
+        }
+        if let Err((field, value, reason)) = self.identify_bounds.check() {
             return Err(invalid(&field, value, reason));
         }
         if let Some(t) = &self.token {
@@ -452,6 +468,13 @@ mod tests {
         let native =
             ServiceConfig::from_toml(&format!("{ap}loops = \"native\"\n[control]\nidentify = true\n"), &dir).unwrap();
         assert!(native.emulated_loops == crate::emulator::onboard::Loops::Native && native.identify);
+        assert_eq!(native.identify_bounds, crate::service::identification::LoopBounds::default());
+        let floor = "scenario = \"s.toml\"\n[control]\nidentify = true\n[control.identify_bounds]\n";
+        let c = ServiceConfig::from_toml(&format!("{floor}min_delay_margin = 0.2\n"), &dir).unwrap();
+        assert_eq!((c.identify_bounds.min_delay_margin, c.identify_bounds.max_lag), (0.2, 0.4), "the rest default");
+        let e = ServiceConfig::from_toml(&format!("{floor}min_gain_margin = -1.0\n"), &dir).unwrap_err();
+        assert!(e.to_string().contains("control.identify_bounds.min_gain_margin = -1"), "{e}");
+        assert!(ServiceConfig::from_toml(&format!("{floor}min_phase = 30.0\n"), &dir).is_err(), "unknown bound");
         let e = ServiceConfig::from_toml(&format!("{ap}loops = \"px5\"\n"), &dir).unwrap_err();
         assert!(e.to_string().contains("px5"), "{e}");
         let e = ServiceConfig::from_toml(&format!("{ap}[fleet.params]\nCOM_OF_LOSS_T = 1\n"), &dir).unwrap_err();

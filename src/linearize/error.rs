@@ -97,9 +97,22 @@ pub fn error_rate(
     inputs: &Inputs,
     dynamics: &mut dyn Dynamics,
 ) -> Option<DVector<f64>> {
+    error_rate_forced(p, d, s, inputs, &[], dynamics)
+}
+
+/// [`error_rate`] with `external` forces on the points (index k ∈ 0..=n) beside gravity and
+/// thrust.
+pub fn error_rate_forced(
+    p: &SystemParams,
+    d: &FlatSample,
+    s: &State,
+    inputs: &Inputs,
+    external: &[Vector3<f64>],
+    dynamics: &mut dyn Dynamics,
+) -> Option<DVector<f64>> {
     let L = Layout::of(p);
     let mut u = vec![Vector3::zeros(); p.n() + 1];
-    point_forces(p, s, inputs, &[], &mut u);
+    point_forces(p, s, inputs, external, &mut u);
     let mut acc = Accelerations::zeros(p);
     if dynamics.accelerations(p, s, &u, &inputs.M, &mut acc) == Solve::Singular {
         return None;

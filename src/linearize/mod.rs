@@ -5,6 +5,7 @@
 //! Depends on `flatness`, `model`, `math`; must not touch I/O, clocks or threads.
 
 pub mod analytic;
+pub mod damped;
 pub mod error;
 mod layout;
 pub mod numeric;

@@ -123,6 +123,8 @@ pub struct Rehearsal {
     engage: bool,
     /// Identify the attitude loops before the mission (`[control] identify`).
     identify: bool,
+    /// What the identified vehicles must keep (`[control.identify_bounds]`).
+    identify_bounds: crate::service::identification::LoopBounds,
     /// Fit and design on a thread beside the loop, as `serve` does (virtual time does not
     /// wait for it: the flights are then not reproducible to the tick).
     background_design: bool,
@@ -196,6 +198,7 @@ impl Rehearsal {
             start: config.start,
             engage: config.engage,
             identify: config.identify,
+            identify_bounds: config.identify_bounds,
             background_design: false,
             tick_every,
             dt,
@@ -322,7 +325,7 @@ impl Rehearsal {
         let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage)
             .with_profiles(&profiles);
         if self.identify {
-            fm = fm.with_identification(Default::default());
+            fm = fm.with_identification(self.identify_bounds);
             if self.background_design {
                 fm = fm.with_background_design();
             }

@@ -112,6 +112,10 @@ pub struct FineDesign {
     pub radius: f64,
 }
 
+/// The hose's internal damping the margins assume \[1/s\]: the emulated hose's
+/// (`sim::DEFAULT_HOSE_DAMPING`), not identified on a real one.
+pub const MARGIN_HOSE_DAMPING: f64 = crate::sim::DEFAULT_HOSE_DAMPING;
+
 /// What an identification ends in: the fits, the lags adopted from them, the cascade
 /// designed on those and its margins (coarse gain, highest fine gain).
 #[derive(Debug, Clone)]
@@ -129,7 +133,9 @@ pub struct Redesign {
 }
 
 /// The margins of cascade `ctrl` (and its highest fine gain) about `trajectory`'s start, the
-/// vehicles responding as `vehicles` says (module `control::margins`).
+/// vehicles responding as `vehicles` says (module `control::margins`), on the hose with
+/// internal damping [`MARGIN_HOSE_DAMPING`] (on the paper's undamped model the hose modes
+/// ring for ever and set margins no real hose shows; tests/margins.rs).
 fn cascade_margins(
     p: &crate::model::SystemParams,
     trajectory: &crate::flatness::FlatTrajectory,
@@ -140,6 +146,8 @@ fn cascade_margins(
     use crate::control::margins::{margins, sweep};
     let d = trajectory.sample(p, 0.0).ok()?;
     let (A_T, B_F) = crate::control::cascade::thrust_vector_system(p, &d);
+    let nt = A_T.nrows();
+    let A_T = A_T + crate::linearize::damped::damping_jacobian(p, &d, MARGIN_HOSE_DAMPING)?.view((0, 0), (nt, nt));
     let lags = ctrl.lags();
     let w = sweep();
     let coarse = margins(&A_T, &B_F, ctrl.gain(), lags, vehicles, &w);

@@ -21,6 +21,7 @@ pub const TAIL: f64 = 0.3;
 
 /// What a team can fly: the bounds an identified loop must keep.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+#[serde(default, deny_unknown_fields)]
 pub struct LoopBounds {
     /// Longest time to 63 % of a tilt step (delay + time constant) \[s\].
     pub max_lag: f64,
@@ -38,15 +39,33 @@ pub struct LoopBounds {
 impl Default for LoopBounds {
     /// 0.4 s (five times the geometric loop's 0.08 s; the cascade's margins are what decide
     /// within it), a gain within 25 %, a misfit of at most 0.8 (the model explains the
-    /// response; with the default sensors' noise a good fit reads about 0.5). No floor on the
-    /// margins by default: on the paper's undamped hose model they are set by lightly damped
-    /// hose modes (27–35 rad/s) that the damped hose does not show (docs/robustness.md).
+    /// response; with the default sensors' noise a good fit reads about 0.5). Margins of at
+    /// least 50 ms of extra delay and a gain factor of 1.5 on every channel, on the damped
+    /// hose: the identified teams of docs/autopilot-profiles.md have 114–124 ms and 2.6 at
+    /// their worst (the highest fine gain), so the floor refuses a vehicle with half their room.
     fn default() -> Self {
-        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.8, min_delay_margin: 0.0, min_gain_margin: 0.0 }
+        Self { max_lag: 0.4, max_gain_error: 0.25, max_misfit: 0.8, min_delay_margin: 0.05, min_gain_margin: 1.5 }
     }
 }
 
 impl LoopBounds {
+    /// The first bound that is not a bound: (field, value, why).
+    pub fn check(&self) -> Result<(), (String, String, &'static str)> {
+        let fields = [
+            ("max_lag", self.max_lag),
+            ("max_gain_error", self.max_gain_error),
+            ("max_misfit", self.max_misfit),
+            ("min_delay_margin", self.min_delay_margin),
+            ("min_gain_margin", self.min_gain_margin),
+        ];
+        match fields.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            Some((name, v)) => {
+                Err((format!("control.identify_bounds.{name}"), v.to_string(), "must be finite and >= 0"))
+            }
+            None => Ok(()),
+        }
+    }
+
     /// Why `fit` cannot be flown, if it cannot.
     pub fn refuse(&self, fit: &VehicleFit) -> Option<String> {
         for (axis, f) in [("x", &fit.x), ("y", &fit.y)] {
@@ -176,4 +195,25 @@ pub fn stream_rate_commands(sysid: u8, rate: f64) -> Vec<MavMessage> {
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn channel(vehicle: usize, axis: usize, delay_margin: f64, gain_margin: f64) -> ChannelMargin {
+        ChannelMargin { vehicle, axis, phase_margin: 40.0, crossover: 5.0, delay_margin, gain_margin }
+    }
+
+    #[test]
+    fn margins_below_the_floor_are_refused_with_the_channel() {
+        let b = LoopBounds::default();
+        let ok = [channel(0, 0, f64::INFINITY, 3.9), channel(1, 2, 0.114, 2.6)];
+        assert_eq!(b.refuse_margins(&ok), None, "the identified teams' worst channels pass");
+        let late = b.refuse_margins(&[channel(0, 0, 0.2, 3.0), channel(1, 1, 0.03, 3.0)]).unwrap();
+        assert!(late.contains("vehicle 1 channel y: delay margin 30 ms < 50 ms"), "{late}");
+        let weak = b.refuse_margins(&[channel(0, 2, 0.2, 1.2)]).unwrap();
+        assert!(weak.contains("vehicle 0 channel z: gain margin 1.20 < 1.5"), "{weak}");
+        assert!(b.refuse_margins(&[channel(0, 0, f64::NAN, 3.0)]).is_some(), "NaN is no margin");
+    }
 }

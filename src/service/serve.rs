@@ -51,6 +51,8 @@ pub struct ServeConfig {
     pub idle: bool,
     /// Identify each vehicle's attitude loop before the first mission (`[control] identify`).
     pub identify: bool,
+    /// The bounds the identified vehicles and their cascade must keep.
+    pub identify_bounds: super::identification::LoopBounds,
     /// The safety limits.
     pub limits: crate::safety::Limits,
     /// The API's readers: their limits and counts, reported in the status.
@@ -191,7 +193,7 @@ pub async fn serve(
     let core = ControlCore::new(sc)?;
     let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
     if cfg.identify {
-        fm = fm.with_identification(Default::default()).with_background_design();
+        fm = fm.with_identification(cfg.identify_bounds).with_background_design();
     }
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {
