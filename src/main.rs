@@ -107,6 +107,10 @@ struct FleetArgs {
     /// A parameter the vehicles start with, NAME=VALUE (repeatable).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     params: Vec<String>,
+    /// The loops the vehicles fly: geometric (the service's own model) or native (their
+    /// autopilot's own attitude and rate loops, mixer and motors).
+    #[arg(long, default_value = "geometric")]
+    loops: String,
 }
 
 #[derive(Subcommand)]
@@ -187,6 +191,7 @@ fn main() -> ExitCode {
             start: f.start,
             profile: f.profile,
             params: f.params,
+            loops: f.loops,
         }),
         Command::Serve(args) => cli::serve::run(args),
         Command::Replay(args) => cli::replay::run(args),

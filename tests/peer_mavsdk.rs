@@ -3,17 +3,23 @@
 //! PX4 SITL or ArduPilot SITL: telemetry (position, attitude, velocity, battery, flight mode,
 //! health, armed), its param plugin reading and setting values, arm, take-off, hold, its own
 //! offboard example (one attitude + thrust setpoint, `offboard.start()` at once), stop, land.
+//! The PX4 vehicle flies PX4's own loops (`--loops native`: its attitude and rate loops,
+//! mixer and motors), so the peer sees that profile's own behaviour, not our geometric
+//! loop's. The ArduPilot vehicle flies the geometric loop: on its native loops its heading
+//! wanders during the take-off with the hose attached (up to 11° over 14 s alone, and by
+//! 75° before MAVSDK's offboard step in this flow), so the Euler roll MAVSDK reads is not
+//! the tilt commanded (docs/autopilot-profiles.md).
 
 mod common;
 
 use std::process::{Command, Stdio};
 
-fn fly(profile: &str, port: u16) -> serde_json::Value {
+fn fly(profile: &str, loops: &str, port: u16) -> serde_json::Value {
     let py = common::python().expect("checked by the caller");
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenarios/setpoint-2quad.toml");
     let mut emulator = Command::new(env!("CARGO_BIN_EXE_skyhose"))
         .args(["emulate", "--scenario", scenario, "--start", "ground", "--duration", "70"])
-        .args(["--gcs-port-base", &port.to_string(), "--profile", profile])
+        .args(["--gcs-port-base", &port.to_string(), "--profile", profile, "--loops", loops])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -55,7 +61,7 @@ fn mavsdk_flies_an_emulated_px4_vehicle_as_it_flies_px4_sitl() {
     if common::python().is_none() {
         return;
     }
-    let doc = fly("px4", 42000 + (std::process::id() % 1000) as u16 * 4);
+    let doc = fly("px4", "native", 42000 + (std::process::id() % 1000) as u16 * 4);
     check_common(&doc);
     assert_eq!(doc["telemetry"]["flight_mode"], "POSCTL");
     assert_eq!(doc["mode_in_takeoff"], "TAKEOFF");
@@ -70,7 +76,7 @@ fn mavsdk_flies_an_emulated_ardupilot_vehicle_as_it_flies_ardupilot_sitl() {
     if common::python().is_none() {
         return;
     }
-    let doc = fly("ardupilot", 42002 + (std::process::id() % 1000) as u16 * 4);
+    let doc = fly("ardupilot", "geometric", 42002 + (std::process::id() % 1000) as u16 * 4);
     check_common(&doc);
     assert_eq!(doc["telemetry"]["flight_mode"], "STABILIZED", "ArduCopter STABILIZE");
     assert_eq!((doc["param_before"].as_i64(), doc["param_after"].as_i64()), (Some(0), Some(8)), "GUID_OPTIONS, C-cast");

@@ -173,6 +173,8 @@ pub struct EmulateArgs {
     pub profile: skyhose::link::profile::Profile,
     /// NAME=VALUE parameters.
     pub params: Vec<String>,
+    /// "geometric" or "native".
+    pub loops: String,
 }
 
 /// The emulated fleet on UDP until its duration or Ctrl-C.
@@ -207,6 +209,12 @@ pub fn emulate(a: &EmulateArgs) -> Result<()> {
         "ground" => Fleet::on_ground(&sc.plant, &start, 0.0, sysid_base, thrust),
         other => bail!("--start {other:?}: air or ground"),
     };
+    let loops = match a.loops.as_str() {
+        "geometric" => skyhose::emulator::onboard::Loops::Geometric,
+        "native" => skyhose::emulator::onboard::Loops::Native,
+        other => bail!("--loops {other:?}: geometric or native"),
+    };
+    fleet.set_loops(loops);
     fleet.set_profile(a.profile, &params);
     // The scenario's [sensors]: noise, latency (each way) and loss, seeded.
     fleet.set_sensors(sc.telemetry.clone());

@@ -26,18 +26,30 @@ impl<'a> Alone<'a> {
     /// Level at hover thrust `hover`, after 0.5 s settling (the motors spun up, the
     /// integrals at rest).
     fn new(profile: Profile, params: &'a ParamTable, airframe: &Airframe, hover: f64, dt: f64) -> Self {
+        Self::at(profile, params, airframe, hover, Matrix3::identity(), dt)
+    }
+
+    /// [`Self::new`] at attitude `R0`, held.
+    fn at(
+        profile: Profile,
+        params: &'a ParamTable,
+        airframe: &Airframe,
+        hover: f64,
+        R0: Matrix3<f64>,
+        dt: f64,
+    ) -> Self {
         let J = airframe.J;
         let mut a = Self {
             loops: NativeLoops::new(profile, params, airframe.rotors()),
             params,
             J,
             J_inv: J.try_inverse().unwrap_or_else(Matrix3::identity),
-            R: Matrix3::identity(),
+            R: R0,
             Omega: Vector3::zeros(),
             hover,
         };
         for _ in 0..(0.5 / dt) as usize {
-            a.loops.step(params, Goal::Attitude(Matrix3::identity()), hover, &a.R, &a.Omega, dt);
+            a.loops.step(params, Goal::Attitude(R0), hover, &a.R, &a.Omega, dt);
         }
         a
     }
@@ -145,6 +157,28 @@ mod tests {
             assert!(f.t63 < 0.4 && f.overshoot < 0.3, "{profile:?} {f:?}");
             let fit = doublet_fit(profile, &params, &frame, 0.4, &Default::default(), 0.005).unwrap();
             eprintln!("{profile:?} doublets: {fit:?}");
+        }
+    }
+
+    /// A tilt setpoint at any heading is flown as that tilt about the vehicle's heading
+    /// (MAVSDK's offboard example sends roll 5° at the present yaw).
+    #[test]
+    fn a_roll_setpoint_at_any_heading_is_flown_about_that_heading() {
+        let J = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.018));
+        let frame = Airframe::new(0.85, J, 2.5 * 0.85 * 9.81);
+        for profile in [Profile::Px4, Profile::ArduPilot] {
+            let params = ParamTable::defaults(profile, 1);
+            for yaw in [0.0, 1.0, 2.5, -2.5, 3.1] {
+                let heading = so3::exp(&Vector3::new(0.0, 0.0, yaw));
+                let mut v = Alone::at(profile, &params, &frame, 0.4, heading, 0.001);
+                let R_sp = heading * so3::exp(&Vector3::new(5f64.to_radians(), 0.0, 0.0));
+                for _ in 0..2000 {
+                    v.step(&R_sp, 0.001);
+                }
+                let e = so3::log(&(R_sp.transpose() * v.R)).norm().to_degrees();
+                eprintln!("{profile:?} yaw {yaw}: {e:.2}° from the setpoint");
+                assert!(e < 0.5, "{profile:?} at yaw {yaw}: {e:.2}° from the setpoint");
+            }
         }
     }
 }
