@@ -209,3 +209,45 @@ fn a_param_set_retunes_the_native_loops_in_flight() {
         assert!((after - expected).abs() < 1e-6, "{profile:?}: roll rate P {before} → {after}, expected {expected}");
     }
 }
+
+/// The hover thrust an emulated vehicle reports (PX4 MPC_THR_HOVER, ArduPilot
+/// MOT_THST_HOVER) is the command its loops, thrust model and motors need to hold its own
+/// weight: checked by flying that command through the loops and motors.
+#[test]
+fn the_reported_hover_thrust_holds_the_vehicle_up() {
+    use skyhose::emulator::onboard::{Goal, Loops, NativeLoops};
+    use skyhose::link::profile::Profile;
+    let J = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.018));
+    for (profile, curve, model) in [
+        (Profile::Px4, 0.0, 0.0),
+        (Profile::Px4, 0.5, 0.0),
+        (Profile::Px4, 0.0, 0.5),
+        (Profile::ArduPilot, 0.65, 0.65),
+        (Profile::ArduPilot, 0.3, 0.65),
+    ] {
+        let frame = Airframe { thrust_curve: curve, ..Airframe::new(0.85, J, 2.5 * 0.85 * 9.81) };
+        let mut a = Autopilot::flying(2, frame, Vector3::zeros());
+        a.set_profile(profile);
+        let model_name = if profile == Profile::Px4 { "THR_MDL_FAC" } else { "MOT_THST_EXPO" };
+        assert!(a.params_mut().set(model_name, model));
+        a.set_loops(Loops::Native);
+        a.learn_hover(9.81);
+        let u = a.params().get(profile.hover_thrust_param()).unwrap();
+        let mut loops = NativeLoops::new(profile, a.params(), frame.rotors());
+        let mut f = 0.0;
+        for _ in 0..500 {
+            f = loops
+                .step(a.params(), Goal::Attitude(Matrix3::identity()), u, &Matrix3::identity(), &Vector3::zeros(), 1e-3)
+                .0;
+        }
+        eprintln!("{profile:?} motors {curve} model {model}: hover thrust {u:.3} gives {f:.3} N");
+        assert!(
+            (f - 0.85 * 9.81).abs() < 1e-3 * 0.85 * 9.81,
+            "{profile:?} motors {curve} model {model}: {u} gives {f} N"
+        );
+    }
+    // The geometric loop flies thrust as asked: the configured share.
+    let mut a = Autopilot::flying(2, Airframe::new(0.85, J, 2.5 * 0.85 * 9.81), Vector3::zeros());
+    a.learn_hover(9.81);
+    assert!((a.params().get("MPC_THR_HOVER").unwrap() - 0.4).abs() < 1e-6);
+}

@@ -126,3 +126,16 @@ fn the_fits_and_design_run_beside_the_control_loop_and_give_the_same_fits() {
     assert_eq!(a.identified, b.identified, "the same records, the same fits");
     assert!(b.worst_x0_error.is_some_and(|e| e <= 0.02), "{:?}", b.worst_x0_error);
 }
+
+/// Motors whose curve the autopilot does not model (0.5 against PX4's THR_MDL_FAC 0): the
+/// service fits each vehicle's thrust map to the hover thrust it reads (MPC_THR_HOVER 0.525
+/// where a linear map gives 0.40) and flies the mission within 2 cm.
+#[test]
+fn motors_the_autopilot_does_not_model_fly_on_the_thrust_map_fitted_at_hover() {
+    let conditions = "[autopilot]\nkind = \"px4\"\ninertia = [0.01, 0.01, 0.018]\nthrust_curve = 0.5\n";
+    for r in flights("bench-air-identify.toml", conditions, 1..3) {
+        eprintln!("seed {}: {:?} {:?} {:?}", r.seed, r.outcome, r.reason, r.worst_x0_error);
+        assert_eq!(r.outcome, Outcome::Completed, "seed {}: {:?}", r.seed, r.reason);
+        assert!(r.worst_x0_error.is_some_and(|e| e <= 0.02), "seed {}: {:?}", r.seed, r.worst_x0_error);
+    }
+}

@@ -276,8 +276,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
             fleet.set_sensors(sc.telemetry.clone());
             // The scenario's [wind] and [plant] physics.
             fleet.set_environment(sc.environment.clone());
-            fleet.set_profile(profile, &c.emulated_params);
+            // Loops first: the profile's parameters then set over them (a hover thrust given
+            // in [fleet.params] is kept, not relearnt on the loops).
             fleet.set_loops(c.emulated_loops);
+            fleet.set_profile(profile, &c.emulated_params);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
             // The emulated vehicles stand in for autopilots on hardware of their own: a thread

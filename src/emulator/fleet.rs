@@ -148,7 +148,8 @@ impl Fleet {
     }
 
     /// Every vehicle flies `loops` (the geometric loop, or its profile's own), its hover
-    /// thrust learnt on them.
+    /// thrust learnt on them (call it before [`Self::set_profile`], whose parameters then
+    /// win).
     pub fn set_loops(&mut self, loops: super::onboard::Loops) {
         let g = self.p.g();
         for a in &mut self.autopilots {
