@@ -179,7 +179,7 @@ struct ControlSection {
     engage: bool,
     realtime_priority: u8,
     identify: bool,
-    identify_bounds: crate::service::identification::LoopBounds,
+    identify_bounds: crate::safety::loop_bounds::LoopBounds,
 }
 
 impl Default for ControlSection {
@@ -251,7 +251,7 @@ pub struct ServiceConfig {
     /// What an identified vehicle and the cascade designed on it must keep to be flown
     /// (`[control.identify_bounds]`: max_lag, max_gain_error, max_misfit, min_delay_margin,
     /// min_gain_margin).
-    pub identify_bounds: crate::service::identification::LoopBounds,
+    pub identify_bounds: crate::safety::loop_bounds::LoopBounds,
     /// The bearer token commands need (None: one is generated at start and printed).
     pub token: Option<String>,
     /// The safety limits.
@@ -468,7 +468,7 @@ mod tests {
         let native =
             ServiceConfig::from_toml(&format!("{ap}loops = \"native\"\n[control]\nidentify = true\n"), &dir).unwrap();
         assert!(native.emulated_loops == crate::emulator::onboard::Loops::Native && native.identify);
-        assert_eq!(native.identify_bounds, crate::service::identification::LoopBounds::default());
+        assert_eq!(native.identify_bounds, crate::safety::loop_bounds::LoopBounds::default());
         let floor = "scenario = \"s.toml\"\n[control]\nidentify = true\n[control.identify_bounds]\n";
         let c = ServiceConfig::from_toml(&format!("{floor}min_delay_margin = 0.2\n"), &dir).unwrap();
         assert_eq!((c.identify_bounds.min_delay_margin, c.identify_bounds.max_lag), (0.2, 0.4), "the rest default");

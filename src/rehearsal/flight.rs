@@ -124,7 +124,7 @@ pub struct Rehearsal {
     /// Identify the attitude loops before the mission (`[control] identify`).
     identify: bool,
     /// What the identified vehicles must keep (`[control.identify_bounds]`).
-    identify_bounds: crate::service::identification::LoopBounds,
+    identify_bounds: crate::safety::loop_bounds::LoopBounds,
     /// Fit and design on a thread beside the loop, as `serve` does (virtual time does not
     /// wait for it: the flights are then not reproducible to the tick).
     background_design: bool,

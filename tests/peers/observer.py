@@ -29,7 +29,7 @@ while time.time() - start < seconds:
         m.mav.param_request_list_send(1, 1)
         sent_list = True
     if now > 6.0 and not sent_set:
-        m.mav.param_set_send(2, 1, b"MPC_THR_HOVER", 0.45, 9)
+        m.mav.param_set_send(2, 1, b"MPC_TKO_SPEED", 0.45, 9)
         sent_set = True
     msg = m.recv_match(blocking=True, timeout=0.05)
     if msg is None:
@@ -45,6 +45,7 @@ while time.time() - start < seconds:
     elif t == "PARAM_VALUE":
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
         out["param_values"].setdefault(str(src), {})[name] = msg.param_value
-        if src == 2 and name == "MPC_THR_HOVER":
+        # The service reads some parameters itself: only the written value is an echo.
+        if src == 2 and name == "MPC_TKO_SPEED" and abs(msg.param_value - 0.45) < 1e-3:
             out["param_set_echo"] = msg.param_value
 print(json.dumps(out))
