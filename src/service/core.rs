@@ -116,14 +116,13 @@ pub struct FineDesign {
 /// (`sim::DEFAULT_HOSE_DAMPING`), not identified on a real one.
 pub const MARGIN_HOSE_DAMPING: f64 = crate::sim::DEFAULT_HOSE_DAMPING;
 
-/// What an identification ends in: the fits, the lags adopted from them, the cascade
-/// designed on those and its margins (coarse gain, highest fine gain).
+/// What an identification ends in: the fits, the cascade designed on their lags
+/// ([`VehicleFit::lag`](crate::estimate::identify::VehicleFit::lag)) and its margins (coarse
+/// gain, highest fine gain).
 #[derive(Debug, Clone)]
 pub struct Redesign {
     /// Per vehicle (None: too little telemetry).
     pub fits: Vec<Option<crate::estimate::identify::VehicleFit>>,
-    /// Per vehicle, the lag the cascade models \[s\].
-    pub lags: Vec<f64>,
     /// The cascade and its fine gains, or why the design failed.
     pub cascade: Result<(ThrustVectorLqr, Vec<FineDesign>), String>,
     /// Its margins.
@@ -400,7 +399,7 @@ impl ControlCore {
                 .collect();
             let margins =
                 cascade.as_ref().ok().and_then(|(c, fine)| cascade_margins(&p, &trajectory, c, fine, &responses));
-            Redesign { fits, lags, cascade, margins, took: None }
+            Redesign { fits, cascade, margins, took: None }
         }
     }
 
@@ -548,11 +547,6 @@ impl ControlCore {
             return Err(format!("no vehicle {j}"));
         };
         self.thrust_map.fit_hover(j, u_hover, q.mass * self.p.g() / max)
-    }
-
-    /// Per vehicle: its thrust map's curve factor b (0: linear, as configured).
-    pub fn thrust_curve(&self, j: usize) -> f64 {
-        self.thrust_map.curve(j)
     }
 
     /// Per vehicle: the thrust it produces per unit the model expects (learnt).

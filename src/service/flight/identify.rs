@@ -120,7 +120,7 @@ impl FlightManager {
     /// Checks the fits, the design and its margins against `bounds`, and flies the cascade
     /// from the next tick; a refusal fails the mission waiting to start.
     fn adopt(&mut self, t: f64, redesign: Redesign, bounds: LoopBounds) -> bool {
-        let Redesign { fits, lags, cascade, margins, took } = redesign;
+        let Redesign { fits, cascade, margins, took } = redesign;
         if let Some(took) = took {
             self.event(
                 t,
@@ -157,6 +157,7 @@ impl FlightManager {
                 (None, None) => {}
             }
         }
+        let shown: Vec<String> = fits.iter().map(|f| format!("{:.0} ms", f.map_or(0.0, |f| f.lag()) * 1e3)).collect();
         self.identify.fits = Some(fits);
         if let Some(why) = refusal {
             self.event(t, None, "identify", format!("refused: {why}"));
@@ -171,7 +172,6 @@ impl FlightManager {
                 return false;
             }
         };
-        let shown: Vec<String> = lags.iter().map(|l| format!("{:.0} ms", l * 1e3)).collect();
         let worst = margins.as_ref().and_then(|(c, f)| bounds.refuse_margins(&[c.as_slice(), f].concat()));
         if let Some((c, f)) = &margins {
             let dm = c.iter().chain(f).map(|m| m.delay_margin).fold(f64::INFINITY, f64::min);
