@@ -7,7 +7,11 @@ mod common;
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+/// The two tests each run a service; one at a time, so neither's CPU is charged to the other.
+static ONE_SERVICE: Mutex<()> = Mutex::new(());
 
 fn rss_kib(pid: u32) -> u64 {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
@@ -47,6 +51,7 @@ fn head(addr: &str, path: &str, auth: Option<&str>) -> String {
 
 #[test]
 fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory() {
+    let _one = ONE_SERVICE.lock().unwrap_or_else(|e| e.into_inner());
     let dir = std::env::temp_dir().join(format!("skyhose-readers-{}", std::process::id()));
     let cfg = config(&dir, "max_streams = 32\nstall_seconds = 3", 0);
     let (mut serve, addr) = common::spawn_serve(&["--config", cfg.to_str().unwrap(), "--duration", "40"]);
@@ -97,15 +102,23 @@ fn a_flood_of_unread_streams_is_capped_dropped_counted_and_costs_bounded_memory(
     // What the flood could cause: the control thread waiting for a CPU the readers hold, or
     // its own work slowed. A virtual CPU stalled by the host ("not scheduled": neither
     // running nor runnable) is the machine's; on a shared VM it came to 23-59 misses, in
-    // bursts of ~11 ms, at this commit and the one before alike.
+    // bursts of ~11 ms, at this commit and the one before alike. Inside such a burst a few
+    // misses read as contention too (11 of 130 on CI at cb04772, all within 2 s of host
+    // stalls), so the bound is 2 % of the ticks: an unbounded flood (400 streams serialised
+    // at the stream's rate) costs far more than that.
     let causes = &st["deadline_miss_causes"];
     let ours = ["own_work", "cpu_contention", "unknown"].iter().map(|k| causes[k].as_u64().unwrap()).sum::<u64>();
-    assert!(ours <= 5, "the control loop keeps its deadlines: {ours} misses of its own or from contention: {causes}");
+    let ticks = st["ticks"].as_u64().unwrap();
+    assert!(
+        ours <= (ticks / 50).max(5),
+        "the control loop keeps its deadlines: {ours} misses of its own or from contention in {ticks} ticks: {causes}"
+    );
     assert_eq!(st["team"]["mode"], "flying");
 }
 
 #[test]
 fn reads_need_the_token_when_configured_so() {
+    let _one = ONE_SERVICE.lock().unwrap_or_else(|e| e.into_inner());
     let dir = std::env::temp_dir().join(format!("skyhose-readers-token-{}", std::process::id()));
     let cfg = config(&dir, "reads_need_token = true", 4);
     let (mut serve, addr) = common::spawn_serve(&["--config", cfg.to_str().unwrap(), "--duration", "20"]);
