@@ -16,10 +16,10 @@ frame='inertia = [0.01, 0.01, 0.018]\narm_length = 0.225\n'
 cell() {
   "$bin" rehearse --config "configs/$1.toml" --mission configs/missions/faults.json \
     --conditions "$tmp/c.toml" --seeds "$seeds" --report "$tmp/r.json" > "$tmp/out.txt" 2>&1 || true
-  jq -r '"\(.outcomes.completed // 0)/\(.flights) | \(if .x0_error then "\(.x0_error.median*1000|round) | \(.x0_error.p95*1000|round) | \(.x0_error.worst*1000|round)" else "– | – | –" end) | \(if .longest_saturation then "\(.longest_saturation.worst*100|round/100)" else "–" end) | \(.failsafes|to_entries|map("\(.key) \(.value)")|join(", "))"' "$tmp/r.json"
+  jq -r '"\(.outcomes.completed // 0)/\(.flights) | \(if .x0_error then "\(.x0_error.median*1000|round) | \(.x0_error.p95*1000|round) | \(.x0_error.worst*1000|round)" else "– | – | –" end) | \(if .x0_error_after_first_step then "\(.x0_error_after_first_step.worst*1000|round)" else "–" end) | \(if .longest_saturation then "\(.longest_saturation.worst*100|round/100)" else "–" end) | \(.failsafes|to_entries|map("\(.key) \(.value)")|join(", "))"' "$tmp/r.json"
 }
-echo "| vehicles | completed | median [mm] | p95 [mm] | worst [mm] | longest saturation [s] | failsafes |"
-echo "| --- | ---: | ---: | ---: | ---: | ---: | --- |"
+echo "| vehicles | completed | median [mm] | p95 [mm] | worst [mm] | worst after the first step [mm] | longest saturation [s] | failsafes |"
+echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"
 row() {
   printf '%b' "$3" > "$tmp/c.toml"
   echo "| $1 | $(cell "$2") |"

@@ -205,6 +205,7 @@ fn print_summary(r: &Report) {
     };
     println!("completion {:.3} ({:?})", r.completion_rate, r.outcomes);
     println!("worst |x0 - x0d| [m]: {}", spread(r.x0_error));
+    println!("  after the first step [m]: {}", spread(r.x0_error_after_first_step));
     println!("worst hose point error [m]: {}", spread(r.point_error));
     println!("lowest hose point above ground [m]: {}", spread(r.lowest_point));
     println!("peak thrust fraction: {}", spread(r.peak_thrust));

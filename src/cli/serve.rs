@@ -163,6 +163,11 @@ pub fn run(args: ServeArgs) -> Result<()> {
             (v, c.profile)
         }
     };
+    if !c.emulated_vehicles.is_empty() && !emulate {
+        bail!("[[fleet.vehicle]] describes emulated vehicles; a real fleet's come from --vehicles or the SITL ports");
+    }
+    // A mixed emulated team: each vehicle's own autopilot.
+    let profiles: Vec<Profile> = c.emulated_vehicles.iter().map(|v| v.kind.profile(profile)).collect();
     if vehicles.len() != n_q {
         bail!("{} vehicles listed for the scenario's {n_q} quadrotors", vehicles.len());
     }
@@ -212,10 +217,12 @@ pub fn run(args: ServeArgs) -> Result<()> {
         duration,
         rate,
         profile,
+        profiles: profiles.clone(),
         status,
         tlog: c.tlog.clone(),
         journal: c.journal.clone(),
         idle: !c.engage,
+        settle_first: c.settle_first,
         identify: c.identify,
         identify_bounds: c.identify_bounds,
         limits: c.limits.clone(),
@@ -259,12 +266,14 @@ pub fn run(args: ServeArgs) -> Result<()> {
         };
         let emulator = emulate.then(|| {
             let thrust = skyhose::control::DEFAULT_THRUST_FACTOR;
+            // The vehicles as built: each one's real mass and inertia where given.
+            let plant = skyhose::emulator::vehicle_spec::plant_with(&sc.plant, &c.emulated_vehicles);
             let mut fleet = match (c.start, &sc.equilibrium) {
                 (FleetStart::Ground, Some(eq)) => {
-                    EmulatedFleet::on_ground(&sc.plant, &eq.state(&sc.plant), c.limits.ground, first_sysid, thrust)
+                    EmulatedFleet::on_ground(&plant, &eq.state(&plant), c.limits.ground, first_sysid, thrust)
                 }
                 _ => {
-                    let mut f = EmulatedFleet::new(&sc.plant, sc.initial.clone(), first_sysid, thrust);
+                    let mut f = EmulatedFleet::new(&plant, sc.initial.clone(), first_sysid, thrust);
                     // A site with its ground: the flying team lands on it.
                     if c.limits.ground > -1e2 {
                         f.set_ground(skyhose::sim::ground::Ground::at(c.limits.ground));
@@ -280,6 +289,8 @@ pub fn run(args: ServeArgs) -> Result<()> {
             // in [fleet.params] is kept, not relearnt on the loops).
             fleet.set_loops(c.emulated_loops);
             fleet.set_profile(profile, &c.emulated_params);
+            let motor_tau = skyhose::emulator::autopilot::DEFAULT_MOTOR_TAU;
+            fleet.fit_out(&plant, &c.emulated_vehicles, profile, &c.emulated_params, motor_tau);
             let emu =
                 udp::UdpConfig { gcs: listen.clone(), dt: sc.run.dt, duration: None, cut, signing: c.signing_key };
             // The emulated vehicles stand in for autopilots on hardware of their own: a thread

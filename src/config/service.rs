@@ -143,6 +143,9 @@ struct FleetSection {
     /// The emulated vehicles' onboard loops: "geometric" (default) or "native" (the
     /// profile's own PX4 or ArduPilot attitude and rate loops).
     loops: crate::emulator::onboard::Loops,
+    /// Each emulated vehicle's autopilot, parameters and airframe (`[[fleet.vehicle]]`, in
+    /// the scenario's order; vehicles beyond the list as `profile` and `params` say).
+    vehicle: Vec<crate::emulator::vehicle_spec::VehicleSpec>,
 }
 
 /// Where the emulated fleet starts.
@@ -168,6 +171,7 @@ impl Default for FleetSection {
             signing_key: None,
             params: Default::default(),
             loops: Default::default(),
+            vehicle: Vec::new(),
         }
     }
 }
@@ -177,6 +181,7 @@ impl Default for FleetSection {
 struct ControlSection {
     rate: f64,
     engage: bool,
+    settle_first: bool,
     realtime_priority: u8,
     identify: bool,
     identify_bounds: crate::safety::loop_bounds::LoopBounds,
@@ -187,6 +192,7 @@ impl Default for ControlSection {
         Self {
             rate: 100.0,
             engage: false,
+            settle_first: false,
             realtime_priority: DEFAULT_REALTIME_PRIORITY,
             identify: false,
             identify_bounds: Default::default(),
@@ -245,6 +251,10 @@ pub struct ServiceConfig {
     pub start: FleetStart,
     /// Take the team on the LQR at start (vehicles already flying), holding the formation.
     pub engage: bool,
+    /// An engaged start first holds on the vehicles' own hold until the estimate has
+    /// settled, then the LQR takes the team where it is (`[control] settle_first`, default
+    /// false: the LQR flies from the first tick, through the scenario's perturbation).
+    pub settle_first: bool,
     /// Identify each vehicle's attitude loop before the first mission and design the
     /// cascade on it (`[control] identify`, default false: the fixed 0.08 s lag).
     pub identify: bool,
@@ -265,6 +275,10 @@ pub struct ServiceConfig {
     pub emulated_params: std::collections::BTreeMap<String, f64>,
     /// The emulated vehicles' onboard loops (`[fleet] loops`).
     pub emulated_loops: crate::emulator::onboard::Loops,
+    /// Each emulated vehicle's autopilot, parameters and airframe (`[[fleet.vehicle]]`:
+    /// kind, params, mass, inertia, arm_length, max_thrust, thrust_curve), a mixed team
+    /// where they differ.
+    pub emulated_vehicles: Vec<crate::emulator::vehicle_spec::VehicleSpec>,
     /// The limits on the API's readers (`[api] max_streams`, `stall_seconds`,
     /// `reads_need_token`: by default, reads need the token when the API listens beyond
     /// loopback).
@@ -297,12 +311,14 @@ impl ServiceConfig {
             journal: None,
             start: FleetStart::Air,
             engage: true,
+            settle_first: false,
             identify: false,
             identify_bounds: Default::default(),
             token: None,
             signing_key: None,
             emulated_params: Default::default(),
             emulated_loops: Default::default(),
+            emulated_vehicles: Vec::new(),
             forward: Vec::new(),
             read_limits: Default::default(),
             rehearsal: RehearsalSettings::default(),
@@ -379,6 +395,7 @@ impl ServiceConfig {
             signing_key,
             emulated_params: f.fleet.params.clone(),
             emulated_loops: f.fleet.loops,
+            emulated_vehicles: f.fleet.vehicle.clone(),
             scenario: dir.join(&f.scenario),
             emulate: f.fleet.emulate,
             vehicles: f.fleet.vehicles.map(|v| dir.join(v)),
@@ -391,6 +408,7 @@ impl ServiceConfig {
             token: f.api.and_then(|a| a.token),
             start: f.fleet.start,
             engage: f.control.engage,
+            settle_first: f.control.settle_first,
             identify: f.control.identify,
             identify_bounds: f.control.identify_bounds,
             limits: f.safety,
@@ -433,6 +451,11 @@ impl ServiceConfig {
         if let Some(t) = &self.token {
             if t.len() < 16 || !t.chars().all(|c| c.is_ascii_graphic()) {
                 return Err(invalid("api.token", "(hidden)".into(), "must be at least 16 printable ASCII characters"));
+            }
+        }
+        for (j, v) in self.emulated_vehicles.iter().enumerate() {
+            if let Err((field, value, reason)) = v.check(&format!("fleet.vehicle[{j}]")) {
+                return Err(invalid(&field, value, &reason));
             }
         }
         let known = crate::emulator::params::ParamTable::defaults(self.profile, 1);

@@ -10,6 +10,7 @@ pub mod params;
 pub mod status;
 pub mod streams;
 pub mod udp;
+pub mod vehicle_spec;
 
 pub use autopilot::{Airframe, Autopilot, Mode, Setpoint, VehicleState};
 pub use faults::{Faults, Gust, Reboot, VehicleClock};

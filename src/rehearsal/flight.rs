@@ -8,9 +8,10 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::RehearsalError;
-use super::conditions::{AutopilotKind, Conditions, Drawn};
+use super::conditions::{Conditions, Drawn};
 use crate::config::Scenario;
 use crate::config::service::{FleetStart, ServiceConfig};
+use crate::emulator::vehicle_spec::plant_with;
 use crate::emulator::{Faults, Fleet, Gust};
 use crate::link::profile::Profile;
 use crate::mission::Mission;
@@ -69,6 +70,10 @@ pub struct FlightRecord {
     pub filter_resets: usize,
     /// Worst true ‖x₀ − x₀d‖ while the mission flew \[m\] (None: it never flew).
     pub worst_x0_error: Option<f64>,
+    /// Worst true ‖x₀ − x₀d‖ once the mission's first step is flown \[m\] (None: it never
+    /// got that far).
+    #[serde(default)]
+    pub worst_x0_after_first_step: Option<f64>,
     /// Worst distance of any hose point from its desired place \[m\].
     pub worst_point_error: Option<f64>,
     /// The lowest true hose point above the ground while the mission flew \[m\].
@@ -121,6 +126,8 @@ pub struct Rehearsal {
     limits: Limits,
     start: FleetStart,
     engage: bool,
+    /// An engaged start settles on the vehicles' own hold first (`[control] settle_first`).
+    settle_first: bool,
     /// Identify the attitude loops before the mission (`[control] identify`).
     identify: bool,
     /// What the identified vehicles must keep (`[control.identify_bounds]`).
@@ -140,40 +147,6 @@ pub struct Rehearsal {
 }
 
 impl Rehearsal {
-    /// Each emulated vehicle as the conditions drew it (autopilot, parameters, airframe);
-    /// returns the protocol profile of each (the service's where none was drawn).
-    fn apply_vehicles(&self, fleet: &mut Fleet, plant: &SystemParams, c: &Drawn) -> Vec<Profile> {
-        use crate::emulator::onboard::Loops;
-        let mut profiles = vec![self.profile; plant.n_q()];
-        for (j, v) in c.vehicles.iter().enumerate() {
-            let Some(q) = plant.quads().get(j) else { break };
-            let profile = v.kind.profile(self.profile);
-            let loops = if v.kind == AutopilotKind::Geometric { Loops::Geometric } else { Loops::Native };
-            let max_thrust = v.max_thrust.unwrap_or(crate::control::DEFAULT_THRUST_FACTOR * q.mass * plant.g());
-            // The service's parameters; on an ArduPilot, set up as the service asks
-            // (GUID_OPTIONS = 8, the GCS failsafe landing); then its own.
-            let mut params = self.params.clone();
-            if profile == Profile::ArduPilot {
-                params.entry("GUID_OPTIONS".into()).or_insert(8.0);
-                params.entry("FS_GCS_ENABLE".into()).or_insert(5.0);
-            }
-            params.extend(v.params.iter().map(|(k, x)| (k.clone(), *x)));
-            // Motors as the thrust model assumes unless the conditions say otherwise.
-            let thrust_curve = v
-                .thrust_curve
-                .unwrap_or_else(|| crate::emulator::onboard::thrust_model(profile, |k| params.get(k).copied()));
-            let airframe = crate::emulator::Airframe {
-                arm_length: v.arm_length,
-                thrust_curve,
-                motor_tau: c.motor_lag,
-                ..crate::emulator::Airframe::new(q.mass, q.J, max_thrust)
-            };
-            fleet.set_vehicle(j, profile, loops, airframe, &params);
-            profiles[j] = profile;
-        }
-        profiles
-    }
-
     /// The rehearsal of `mission` by the service `config` flies (its scenario `scenario`,
     /// already loaded) under `conditions`. The mission is compiled here, so a mission that
     /// cannot be flown at all is refused before any flight.
@@ -197,6 +170,7 @@ impl Rehearsal {
             limits: config.limits.clone(),
             start: config.start,
             engage: config.engage,
+            settle_first: config.settle_first,
             identify: config.identify,
             identify_bounds: config.identify_bounds,
             background_design: false,
@@ -253,15 +227,8 @@ impl Rehearsal {
     pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
         let c = self.drawn(seed);
         let sc = &self.scenario;
-        let mut plant = sc.plant.scaled(c.hose_mass_scale, c.link_length_scale);
+        let plant = plant_with(&sc.plant.scaled(c.hose_mass_scale, c.link_length_scale), &c.vehicles);
         let thrust = crate::control::DEFAULT_THRUST_FACTOR;
-        for (j, v) in c.vehicles.iter().enumerate() {
-            let Some(q) = plant.quads().get(j) else { break };
-            let inertia = v.inertia.map_or(q.J, |d| nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(d)));
-            if let Ok(p) = plant.with_quadrotor(j, v.mass.unwrap_or(q.mass), inertia) {
-                plant = p;
-            }
-        }
         let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
         let mut fleet = match self.start {
             FleetStart::Ground => {
@@ -282,7 +249,7 @@ impl Rehearsal {
         telemetry.seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x7E1E;
         fleet.set_sensors(telemetry);
         fleet.set_profile(self.profile, &self.params);
-        let profiles = self.apply_vehicles(&mut fleet, &plant, &c);
+        let profiles = fleet.fit_out(&plant, &c.vehicles, self.profile, &self.params, c.motor_lag);
         fleet.set_motor_tau(c.motor_lag);
         fleet.set_faults(Faults {
             thrust_scale: c.thrust_effectiveness.clone(),
@@ -301,6 +268,7 @@ impl Rehearsal {
             failsafes: Vec::new(),
             filter_resets: 0,
             worst_x0_error: None,
+            worst_x0_after_first_step: None,
             worst_point_error: None,
             lowest_point: None,
             clearance_margin: None,
@@ -324,6 +292,9 @@ impl Rehearsal {
         };
         let mut fm = FlightManager::new(core, sysids, self.profile, shape, self.limits.clone(), self.engage)
             .with_profiles(&profiles);
+        if self.settle_first {
+            fm = fm.settling_first();
+        }
         if self.identify {
             fm = fm.with_identification(self.identify_bounds);
             if self.background_design {
@@ -353,7 +324,7 @@ impl Rehearsal {
                     }
                 }
                 let Some(r) = fm.missions().iter().find(|r| r.id == id) else { return ControlFlow::Break(()) };
-                let (state, progress, reason) = (r.state, r.progress, r.reason.clone());
+                let (state, progress, reason, step) = (r.state, r.progress, r.reason.clone(), r.step);
                 record.flown = progress;
                 // Gusts in mission time, once the mission's clock runs.
                 if flight.origin.is_none() && state == MissionState::Running && progress > 0.0 {
@@ -381,7 +352,11 @@ impl Rehearsal {
                     && flight.origin.is_some_and(|o| t - o >= JUDGED_FROM);
                 if judged {
                     let tau = t - flight.origin.unwrap_or(t);
-                    judge(t, tau, flight.judged, fm, fleet, &plant, ground, clearance, &mut record);
+                    let e0 = judge(t, tau, flight.judged, fm, fleet, &plant, ground, clearance, &mut record);
+                    if step.is_some_and(|s| s >= 1) {
+                        record.worst_x0_after_first_step =
+                            Some(record.worst_x0_after_first_step.map_or(e0, |w| w.max(e0)));
+                    }
                     flight.watch_saturation(t, fleet, &mut record);
                     flight.judged += 1;
                     if let Some(every) = snapshot_every {
@@ -520,7 +495,7 @@ impl Progress {
 const SHAPE_EVERY: usize = 5;
 
 /// Adds ground time `t` (mission time `tau`) to the record's worst figures; `k` counts the
-/// judged ticks.
+/// judged ticks. Returns the true ‖x₀ − x₀d‖ now.
 fn judge(
     t: f64,
     tau: f64,
@@ -531,7 +506,7 @@ fn judge(
     ground: f64,
     clearance: f64,
     record: &mut FlightRecord,
-) {
+) -> f64 {
     let (reference, origin) = fm.core().reference();
     let x0d = reference.x0.jet(t - origin, 0).value();
     let truth = fleet.state();
@@ -559,6 +534,7 @@ fn judge(
     }
     let e = &mut record.x0_error[slot];
     *e = Some(e.map_or(e0, |s| s.max(e0)));
+    e0
 }
 
 fn scale_noise(n: &crate::estimate::SensorNoise, k: f64) -> crate::estimate::SensorNoise {

@@ -121,6 +121,9 @@ pub struct Report {
     pub filter_resets: (usize, usize),
     /// The flights' worst true ‖x₀ − x₀d‖ \[m\].
     pub x0_error: Option<Spread>,
+    /// The flights' worst true ‖x₀ − x₀d‖ once the mission's first step is flown \[m\].
+    #[serde(default)]
+    pub x0_error_after_first_step: Option<Spread>,
     /// The flights' worst distance of a hose point from its desired place \[m\].
     pub point_error: Option<Spread>,
     /// The flights' lowest hose point above the ground \[m\] (worst: the lowest).
@@ -165,6 +168,7 @@ impl Report {
         let completed = r.iter().filter(|f| f.outcome == Outcome::Completed).count();
         let completion_rate = if n == 0 { 0.0 } else { completed as f64 / n as f64 };
         let x0_error = Spread::of(r.iter().filter_map(|f| f.worst_x0_error), false);
+        let x0_error_after_first_step = Spread::of(r.iter().filter_map(|f| f.worst_x0_after_first_step), false);
         let point_error = Spread::of(r.iter().filter_map(|f| f.worst_point_error), false);
         let lowest_point = Spread::of(r.iter().filter_map(|f| f.lowest_point), true);
         let clearance_margin = Spread::of(r.iter().filter_map(|f| f.clearance_margin), true);
@@ -228,6 +232,7 @@ impl Report {
             failsafes,
             filter_resets,
             x0_error,
+            x0_error_after_first_step,
             point_error,
             lowest_point,
             clearance_margin,
@@ -257,6 +262,7 @@ mod tests {
             failsafes: if outcome == Outcome::Aborted { vec!["geofence".into()] } else { vec![] },
             filter_resets: usize::from(outcome == Outcome::Aborted),
             worst_x0_error: Some(worst),
+            worst_x0_after_first_step: Some(0.9 * worst),
             worst_point_error: Some(2.0 * worst),
             lowest_point: Some(1.0 - worst),
             clearance_margin: Some(0.5 - worst),

@@ -28,34 +28,9 @@ use serde::{Deserialize, Serialize};
 use super::RehearsalError;
 use super::dist::Dist;
 use crate::emulator::params::ParamTable;
+pub use crate::emulator::vehicle_spec::{AutopilotKind, VehicleSpec};
 use crate::link::profile::Profile;
 use crate::math::rng::Rng;
-
-/// Which onboard loops and protocol an emulated vehicle runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AutopilotKind {
-    /// The geometric attitude loop the service was designed against, speaking the
-    /// service's protocol profile.
-    #[default]
-    Geometric,
-    /// PX4's protocol and its own attitude and rate loops.
-    Px4,
-    /// ArduPilot Copter's protocol and its own loops (GUID_OPTIONS = 8 and FS_GCS_ENABLE =
-    /// 5 set unless its parameters say otherwise).
-    ArduPilot,
-}
-
-impl AutopilotKind {
-    /// The protocol profile it speaks (`service`: the service's, for the geometric kind).
-    pub fn profile(self, service: Profile) -> Profile {
-        match self {
-            Self::Geometric => service,
-            Self::Px4 => Profile::Px4,
-            Self::ArduPilot => Profile::ArduPilot,
-        }
-    }
-}
 
 /// One vehicle's entry (or `[autopilot]`, every vehicle's).
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
@@ -79,30 +54,9 @@ pub struct VehicleConditions {
 }
 
 /// One vehicle as drawn.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct DrawnVehicle {
-    /// Its autopilot.
-    pub kind: AutopilotKind,
-    /// Parameters set after its defaults.
-    pub params: BTreeMap<String, f64>,
-    /// Real mass \[kg\] (None: the scenario's).
-    pub mass: Option<f64>,
-    /// Real diag(J) \[kg m²\] (None: the scenario's).
-    pub inertia: Option<[f64; 3]>,
-    /// \[m\].
-    pub arm_length: f64,
-    /// \[N\] (None: the scenario's factor × mass × g).
-    pub max_thrust: Option<f64>,
-    /// The motors' curve (None: the one the autopilot's thrust model assumes, so that
-    /// thrust is linear in the command, as on a vehicle set up for its motors).
-    pub thrust_curve: Option<f64>,
-}
+pub type DrawnVehicle = VehicleSpec;
 
-const MASS: (f64, f64) = (0.05, 50.0);
-const ARM: (f64, f64) = (0.02, 2.0);
-const THRUST: (f64, f64) = (0.1, 2000.0);
-const CURVE: (f64, f64) = (0.0, 1.0);
-const PARAM: (f64, f64) = (-1e7, 1e7);
+use crate::emulator::vehicle_spec::{ARM, CURVE, MASS, PARAM, THRUST};
 
 fn bad(field: String, value: String, reason: &str) -> RehearsalError {
     RehearsalError::Conditions { field, value, reason: reason.into() }

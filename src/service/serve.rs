@@ -40,6 +40,9 @@ pub struct ServeConfig {
     pub rate: f64,
     /// The vehicles' autopilot.
     pub profile: Profile,
+    /// Vehicle j's autopilot where it differs (a mixed team; vehicles beyond the list:
+    /// `profile`).
+    pub profiles: Vec<Profile>,
     /// Where to write the structured journal (JSON lines), if anywhere.
     pub journal: Option<std::path::PathBuf>,
     /// Where to write a `.tlog` of all MAVLink traffic, if anywhere.
@@ -49,6 +52,9 @@ pub struct ServeConfig {
     /// Start idle (vehicles on the ground, or on their own) rather than taking the team on
     /// the LQR at once, holding the scenario's formation.
     pub idle: bool,
+    /// An engaged start holds on the vehicles' own hold until the estimate settles
+    /// (`[control] settle_first`; [`crate::service::flight::FlightManager::settling_first`]).
+    pub settle_first: bool,
     /// Identify each vehicle's attitude loop before the first mission (`[control] identify`).
     pub identify: bool,
     /// The bounds the identified vehicles and their cascade must keep.
@@ -191,7 +197,11 @@ pub async fn serve(
     }
     let shape = sc.equilibrium.clone().ok_or_else(|| ServeError::NoFormation(sc.name.clone()))?;
     let core = ControlCore::new(sc)?;
-    let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle);
+    let mut fm = FlightManager::new(core, sysids.clone(), cfg.profile, shape, cfg.limits.clone(), !cfg.idle)
+        .with_profiles(&cfg.profiles);
+    if cfg.settle_first {
+        fm = fm.settling_first();
+    }
     if cfg.identify {
         fm = fm.with_identification(cfg.identify_bounds).with_background_design();
     }
@@ -227,7 +237,11 @@ pub async fn serve(
     let mut tapped: Vec<(u64, Vec<u8>)> = Vec::new();
     let mut events = EventTracker::default();
     let mut recent: std::collections::VecDeque<EventStatus> = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
-    tracing::info!("{}", cfg.profile.requirement());
+    let mut profiles: Vec<Profile> = (0..n_q).map(|j| cfg.profiles.get(j).copied().unwrap_or(cfg.profile)).collect();
+    profiles.dedup();
+    for p in profiles {
+        tracing::info!("{}", p.requirement());
+    }
     if let Some(ready) = cfg.ready.take() {
         let _ = ready.send(());
     }

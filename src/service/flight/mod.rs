@@ -162,6 +162,19 @@ impl FlightManager {
         }
     }
 
+    /// The same manager before it has flown, an engaged start (vehicles already flying)
+    /// taken over as a take-off is: the vehicles hold on their own while the estimate
+    /// settles ([`TAKEOFF_SETTLE`]), then the LQR takes the team where it is, holding the
+    /// formation at the estimated x_0 (not the scenario's setpoint: no transient through the
+    /// scenario's perturbation). A manager that does not start engaged is unchanged.
+    pub fn settling_first(mut self) -> Self {
+        if let TeamState::Flying(Flight { mission: None, .. }) = self.state {
+            self.state = TeamState::TakingOff(state::Takeoff::in_air(), None);
+            self.reason = "engaged at start: holding on the vehicles' own while the estimate settles".into();
+        }
+        self
+    }
+
     /// A message from vehicle `j` (and its decoding) heard at ground time `t`.
     pub fn heard(&mut self, j: usize, t: f64, msg: &MavMessage, telemetry: &Telemetry) {
         let Some(s) = self.vehicles.get_mut(j).map(|v| &mut v.session) else { return };
@@ -318,7 +331,7 @@ impl FlightManager {
 
     fn takeoff_tick(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) {
         let TeamState::TakingOff(mut to, _) = self.state else { return };
-        for (j, v) in self.vehicles.iter_mut().enumerate() {
+        for (j, v) in self.vehicles.iter_mut().enumerate().filter(|_| !to.in_air) {
             let s = &mut v.session;
             if v.last_request.is_some_and(|l| t - l < REQUEST_RETRY) {
                 continue;
@@ -355,12 +368,18 @@ impl FlightManager {
                 .iter()
                 .any(|m| m.is_none_or(|(_, x)| (x.z - to.z).abs() >= k * TAKEOFF_REACHED))
         };
-        let (reached, left) = (!off(1.0), off(2.0));
+        let heard = self.core.measured_positions().iter().all(Option::is_some);
+        let (reached, left) = if to.in_air { (heard, false) } else { (!off(1.0), off(2.0)) };
         if left {
             to.reached_since = None;
         } else if reached && to.reached_since.is_none() {
             to.reached_since = Some(t);
-            self.event(t, None, "takeoff", format!("every vehicle within {TAKEOFF_REACHED} m of {:.2} m", to.z));
+            let what = if to.in_air {
+                "every vehicle heard in the air, holding on its own".to_string()
+            } else {
+                format!("every vehicle within {TAKEOFF_REACHED} m of {:.2} m", to.z)
+            };
+            self.event(t, None, "takeoff", what);
         }
         if let TeamState::TakingOff(now, _) = &mut self.state {
             *now = to;
@@ -394,7 +413,12 @@ impl FlightManager {
             let x0 = self.core.filter().belief().x.x0;
             let hold = self.state.mission().map_or(x0, |a| a.plan.start);
             self.core.set_reference(self.hold_trajectory(hold), 0.0);
-            self.engage(t, "take-off complete: the hose hangs free and the estimate has settled");
+            let why = if to.in_air {
+                "take-over in the air: the estimate has settled on the vehicles' own hold"
+            } else {
+                "take-off complete: the hose hangs free and the estimate has settled"
+            };
+            self.engage(t, why);
         } else if t - reached > TAKEOFF_TIMEOUT {
             self.team_hold(t, &format!("take-off: the hose estimate did not settle within {TAKEOFF_TIMEOUT} s"));
         }

@@ -25,12 +25,21 @@ pub(super) struct Takeoff {
     pub reached_since: Option<f64>,
     /// Whether the filter runs (from when the height is first reached).
     pub estimating: bool,
+    /// A take-over of vehicles already flying on their own hold (an air start): nothing is
+    /// armed or climbed, the height counts as reached once every vehicle is heard.
+    pub in_air: bool,
 }
 
 impl Takeoff {
     /// A take-off to the vehicles' height `z` (model frame).
     pub fn to(z: f64) -> Self {
-        Self { z, reached_since: None, estimating: false }
+        Self { z, reached_since: None, estimating: false, in_air: false }
+    }
+
+    /// A take-over in the air: the vehicles hold on their own where they are while the
+    /// estimate settles.
+    pub fn in_air() -> Self {
+        Self { z: f64::NAN, reached_since: None, estimating: false, in_air: true }
     }
 }
 
