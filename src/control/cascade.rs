@@ -79,6 +79,12 @@ pub fn thrust_vector_system(p: &SystemParams, d: &FlatSample) -> (DMatrix<f64>, 
 /// vehicles' thrust direction follows the command with roughly this first-order lag.
 pub const ATTITUDE_LAG: f64 = 0.08;
 
+/// The thrust feed-forward's lead (τ Ḟ_d) is at most this share of the desired collective.
+/// The README demo's tracking step (the paper's trajectory, speed 0.5; 4 seeds): without a
+/// lead, worst ‖x₀ − x₀d‖ 32 mm; capped at 0.05, 16 mm; at 0.1 and 0.2, 13 mm; at 0.4, two
+/// flights diverged; uncapped, three of four (the lead drove the thrust into saturation).
+pub const LEAD_CAP: f64 = 0.1;
+
 /// LQR on thrust vectors for a setpoint trajectory. The design model includes the onboard
 /// attitude loop as a first-order lag of the thrust vector (state δF, input δF_cmd): without
 /// it, gains that damp the fast hose modes outrun the vehicles' attitude bandwidth.
@@ -277,7 +283,18 @@ impl ThrustVectorLqr {
                 .iter()
                 .enumerate()
                 .map(|(j, q)| {
-                    let F = q.thrust_vector
+                    // Feed-forward led by the vehicle's lag: for F' = (F_cmd − F)/τ to give F_d,
+                    // F_cmd = F_d + τ Ḟ_d, with Ḟ_d = ḟ R e3 + f R (Ω × e3) from flatness (a
+                    // dead time inside τ is led to first order). PX4 with MC_ROLL_P 3.25
+                    // (τ + d ≈ 0.3 s), faults mission, 8 seeds: worst ‖x₀ − x₀d‖ after the
+                    // first step 16.6 → 10.7 mm; PX4 defaults and the geometric loop within
+                    // 1 mm of before (the filter's noise).
+                    let e3 = Vector3::z();
+                    let F_dot = q.R * (e3 * q.f_dot + q.Omega.cross(&e3) * q.f);
+                    let lead = F_dot * self.lags[j];
+                    let cap = LEAD_CAP * q.f;
+                    let lead = if lead.norm() > cap { lead * (cap / lead.norm()) } else { lead };
+                    let F = q.thrust_vector + lead
                         - against(j)
                         - Vector3::new(dF_cmd[3 * j], dF_cmd[3 * j + 1], dF_cmd[3 * j + 2]);
                     // The lag model: the vehicle's thrust vector follows the command.

@@ -34,7 +34,15 @@ pub(super) struct IdentifyGate {
     pub background: bool,
     /// The fit and design running beside the loop: its result, once there.
     pub job: Option<DesignSlot>,
+    /// When the redesigned cascade was installed.
+    pub adopted_at: Option<f64>,
 }
+
+/// The team holds on the redesigned cascade this long before the mission's clock starts:
+/// the last doublet's and the gain change's transients die out first \[s\]. (Without it,
+/// PX4 with MC_ROLL_P 3.25 showed its worst ‖x₀ − x₀d‖, 19 mm of 8 seeds, in the first
+/// 1.5 s of the mission, against 11 mm after.)
+pub const REDESIGN_SETTLE: f64 = 2.0;
 
 impl FlightManager {
     /// With identification on, within `bounds` (see the module `identify`).
@@ -71,7 +79,7 @@ impl FlightManager {
     pub(super) fn identification_gate(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) -> bool {
         let Some(bounds) = self.identify.bounds else { return true };
         if self.identify.adopted {
-            return true;
+            return self.identify.adopted_at.is_none_or(|at| t - at >= REDESIGN_SETTLE);
         }
         if let Some(slot) = &self.identify.job {
             let Some(r) = slot.lock().ok().and_then(|mut d| d.take()) else { return false };
@@ -187,7 +195,8 @@ impl FlightManager {
         self.core.install_cascade(ctrl, fine);
         self.event(t, None, "identify", format!("cascade redesigned on lags {}", shown.join(", ")));
         self.identify.adopted = true;
-        true
+        self.identify.adopted_at = Some(t);
+        REDESIGN_SETTLE <= 0.0
     }
 
     fn rates(&self, rate: f64, out: &mut Vec<(usize, MavMessage)>) {
