@@ -97,3 +97,35 @@ fn a_px4_and_an_ardupilot_vehicle_from_the_config_fly_one_hose_on_their_own_loop
     eprintln!("{took}");
     assert!(!took.is_empty(), "the redesign beside the loop is journalled");
 }
+
+#[test]
+fn a_rehearsal_of_the_mixed_configuration_flies_its_own_vehicles() {
+    use skyhose::config::Scenario;
+    use skyhose::config::service::ServiceConfig;
+    use skyhose::rehearsal::{Conditions, Rehearsal};
+    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/mixed-team.toml"));
+    let cfg = ServiceConfig::load(path).unwrap();
+    let mission: skyhose::mission::Mission = serde_json::from_str(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/missions/faults.json")).unwrap(),
+    )
+    .unwrap();
+    let fly = |cfg: &ServiceConfig| {
+        let sc = Scenario::load(&cfg.scenario).unwrap();
+        Rehearsal::new(cfg, sc, mission.clone(), Conditions::default()).unwrap().fly(1)
+    };
+    let mixed = fly(&cfg);
+    let plain = fly(&ServiceConfig { emulated_vehicles: Vec::new(), ..cfg.clone() });
+    let tau = |r: &skyhose::rehearsal::FlightRecord, j: usize| r.identified[j].map_or(f64::NAN, |f| f.x.tau);
+    eprintln!(
+        "identified τ_x: configured vehicles {:.3} / {:.3} s, without them {:.3} / {:.3} s",
+        tau(&mixed, 0),
+        tau(&mixed, 1),
+        tau(&plain, 0),
+        tau(&plain, 1)
+    );
+    assert_eq!(mixed.outcome, skyhose::rehearsal::Outcome::Completed, "{:?}", mixed.reason);
+    // The ArduPilot vehicle answers slower than the PX4 one, and neither is the geometric
+    // loop both fly without their entries.
+    assert!(tau(&mixed, 1) > 1.1 * tau(&mixed, 0), "the ArduPilot vehicle is its own");
+    assert!((tau(&mixed, 1) - tau(&plain, 1)).abs() > 0.1 * tau(&plain, 1), "the configuration's vehicles flew");
+}

@@ -505,6 +505,15 @@ mod tests {
             e.to_string().contains("fleet.params.COM_OF_LOSS_T = 1: not a parameter of the emulated ArduPilot"),
             "{e}"
         );
+        let team = "scenario = \"s.toml\"\n[fleet]\nemulate = true\n[[fleet.vehicle]]\nkind = \"px4\"\n[[fleet.vehicle]]\nkind = \"ardupilot\"\n";
+        let c = ServiceConfig::from_toml(&format!("{team}mass = 1.5\n"), &dir).unwrap();
+        assert_eq!(c.emulated_vehicles.len(), 2);
+        assert_eq!((c.emulated_vehicles[1].mass, c.emulated_vehicles[0].arm_length), (Some(1.5), 0.225));
+        let e = ServiceConfig::from_toml(&format!("{team}mass = -1.0\n"), &dir).unwrap_err();
+        assert!(e.to_string().contains("fleet.vehicle[1].mass = -1: must be within"), "{e}");
+        let e = ServiceConfig::from_toml(&format!("{team}params = {{ MC_ROLL_P = 6.5 }}\n"), &dir).unwrap_err();
+        assert!(e.to_string().contains("fleet.vehicle[1].params.MC_ROLL_P = 6.5: not a parameter of ArduPilot"), "{e}");
+        assert!(ServiceConfig::from_toml(&format!("{team}weight = 1.5\n"), &dir).is_err(), "unknown key");
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[api]\nlisten = \"everywhere\"\n", &dir);
         assert!(e.unwrap_err().to_string().contains("listen"));
         let e = ServiceConfig::from_toml("scenario = \"s.toml\"\n[fleet]\nemulat = true\n", &dir);

@@ -123,6 +123,11 @@ pub struct Rehearsal {
     scenario: Scenario,
     profile: Profile,
     params: std::collections::BTreeMap<String, f64>,
+    /// The emulated vehicles' loops (`[fleet] loops`).
+    loops: crate::emulator::onboard::Loops,
+    /// The configuration's own vehicles (`[[fleet.vehicle]]`), flown where the conditions
+    /// draw none.
+    vehicles: Vec<crate::emulator::vehicle_spec::VehicleSpec>,
     limits: Limits,
     start: FleetStart,
     engage: bool,
@@ -167,6 +172,8 @@ impl Rehearsal {
         Ok(Self {
             profile: config.profile,
             params: config.emulated_params.clone(),
+            loops: config.emulated_loops,
+            vehicles: config.emulated_vehicles.clone(),
             limits: config.limits.clone(),
             start: config.start,
             engage: config.engage,
@@ -227,7 +234,9 @@ impl Rehearsal {
     pub fn fly_with(&self, seed: u64, snapshot_every: Option<f64>) -> (FlightRecord, Vec<Snapshot>) {
         let c = self.drawn(seed);
         let sc = &self.scenario;
-        let plant = plant_with(&sc.plant.scaled(c.hose_mass_scale, c.link_length_scale), &c.vehicles);
+        // The conditions' vehicles, else the configuration's own.
+        let specs = if c.vehicles.is_empty() { &self.vehicles } else { &c.vehicles };
+        let plant = plant_with(&sc.plant.scaled(c.hose_mass_scale, c.link_length_scale), specs);
         let thrust = crate::control::DEFAULT_THRUST_FACTOR;
         let shape = sc.equilibrium.clone().expect("checked in Rehearsal::new");
         let mut fleet = match self.start {
@@ -248,8 +257,9 @@ impl Rehearsal {
         telemetry.loss = c.loss;
         telemetry.seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x7E1E;
         fleet.set_sensors(telemetry);
+        fleet.set_loops(self.loops);
         fleet.set_profile(self.profile, &self.params);
-        let profiles = fleet.fit_out(&plant, &c.vehicles, self.profile, &self.params, c.motor_lag);
+        let profiles = fleet.fit_out(&plant, specs, self.profile, &self.params, c.motor_lag);
         fleet.set_motor_tau(c.motor_lag);
         fleet.set_faults(Faults {
             thrust_scale: c.thrust_effectiveness.clone(),
