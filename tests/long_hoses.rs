@@ -1,0 +1,37 @@
+//! Issue 20's scenarios for real hoses: 10, 30 and 50 m of charged 38 mm fire hose (1.2
+//! kg/m) in 20, 60 and 100 links of 0.5 m under 4, 6 and 8 heavy-lift quadrotors. Each has
+//! a hanging equilibrium whose forces balance (the vehicles' thrusts carry the whole weight,
+//! hose and vehicles, and cancel sideways), and each vehicle hovers with room to control:
+//! at most 75 % of its maximum thrust, inside the mission validator's 90 %.
+
+mod common;
+
+#[test]
+fn the_long_hose_scenarios_hang_in_balance_with_thrust_to_spare() {
+    for (name, n, n_q, hose_kg) in
+        [("hose-10m-4quad", 20, 4, 12.0), ("hose-30m-6quad", 60, 6, 36.0), ("hose-50m-8quad", 100, 8, 60.0)]
+    {
+        let sc = common::scenario(name);
+        let p = &sc.system;
+        assert_eq!((p.n(), p.n_q()), (n, n_q), "{name}");
+        let hose: f64 = p.hose_masses().iter().sum();
+        assert!((hose - hose_kg).abs() < 0.01 * hose_kg, "{name}: {hose} kg of hose");
+        let eq = sc.equilibrium.clone().unwrap_or_else(|| panic!("{name}: no hanging equilibrium"));
+        let weight = (hose + p.quads().iter().map(|q| q.mass).sum::<f64>()) * p.g();
+        let lift: nalgebra::Vector3<f64> = eq.quads.iter().map(|q| q.thrust_vector).sum();
+        let fractions: Vec<f64> =
+            eq.quads.iter().zip(&sc.control.limits.max_thrust).map(|(r, max)| r.f / max).collect();
+        let sag = eq.quads.iter().map(|q| q.position.z).fold(f64::INFINITY, f64::min)
+            - eq.x.iter().map(|x| x.z).fold(f64::INFINITY, f64::min);
+        eprintln!(
+            "{name}: {hose:.1} kg of hose, lift {:.1} N for {weight:.1} N, sideways {:.2e} N; hover thrust {:?} of the maximum; sag {sag:.2} m",
+            lift.z,
+            lift.xy().norm(),
+            fractions.iter().map(|f| (f * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+        );
+        assert!((lift.z - weight).abs() < 1e-6 * weight, "{name}: the thrusts carry the weight");
+        assert!(lift.xy().norm() < 1e-6 * weight, "{name}: and cancel sideways");
+        assert!(fractions.iter().all(|&f| f > 0.3 && f <= 0.75), "{name}: {fractions:?}");
+        assert!(sag > 0.3 && sag < 3.0, "{name}: the hose sags {sag} m below the lowest vehicle");
+    }
+}
