@@ -237,8 +237,13 @@ pub async fn serve(
     let mut tapped: Vec<(u64, Vec<u8>)> = Vec::new();
     let mut events = EventTracker::default();
     let mut recent: std::collections::VecDeque<EventStatus> = std::collections::VecDeque::with_capacity(RECENT_EVENTS);
-    let mut profiles: Vec<Profile> = (0..n_q).map(|j| cfg.profiles.get(j).copied().unwrap_or(cfg.profile)).collect();
-    profiles.dedup();
+    let mut profiles: Vec<Profile> = Vec::new();
+    for j in 0..n_q {
+        let p = cfg.profiles.get(j).copied().unwrap_or(cfg.profile);
+        if !profiles.contains(&p) {
+            profiles.push(p);
+        }
+    }
     for p in profiles {
         tracing::info!("{}", p.requirement());
     }

@@ -25,8 +25,6 @@ pub(super) struct IdentifyGate {
     pub bounds: Option<LoopBounds>,
     /// The fits adopted (or refused), per vehicle.
     pub fits: Option<Vec<Option<VehicleFit>>>,
-    /// Whether the fits were adopted.
-    pub adopted: bool,
     /// The margins of the cascade designed on them: the coarse gain's, the fine gain's.
     pub margins: Option<(Vec<ChannelMargin>, Vec<ChannelMargin>)>,
     /// Fit and design on a thread beside the control loop (`serve`), not in the tick that
@@ -34,7 +32,7 @@ pub(super) struct IdentifyGate {
     pub background: bool,
     /// The fit and design running beside the loop: its result, once there.
     pub job: Option<DesignSlot>,
-    /// When the redesigned cascade was installed.
+    /// When the fits were adopted and the redesigned cascade installed.
     pub adopted_at: Option<f64>,
 }
 
@@ -71,26 +69,24 @@ impl FlightManager {
 
     /// Whether a mission's clock must wait for identification.
     pub(super) fn identification_pending(&self) -> bool {
-        self.identify.bounds.is_some() && !self.identify.adopted
+        self.identify.bounds.is_some() && self.identify.adopted_at.is_none()
     }
 
     /// Runs the gate at `t` for the mission waiting to start (a refusal fails it); true
     /// once its clock may start (identification adopted, or off).
     pub(super) fn identification_gate(&mut self, t: f64, out: &mut Vec<(usize, MavMessage)>) -> bool {
         let Some(bounds) = self.identify.bounds else { return true };
-        if self.identify.adopted {
-            return self.identify.adopted_at.is_none_or(|at| t - at >= REDESIGN_SETTLE);
+        if let Some(at) = self.identify.adopted_at {
+            return t - at >= REDESIGN_SETTLE;
         }
         if let Some(slot) = &self.identify.job {
             let Some(r) = slot.lock().ok().and_then(|mut d| d.take()) else { return false };
             self.identify.job = None;
-            return match r {
+            match r {
                 Ok(r) => self.adopt(t, r, bounds),
-                Err(why) => {
-                    self.finish_mission(t, MissionState::Failed, &why);
-                    false
-                }
-            };
+                Err(why) => self.finish_mission(t, MissionState::Failed, &why),
+            }
+            return false;
         }
         if !self.core.identifying() {
             self.core.begin_identification(t);
@@ -104,7 +100,8 @@ impl FlightManager {
         self.rates(NORMAL_RATE, out);
         let job = self.core.redesign_job();
         if !self.identify.background {
-            return self.adopt(t, job(), bounds);
+            self.adopt(t, job(), bounds);
+            return false;
         }
         // Beside the control loop: the ticks go on flying the fixed-lag cascade meanwhile.
         let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
@@ -126,8 +123,9 @@ impl FlightManager {
     }
 
     /// Checks the fits, the design and its margins against `bounds`, and flies the cascade
-    /// from the next tick; a refusal fails the mission waiting to start.
-    fn adopt(&mut self, t: f64, redesign: Redesign, bounds: LoopBounds) -> bool {
+    /// from the next tick (the mission's clock then waits [`REDESIGN_SETTLE`]); a refusal
+    /// fails the mission waiting to start.
+    fn adopt(&mut self, t: f64, redesign: Redesign, bounds: LoopBounds) {
         let Redesign { fits, cascade, margins, took } = redesign;
         if let Some(took) = took {
             self.event(
@@ -170,14 +168,14 @@ impl FlightManager {
         if let Some(why) = refusal {
             self.event(t, None, "identify", format!("refused: {why}"));
             self.finish_mission(t, MissionState::Failed, &format!("identification refused {why}"));
-            return false;
+            return;
         }
         let (ctrl, fine) = match cascade {
             Ok(c) => c,
             Err(e) => {
                 let why = format!("cascade redesign on the identified lags failed: {e}");
                 self.finish_mission(t, MissionState::Failed, &why);
-                return false;
+                return;
             }
         };
         let worst = margins.as_ref().and_then(|(c, f)| bounds.refuse_margins(&[c.as_slice(), f].concat()));
@@ -190,13 +188,11 @@ impl FlightManager {
         if let Some(why) = worst {
             self.event(t, None, "identify", format!("refused: {why}"));
             self.finish_mission(t, MissionState::Failed, &format!("margins below the floor: {why}"));
-            return false;
+            return;
         }
         self.core.install_cascade(ctrl, fine);
         self.event(t, None, "identify", format!("cascade redesigned on lags {}", shown.join(", ")));
-        self.identify.adopted = true;
         self.identify.adopted_at = Some(t);
-        REDESIGN_SETTLE <= 0.0
     }
 
     fn rates(&self, rate: f64, out: &mut Vec<(usize, MavMessage)>) {
