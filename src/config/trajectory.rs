@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::schema::{self, ShapeKind, SignalFile, TermFile, TrajectoryFile, TrajectoryKind};
 use super::{ConfigError, invalid};
-use crate::flatness::{Equilibrium, FlatTrajectory, Piece, Signal, TransitionShape, VectorSignal, required_order};
+use crate::flatness::{Equilibrium, FlatTrajectory, Piece, Signal, TransitionShape, VectorSignal, reference_order};
 use crate::model::SystemParams;
 
 /// Samples per second at which a loaded trajectory is checked for singular points.
@@ -83,7 +83,7 @@ pub(super) fn build(
             let shape = match file.shape {
                 ShapeKind::Gevrey => TransitionShape::Gevrey,
                 ShapeKind::Polynomial => {
-                    TransitionShape::Polynomial { smoothness: file.smoothness.unwrap_or(required_order(p)) }
+                    TransitionShape::Polynomial { smoothness: file.smoothness.unwrap_or(reference_order(p)) }
                 }
             };
             FlatTrajectory::transition(p, from, &target, file.start, duration, shape)

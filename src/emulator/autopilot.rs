@@ -167,9 +167,6 @@ pub struct Autopilot {
     pub battery: super::battery::Battery,
 }
 
-/// Default pack capacity \[mAh\].
-pub const DEFAULT_CAPACITY_MAH: f64 = 5000.0;
-
 /// Position-hold gains per kilogram: proportional \[1/s²\], derivative \[1/s\], integral
 /// \[1/s³\] (a PID that settles in a few seconds and carries a constant unknown load).
 const HOLD_GAINS: (f64, f64, f64) = (4.0, 3.0, 2.0);
@@ -239,6 +236,7 @@ pub(crate) fn ack(command: MavCmd, result: MavResult, to: (u8, u8)) -> MavMessag
 impl Autopilot {
     /// A disarmed vehicle with system id `sysid`, holding where it stands.
     pub fn new(sysid: u8, airframe: Airframe, position: Vector3<f64>) -> Self {
+        let battery = super::battery::Battery::for_airframe(airframe.mass);
         Self {
             sysid,
             profile: Profile::Px4,
@@ -262,7 +260,7 @@ impl Autopilot {
             ramp: None,
             applied: None,
             motors: Some((0.0, Vector3::zeros())),
-            battery: super::battery::Battery::full(DEFAULT_CAPACITY_MAH),
+            battery,
         }
     }
 

@@ -19,6 +19,7 @@
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
+use super::closure::{Method, complete, truncate};
 use crate::math::jet::{Jet, Jet3};
 use crate::math::so3::vee;
 use crate::model::{Accelerations, Inputs, State, SystemParams};
@@ -149,8 +150,18 @@ fn weight_plus_inertia(p: &SystemParams, k: usize, x: &Jet3) -> Jet3 {
     x.differentiate().differentiate().offset(&(Vector3::z() * p.g())).scale(p.m_bar()[k])
 }
 
-/// Evaluates the flatness map at time `t`.
+/// Evaluates the flatness map at time `t` (exactly: the jets carry [`required_order`]).
 pub fn flat_sample(p: &SystemParams, t: f64, y: &FlatOutputs) -> Result<FlatSample, FlatnessError> {
+    walk(p, t, y, Method::Exact)
+}
+
+/// Evaluates the map at time `t` by `method`: exactly, or by the long-hose planner's
+/// closure ([`Method::Closed`]).
+pub fn sample_by(p: &SystemParams, t: f64, y: &FlatOutputs, method: Method) -> Result<FlatSample, FlatnessError> {
+    walk(p, t, y, method)
+}
+
+fn walk(p: &SystemParams, t: f64, y: &FlatOutputs, method: Method) -> Result<FlatSample, FlatnessError> {
     let n = p.n();
     if p.quad_at(n).is_none() {
         return Err(FlatnessError::EndNotCarried { n });
@@ -162,8 +173,16 @@ pub fn flat_sample(p: &SystemParams, t: f64, y: &FlatOutputs) -> Result<FlatSamp
     if y.yaws.len() != p.n_q() {
         return Err(FlatnessError::Count { field: "yaws", expected: p.n_q(), got: y.yaws.len() });
     }
-    let needed = required_order(p);
-    let got = y.tensions.iter().map(Jet3::order).chain(std::iter::once(y.x0.order())).min().unwrap_or(0);
+    let (needed, got) = match method {
+        Method::Exact => (
+            required_order(p),
+            y.tensions.iter().map(Jet3::order).chain(std::iter::once(y.x0.order())).min().unwrap_or(0),
+        ),
+        Method::Closed { order } => {
+            let tensions = y.tensions.iter().map(Jet3::order).min().unwrap_or(usize::MAX);
+            (order + 2, y.x0.order().min(tensions.saturating_add(2)))
+        }
+    };
     if got < needed || y.yaws.iter().any(|j| j.order() < 2) {
         return Err(FlatnessError::OrderTooLow { needed, got });
     }
@@ -171,7 +190,23 @@ pub fn flat_sample(p: &SystemParams, t: f64, y: &FlatOutputs) -> Result<FlatSamp
         Some(anchor) => Jet3::constant(anchor, y.x0.order()),
         None => y.x0.clone(),
     };
-    let mut given = y.tensions.iter();
+    let x0 = match method {
+        Method::Exact => x0,
+        Method::Closed { order } => truncate(&x0, order + 2),
+    };
+    let x0_top = x0.clone();
+    // What each point's acceleration is computed from: its own jet (exact), or its jet
+    // completed to order K + 2 by x_0's top coefficients (the closure).
+    let completed = |x: &Jet3| -> Jet3 {
+        match method {
+            Method::Exact => x.clone(),
+            Method::Closed { order } => complete(x, &x0_top, order + 2),
+        }
+    };
+    let mut given = y.tensions.iter().map(|T| match method {
+        Method::Exact => T.clone(),
+        Method::Closed { order } => truncate(T, order),
+    });
     let mut xs: Vec<Jet3> = vec![x0];
     let mut Ts: Vec<Jet3> = Vec::with_capacity(n);
     let mut qs: Vec<Jet3> = Vec::with_capacity(n);
@@ -181,16 +216,16 @@ pub fn flat_sample(p: &SystemParams, t: f64, y: &FlatOutputs) -> Result<FlatSamp
         let next = if k == n {
             None
         } else if p.quad_at(k).is_some() || (k == 0 && p.is_tethered()) {
-            Some(given.next().expect("counted above").clone())
+            Some(given.next().expect("counted above"))
         } else {
-            let w = weight_plus_inertia(p, k, &xs[k]);
+            let w = weight_plus_inertia(p, k, &completed(&xs[k]));
             Some(match below {
                 Some(b) => &w + b,
                 None => w,
             })
         };
         if p.quad_at(k).is_some() {
-            let mut F = weight_plus_inertia(p, k, &xs[k]);
+            let mut F = weight_plus_inertia(p, k, &completed(&xs[k]));
             if let Some(b) = below {
                 F = &F + b;
             }

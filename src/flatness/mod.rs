@@ -4,10 +4,12 @@
 //!
 //! Depends on `model` and `math`; must not touch I/O, clocks or threads.
 
+pub mod closure;
 pub mod equilibrium;
 pub mod map;
 pub mod trajectory;
 
+pub use closure::{Method, dynamics_residual, reference_order};
 pub use equilibrium::{Equilibrium, EquilibriumError, QuadAtRest, attitude_from_thrust};
-pub use map::{FlatOutputs, FlatSample, FlatnessError, QuadFlat, flat_sample, required_order};
+pub use map::{FlatOutputs, FlatSample, FlatnessError, QuadFlat, flat_sample, required_order, sample_by};
 pub use trajectory::{Desired, FlatTrajectory, Piece, Signal, TrajectoryError, TransitionShape, VectorSignal};

@@ -8,7 +8,8 @@ use nalgebra::Vector3;
 use thiserror::Error;
 
 use super::Equilibrium;
-use super::map::{FlatOutputs, FlatSample, FlatnessError, flat_sample, required_order, tension_count, tension_starts};
+use super::closure::Method;
+use super::map::{FlatOutputs, FlatSample, FlatnessError, sample_by, tension_count, tension_starts};
 use crate::math::jet::{Jet, Jet3};
 use crate::model::SystemParams;
 
@@ -364,12 +365,18 @@ impl FlatTrajectory {
         if self.yaws.len() != p.n_q() {
             return Err(TrajectoryError::Count { field: "yaws", expected: p.n_q(), got: self.yaws.len() });
         }
+        let method = Method::for_system(p);
         if !p.is_tethered() {
-            self.x0.require("x0", required_order(p))?;
+            self.x0.require("x0", method.outputs_order(p))?;
         }
         for (i, (t, k)) in self.tensions.iter().zip(tension_starts(p)).enumerate() {
-            // T_{k+1} feeds the n − k links after it (Remark after Lemma 1).
-            t.require(&format!("tensions[{i}]"), 2 * (p.n() - k) + 2)?;
+            // T_{k+1} feeds the n − k links after it (Remark after Lemma 1); the planner
+            // differentiates no tension.
+            let needed = match method {
+                Method::Exact => 2 * (p.n() - k) + 2,
+                Method::Closed { order } => order.min(2 * (p.n() - k) + 2),
+            };
+            t.require(&format!("tensions[{i}]"), needed)?;
         }
         for (j, y) in self.yaws.iter().enumerate() {
             let field = format!("yaws[{j}]");
@@ -381,9 +388,9 @@ impl FlatTrajectory {
         Ok(())
     }
 
-    /// The flat-output jets at `t`, of the order `p` needs.
+    /// The flat-output jets at `t`, of the order `p`'s method needs ([`Method::for_system`]).
     pub fn outputs(&self, p: &SystemParams, t: f64) -> FlatOutputs {
-        let order = required_order(p);
+        let order = Method::for_system(p).outputs_order(p);
         FlatOutputs {
             x0: self.x0.jet(t, order),
             tensions: self.tensions.iter().map(|s| s.jet(t, order)).collect(),
@@ -391,9 +398,21 @@ impl FlatTrajectory {
         }
     }
 
-    /// Every state and input at `t`.
+    /// Every state and input at `t`: by exact flatness, or by the long-hose planner where
+    /// the hose needs more derivatives than double precision keeps ([`Method::for_system`]).
     pub fn sample(&self, p: &SystemParams, t: f64) -> Result<FlatSample, TrajectoryError> {
-        flat_sample(p, t, &self.outputs(p, t)).map_err(|error| TrajectoryError::Flatness { t, error })
+        self.sample_by(p, t, Method::for_system(p))
+    }
+
+    /// Every state and input at `t` by `method`.
+    pub fn sample_by(&self, p: &SystemParams, t: f64, method: Method) -> Result<FlatSample, TrajectoryError> {
+        let order = method.outputs_order(p);
+        let y = FlatOutputs {
+            x0: self.x0.jet(t, order),
+            tensions: self.tensions.iter().map(|s| s.jet(t, order)).collect(),
+            yaws: self.yaws.iter().map(|s| s.jet(t, 2)).collect(),
+        };
+        sample_by(p, t, &y, method).map_err(|error| TrajectoryError::Flatness { t, error })
     }
 }
 

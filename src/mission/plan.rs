@@ -1,14 +1,15 @@
 //! A mission compiled to one flat trajectory in mission time τ (τ = 0 when the LQR takes the
 //! team, after any take-off): x_0(τ) = x_start + Σ moves + Σ faded tracks, with the tensions
 //! and yaws of the scenario's formation held throughout. Every move is a polynomial
-//! transition of smoothness [`required_order`]; every track is the user's signal minus its
+//! transition of smoothness [`reference_order`] (exact flatness's order, or the long-hose
+//! planner's); every track is the user's signal minus its
 //! value at the step's start, times an envelope that rises and falls by the same
 //! transitions, so x_0 has every derivative the flatness map needs, everywhere.
 
 use nalgebra::Vector3;
 
 use super::spec::{Formation, Mission, Step, TrackTrajectory};
-use crate::flatness::{Equilibrium, FlatTrajectory, Signal, TransitionShape, VectorSignal, required_order};
+use crate::flatness::{Equilibrium, FlatTrajectory, Signal, TransitionShape, VectorSignal, reference_order};
 use crate::model::SystemParams;
 
 /// The longest mission accepted \[s\].
@@ -189,7 +190,7 @@ pub fn compile(
             reason: "a mission needs at least one step".into(),
         });
     }
-    let shape = TransitionShape::Polynomial { smoothness: required_order(p) };
+    let shape = TransitionShape::Polynomial { smoothness: reference_order(p) };
     let transition =
         |from: f64, to: f64, start: f64, duration: f64| Signal::Transition { from, to, start, duration, shape };
     let mut axes: [Vec<Signal>; 3] =

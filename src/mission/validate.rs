@@ -1,14 +1,16 @@
 //! Checks a compiled mission against the safety limits along its whole flat trajectory
 //! (sampled every [`SAMPLE_DT`] and at every step's end): every desired state reachable by
 //! the flatness map, every hose point and vehicle inside the geofence and above the ground,
-//! thrust within its margin, tilt, separation, and the battery. The first failure is
-//! reported with its step, the quantity, its value and the limit.
+//! thrust within its margin, tilt, separation, the battery, and the dynamics residual of
+//! the desired motion (exact flatness, or the long-hose planner: [`Method`]). The first
+//! failure is reported with its step, the quantity, its value and the limit.
 
 use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::plan::{MissionError, Plan, Segment};
-use crate::flatness::Equilibrium;
+use crate::flatness::closure::RESIDUAL_TOLERANCE;
+use crate::flatness::{Equilibrium, FlatSample, Method};
 use crate::model::SystemParams;
 use crate::safety::Limits;
 
@@ -27,6 +29,9 @@ pub const MAX_SAMPLE_DT: f64 = 1.0;
 /// Most samples checked along one mission: a bound on validation's cost (each is one
 /// evaluation of the flatness map, tens of microseconds at n = 10).
 pub const MAX_SAMPLES: usize = 20_000;
+
+/// Step of the five-point stencil the dynamics residual is measured with \[s\].
+pub const RESIDUAL_STEP: f64 = 0.01;
 
 /// Climb and descent speed assumed for take-off and landing time estimates \[m/s\].
 pub const VERTICAL_SPEED: f64 = 0.5;
@@ -48,6 +53,13 @@ pub struct Assessment {
     pub duration: f64,
     /// Estimated battery used (fraction of a full one).
     pub battery_use: f64,
+    /// How the desired states were computed: exact flatness, or the long-hose planner.
+    pub method: Method,
+    /// Largest dynamics residual of the desired motion over the samples \[m/s²\]: how far
+    /// the hose points' accelerations are from those that balance their forces
+    /// ([`crate::flatness::dynamics_residual`]); refused above
+    /// [`RESIDUAL_TOLERANCE`].
+    pub dynamics_residual: f64,
 }
 
 /// Validates `plan` for system `p` (flying `formation`'s shape) against `limits`, vehicles
@@ -68,6 +80,8 @@ pub fn validate(
         extent: [[f64::INFINITY; 3], [f64::NEG_INFINITY; 3]],
         duration: plan.duration,
         battery_use: 0.0,
+        method: Method::for_system(p),
+        dynamics_residual: 0.0,
     };
     // The cheap checks first: the battery (from the duration), then what sampling will cost.
     battery_check(p, plan, limits, battery, &mut a)?;
@@ -77,10 +91,25 @@ pub fn validate(
         let fail = |field: &str, value: String, reason: String| {
             MissionError::at(step, kind, field, value, &format!("{reason} at τ = {tau:.2} s"))
         };
-        let d = plan
-            .trajectory
-            .sample(p, tau)
+        let around = [-2.0, -1.0, 0.0, 1.0, 2.0]
+            .map(|k| plan.trajectory.sample(p, tau + k * RESIDUAL_STEP))
+            .into_iter()
+            .collect::<Result<Vec<FlatSample>, _>>()
             .map_err(|e| fail("trajectory", "(flat outputs)".into(), format!("not reachable: {e}")))?;
+        let (residual, _) = crate::flatness::dynamics_residual(&around, RESIDUAL_STEP);
+        a.dynamics_residual = a.dynamics_residual.max(residual);
+        if residual.is_nan() || residual > RESIDUAL_TOLERANCE {
+            return Err(fail(
+                "dynamics_residual",
+                format!("{residual:.2e} m/s²"),
+                format!(
+                    "the desired motion ({}) is off the hose's dynamics by more than {RESIDUAL_TOLERANCE} m/s²: \
+                     make the step slower",
+                    a.method.describe()
+                ),
+            ));
+        }
+        let d = &around[2];
         for (k, x) in d.x.iter().enumerate() {
             if !limits.inside(x, 0.0) {
                 return Err(fail(
