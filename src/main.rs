@@ -137,6 +137,19 @@ enum BenchCommand {
     },
     /// Riccati solve and control-step cost on the paper's setpoint-2quad system.
     Control,
+    /// The service's control tick, start-up design, planning and memory for long hoses
+    /// under big teams (n links of 0.5 m charged fire hose, v heavy-lift vehicles).
+    Scale {
+        /// Numbers of links.
+        #[arg(long, value_delimiter = ',', default_values_t = [10usize, 20, 50, 100])]
+        n: Vec<usize>,
+        /// Team sizes.
+        #[arg(long, value_delimiter = ',', default_values_t = [2usize, 4, 6, 8])]
+        vehicles: Vec<usize>,
+        /// Steady ticks timed per cell (after the first).
+        #[arg(long, default_value_t = 200)]
+        ticks: usize,
+    },
     /// The paper's cost study: 10 s under ff for n links of a 1 m, 1 kg hose.
     Simtime {
         /// Numbers of links to measure.
@@ -206,6 +219,7 @@ fn main() -> ExitCode {
                 Ok(())
             }
             BenchCommand::Control => cli::inspect::bench_control(),
+            BenchCommand::Scale { n, vehicles, ticks } => cli::inspect::bench_scale(&n, &vehicles, ticks),
             BenchCommand::Simtime { n } => cli::inspect::bench_simtime(&n),
             BenchCommand::Latency { seconds, offset_free } => cli::inspect::bench_latency(seconds, offset_free),
             BenchCommand::Rehearsal { seeds } => cli::rehearse::bench(seeds),

@@ -6,6 +6,7 @@ pub mod control;
 pub mod flatness;
 pub mod link;
 pub mod mission;
+pub mod scale;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

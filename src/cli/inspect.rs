@@ -49,6 +49,33 @@ pub fn bench_dynamics(ns: &[usize], dt: f64) -> Result<()> {
 }
 
 /// `skyhose bench control`.
+/// `skyhose bench scale`: one row per (n, vehicles), printed as each is measured.
+pub fn bench_scale(ns: &[usize], vehicles: &[usize], ticks: usize) -> Result<()> {
+    eprintln!(
+        "control tick (ingest 4 messages per vehicle + estimate + cascade + setpoints) at 50 Hz on this thread; \
+         start-up design = the service's ControlCore (coarse and fine cascade gains, filter); one core"
+    );
+    let mut rows = Vec::new();
+    for &n in ns {
+        for &v in vehicles {
+            if v < 2 || v > n + 1 {
+                continue;
+            }
+            eprintln!("  n = {n}, {v} vehicles ...");
+            match bench::scale::measure(n, v, ticks) {
+                Ok(row) => {
+                    eprint!("{}", bench::scale::report(std::slice::from_ref(&row)).lines().last().unwrap_or(""));
+                    eprintln!();
+                    rows.push(row);
+                }
+                Err(e) => eprintln!("  n = {n}, {v} vehicles: {e}"),
+            }
+        }
+    }
+    print!("{}", bench::scale::report(&rows));
+    Ok(())
+}
+
 pub fn bench_control() -> Result<()> {
     let f = bench::control::control_figures();
     println!("LQR on setpoint-2quad (n = 10, n_Q = 2, n_x = {}), one core", f.nx);
