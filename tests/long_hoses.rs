@@ -35,3 +35,39 @@ fn the_long_hose_scenarios_hang_in_balance_with_thrust_to_spare() {
         assert!(sag > 0.3 && sag < 3.0, "{name}: the hose sags {sag} m below the lowest vehicle");
     }
 }
+
+/// The 10 m hose under four vehicles flies its mission through the service's flight
+/// manager on the emulated fleet in virtual time (configs/hose-10m-4quad.toml with
+/// configs/missions/long-hose-10m.json: take off, hold, 5 m in 15 s by the long-hose
+/// planner, hold, land): completed, the hose's points near their desired shape, its lowest
+/// point above the configured clearance. (The 30 m and 50 m ones take minutes each: their
+/// figures are in docs/performance.md.)
+#[test]
+fn the_10_m_hose_flies_its_mission_through_the_service_on_the_planner() {
+    use skyhose::config::Scenario;
+    use skyhose::config::service::ServiceConfig;
+    use skyhose::rehearsal::{Conditions, Outcome, Rehearsal};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = ServiceConfig::load(&root.join("configs/hose-10m-4quad.toml")).unwrap();
+    let mission: skyhose::mission::Mission =
+        serde_json::from_str(&std::fs::read_to_string(root.join("configs/missions/long-hose-10m.json")).unwrap())
+            .unwrap();
+    let sc = Scenario::load(&cfg.scenario).unwrap();
+    let clearance = cfg.limits.ground_clearance;
+    let started = std::time::Instant::now();
+    let r = Rehearsal::new(&cfg, sc, mission, Conditions::default()).unwrap().fly(1);
+    eprintln!(
+        "10 m hose, 4 vehicles: {:?} in {:.1} s of wall time; worst |x0 - x0d| {:?} m, worst hose point {:?} m, \
+         lowest point {:?} m above the ground (clearance {clearance} m), peak thrust {:?}",
+        r.outcome,
+        started.elapsed().as_secs_f64(),
+        r.worst_x0_error,
+        r.worst_point_error,
+        r.lowest_point,
+        r.peak_thrust
+    );
+    assert_eq!(r.outcome, Outcome::Completed, "{:?}", r.reason);
+    assert!(r.worst_x0_error.unwrap() < 0.05, "{:?}", r.worst_x0_error);
+    assert!(r.worst_point_error.unwrap() < 0.15, "{:?}", r.worst_point_error);
+    assert!(r.lowest_point.unwrap() > clearance && r.clearance_margin.unwrap() > 0.0, "{:?}", r.lowest_point);
+}

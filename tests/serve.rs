@@ -90,16 +90,24 @@ fn serve_holds_setpoint_2quad_over_udp_at_50_hz_with_noisy_late_telemetry() {
     // 50 Hz for ~19.9 s on a shared machine: at least 80 % of the ticks.
     assert!(report.ticks as f64 > 0.8 * 50.0 * (SECONDS - 0.2), "{}", report.ticks);
     assert_eq!(report.withheld, 0);
-    assert_eq!(report.setpoints, 2 * report.ticks);
     eprintln!(
-        "control deadline: {} of {} ticks missed their 20 ms; longest {:?}",
+        "control deadline: {} of {} ticks missed their 20 ms ({:?}); longest {:?}",
         report.miss_causes.total(),
         report.ticks,
+        report.miss_causes,
         report.longest_tick
     );
+    // A link lost (a starved emulator or service: once, under a busy loop on each core)
+    // stops the setpoints: say so before counting them.
+    assert!(
+        report.link_lost.iter().all(Option::is_none),
+        "link lost {:?}; misses {:?}",
+        report.link_lost,
+        report.miss_causes
+    );
+    assert_eq!(report.setpoints, 2 * report.ticks, "held {:?}", report.held);
     // A shared 2-core machine: a few misses may happen; most ticks are on time.
     assert!(report.miss_causes.total() * 20 < report.ticks, "{} misses", report.miss_causes.total());
-    assert!(report.link_lost.iter().all(Option::is_none), "{:?}", report.link_lost);
     assert!(x0 <= 0.02 && psi_q <= 1e-3, "x0 {x0} psi_q {psi_q}");
 }
 

@@ -97,7 +97,11 @@ fn telemetry(sc: &Scenario, t: f64) -> Vec<Vec<Telemetry>> {
                 Telemetry::AttitudeTarget { t, R, thrust: q.f / max },
                 Telemetry::Attitude { t, R, Omega: Vector3::zeros() },
                 Telemetry::LocalPosition { t, position: q.position, velocity: Vector3::zeros() },
-                Telemetry::Imu { t, specific_force: R.transpose() * q.thrust_vector / spec.mass, gyro: Vector3::zeros() },
+                Telemetry::Imu {
+                    t,
+                    specific_force: R.transpose() * q.thrust_vector / spec.mass,
+                    gyro: Vector3::zeros(),
+                },
             ]
         })
         .collect()
