@@ -647,8 +647,11 @@ pub fn update(
             }
         }
     }
-    let I_KH = DMatrix::identity(nz, nz) - &K * &H;
-    let mut P = &I_KH * &b.P * I_KH.transpose() + &K * Rm * K.transpose();
+    // The Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ (right for any gain K), expanded with
+    // P Hᵀ: P − K (PHᵀ)ᵀ − PHᵀ Kᵀ + K (H PHᵀ + R) Kᵀ, in O(n_z² m) instead of O(n_z³).
+    let K_PHt = &K * PHt.transpose();
+    let K_S = &K * (&H * &PHt + &Rm);
+    let mut P = &b.P - &K_PHt - K_PHt.transpose() + K_S * K.transpose();
     let Pt = P.transpose();
     P = (P + Pt) * 0.5;
     // A non-finite correction (an ill-conditioned innovation covariance passes nalgebra's

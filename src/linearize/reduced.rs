@@ -142,9 +142,48 @@ pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>
         T[(L.eta(0) + k, z.rest() + k)] = 1.0;
         T_pinv[(z.rest() + k, L.eta(0) + k)] = 1.0;
     }
-    let A = &T_pinv * (&lin.A * &T - &T_dot);
-    let B = &T_pinv * &lin.B;
+    // T has at most 6 entries per column and T⁺ 3 per row: the products in O(n_x n_z), not
+    // O(n_x² n_z) (a third of the hose filter's cycle at n = 50 when dense).
+    let mut M = sparse_right(&lin.A, &T);
+    M -= &T_dot;
+    let A = sparse_left(&T_pinv, &M);
+    let B = sparse_left(&T_pinv, &lin.B);
     Reduced { T, T_pinv, A, B, reference_axes }
+}
+
+/// X S for a sparse S (stored dense): each column of the product sums the columns of X at
+/// S's few nonzero rows.
+pub fn sparse_right(X: &DMatrix<f64>, S: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = DMatrix::<f64>::zeros(X.nrows(), S.ncols());
+    for c in 0..S.ncols() {
+        for (r, &v) in S.column(c).iter().enumerate() {
+            if v != 0.0 {
+                out.column_mut(c).axpy(v, &X.column(r), 1.0);
+            }
+        }
+    }
+    out
+}
+
+/// S X for a sparse S (stored dense): each row of the product sums the rows of X at S's few
+/// nonzero columns.
+pub fn sparse_left(S: &DMatrix<f64>, X: &DMatrix<f64>) -> DMatrix<f64> {
+    // (S X)ᵀ = Xᵀ Sᵀ: columns again, on contiguous storage.
+    sparse_right(&X.transpose(), &S.transpose()).transpose()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sparse_products_are_the_dense_ones() {
+        let X = DMatrix::from_fn(9, 7, |r, c| ((r * 5 + c * 3) % 7) as f64 - 3.1);
+        let S = DMatrix::from_fn(7, 4, |r, c| if (r + c) % 3 == 0 { (r as f64) - 1.5 } else { 0.0 });
+        assert!((sparse_right(&X, &S) - &X * &S).norm() < 1e-12);
+        let S2 = DMatrix::from_fn(5, 9, |r, c| if (2 * r + c) % 4 == 0 { 0.5 + c as f64 } else { 0.0 });
+        assert!((sparse_left(&S2, &X) - &S2 * &X).norm() < 1e-12);
+    }
 }
 
 /// Popov–Belevitch–Hautus test: the smallest, over the eigenvalues λ of A, of
