@@ -170,3 +170,51 @@ fn the_reduced_setpoint_system_has_a_care_solution_the_sweep_approaches() {
     }
     assert!(last < 1e-6, "{last:e}");
 }
+
+/// The cascade's design sweep (exact Hamiltonian steps) gives the same 25 s gain at its
+/// design step (`DESIGN_STEP`, 0.5 s) as at 0.1 s: the step only trades round-off (the
+/// step matrix grows as e^{λ dt}) for the number of steps. Coarse and fine weights, the
+/// paper's systems and the 10 m hose.
+#[test]
+fn the_cascade_gain_is_the_same_at_its_coarse_design_step() {
+    use nalgebra::DVector;
+    use skyhose::control::cascade::{ATTITUDE_LAG, thrust_vector_system};
+    for name in ["setpoint-2quad", "setpoint-3quad", "hose-10m-4quad"] {
+        let sc = common::scenario(name);
+        let p = &sc.system;
+        let d = sc.trajectory.as_ref().unwrap().sample(p, 0.0).unwrap();
+        let (A_T, B_F) = thrust_vector_system(p, &d);
+        let (nt, nf) = (A_T.nrows(), B_F.ncols());
+        let n = nt + nf;
+        let mut A = DMatrix::zeros(n, n);
+        A.view_mut((0, 0), (nt, nt)).copy_from(&A_T);
+        A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
+        let mut B = DMatrix::zeros(n, nf);
+        for k in 0..nf {
+            A[(nt + k, nt + k)] = -1.0 / ATTITUDE_LAG;
+            B[(nt + k, k)] = 1.0 / ATTITUDE_LAG;
+        }
+        for (label, w) in [
+            ("coarse", skyhose::service::core::service_weights(p)),
+            ("fine 6400", skyhose::service::core::fine_weights(p, 6400.0)),
+        ] {
+            let mut q = DVector::zeros(n);
+            q.rows_mut(0, nt).copy_from(&w);
+            let Q = DMatrix::from_diagonal(&q);
+            let R = DMatrix::identity(nf, nf) * 5.0;
+            let PT = DMatrix::identity(n, n) * 0.01;
+            let gain = |dt: f64| {
+                let t = std::time::Instant::now();
+                let k = solve_time_invariant(&A, &B, &Q, &R, &PT, 25.0, dt).unwrap().gain(0.0);
+                (k, t.elapsed().as_secs_f64() * 1e3)
+            };
+            let (k1, t1) = gain(0.1);
+            for dt in [skyhose::control::cascade::DESIGN_STEP, 1.0] {
+                let (k2, t2) = gain(dt);
+                let rel = (&k2 - &k1).norm() / k1.norm();
+                eprintln!("{name} {label}: step {dt} s: relative gain difference {rel:.1e}; {t1:.0} -> {t2:.0} ms");
+                assert!(rel < 1e-9, "{name} {label} at {dt}: {rel:e}");
+            }
+        }
+    }
+}

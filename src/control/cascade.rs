@@ -75,6 +75,13 @@ pub fn thrust_vector_system(p: &SystemParams, d: &FlatSample) -> (DMatrix<f64>, 
     (A_T, B_F)
 }
 
+/// The step of the design's Riccati sweep \[s\]. The sweep's steps are exact (the
+/// Hamiltonian's exponential), so the step trades round-off (the step matrix grows as
+/// e^{λ dt}) against the number of steps, not accuracy. At 0.5 s the 25 s gain equals the
+/// 0.1 s one to 6e-13 on the paper's systems and 7e-12 on the 10 m hose, coarse and fine
+/// weights, in a fifth of the time (tests/riccati.rs).
+pub const DESIGN_STEP: f64 = 0.5;
+
 /// Time constant of the onboard attitude loop as seen by the thrust vector \[s\]: the
 /// vehicles' thrust direction follows the command with roughly this first-order lag.
 pub const ATTITUDE_LAG: f64 = 0.08;
@@ -152,7 +159,7 @@ impl ThrustVectorLqr {
         qa.rows_mut(0, nt).copy_from(q);
         let Q = DMatrix::from_diagonal(&qa);
         let R = DMatrix::identity(nf, nf) * r;
-        let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, 0.1)?;
+        let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, DESIGN_STEP)?;
         let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
         let K = schedule.gain(0.0);
         let K_flown = K.clone();

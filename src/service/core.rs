@@ -164,11 +164,21 @@ pub fn service_cascade(
     lags: &[f64],
 ) -> Result<(ThrustVectorLqr, Vec<FineDesign>), RiccatiStatus> {
     let design = |w: &nalgebra::DVector<f64>| ThrustVectorLqr::with_lags(p, trajectory, w, CASCADE_R, 0.01, 25.0, lags);
-    let coarse = design(&service_weights(p))?;
+    // The four designs are independent: each on its own thread (n = 50 under 4 vehicles on
+    // 2 cores: 4.6 s one after another).
+    let (coarse, fine_designs) = std::thread::scope(|scope| {
+        let fine: Vec<_> =
+            FINE_GAINS.iter().map(|&(weight, _)| scope.spawn(move || design(&fine_weights(p, weight)))).collect();
+        let coarse = design(&service_weights(p));
+        let fine: Vec<_> =
+            fine.into_iter().map(|h| h.join().unwrap_or(Err(RiccatiStatus::Singular))).collect::<Vec<_>>();
+        (coarse, fine)
+    });
+    let coarse = coarse?;
     let desired = coarse.desired_thrust().ok_or(RiccatiStatus::Singular)?;
     let mut fine = Vec::new();
-    for &(weight, max_rtt) in FINE_GAINS {
-        let K = design(&fine_weights(p, weight))?.gain().clone();
+    for (&(weight, max_rtt), designed) in FINE_GAINS.iter().zip(fine_designs) {
+        let K = designed?.gain().clone();
         let radius = ThrustVectorLqr::engage_radius(&K, &desired, max_thrust, FINE_THRUST_SHARE);
         // No lower gain engages farther out than the highest: at 50 ms each way, weight
         // 400 engaged at its own 0.43 m saturated the thrust during a hand-over (0.11 m).
