@@ -172,20 +172,6 @@ pub fn sparse_left(S: &DMatrix<f64>, X: &DMatrix<f64>) -> DMatrix<f64> {
     sparse_right(&X.transpose(), &S.transpose()).transpose()
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_sparse_products_are_the_dense_ones() {
-        let X = DMatrix::from_fn(9, 7, |r, c| ((r * 5 + c * 3) % 7) as f64 - 3.1);
-        let S = DMatrix::from_fn(7, 4, |r, c| if (r + c) % 3 == 0 { (r as f64) - 1.5 } else { 0.0 });
-        assert!((sparse_right(&X, &S) - &X * &S).norm() < 1e-12);
-        let S2 = DMatrix::from_fn(5, 9, |r, c| if (2 * r + c) % 4 == 0 { 0.5 + c as f64 } else { 0.0 });
-        assert!((sparse_left(&S2, &X) - &S2 * &X).norm() < 1e-12);
-    }
-}
-
 /// Popov–Belevitch–Hautus test: the smallest, over the eigenvalues λ of A, of
 /// σ_min([A − λI, B]) / ‖[A, B]‖. Zero (to round-off) means an uncontrollable mode; the
 /// second value is the eigenvalue where it occurs.
@@ -227,4 +213,18 @@ pub fn constraint_rate_check(p: &crate::model::SystemParams, traj: &crate::flatn
     let drift = (C_dot + &lin.C * &lin.A) * T;
     let input = &lin.C * &lin.B;
     drift.abs().max().max(input.abs().max())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sparse_products_are_the_dense_ones() {
+        let X = DMatrix::from_fn(9, 7, |r, c| ((r * 5 + c * 3) % 7) as f64 - 3.1);
+        let S = DMatrix::from_fn(7, 4, |r, c| if (r + c) % 3 == 0 { (r as f64) - 1.5 } else { 0.0 });
+        assert!((sparse_right(&X, &S) - &X * &S).norm() < 1e-12);
+        let S2 = DMatrix::from_fn(5, 9, |r, c| if (2 * r + c) % 4 == 0 { 0.5 + c as f64 } else { 0.0 });
+        assert!((sparse_left(&S2, &X) - &S2 * &X).norm() < 1e-12);
+    }
 }
