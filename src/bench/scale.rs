@@ -26,7 +26,7 @@ pub struct ScaleRow {
     /// Vehicles.
     pub vehicles: usize,
     /// The model's state dimension n_x = 6 + 6n + 6 n_Q (the linearisation's layout).
-    pub nz: usize,
+    pub nx: usize,
     /// The start-up design: [`ControlCore::new`] (the cascade's coarse and fine gains, the
     /// filter), or why it failed.
     pub design: Result<Duration, String>,
@@ -127,8 +127,11 @@ fn planning(sc: &Scenario) -> (Duration, Result<(String, f64), String>) {
 
 /// Measures one cell: `ticks` steady ticks after the first.
 pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, String> {
+    if vehicles < 2 || vehicles > n + 1 {
+        return Err(format!("vehicles = {vehicles}: between 2 and n + 1 = {} on a hose of {n} links", n + 1));
+    }
     let sc = Scenario::from_toml(&scenario_text(n, vehicles)).map_err(|e| e.to_string())?;
-    let nz = crate::linearize::Layout::of(&sc.system).nx();
+    let nx = crate::linearize::Layout::of(&sc.system).nx();
     let planned = planning(&sc);
     let before = resident();
     let start = Instant::now();
@@ -140,7 +143,7 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
             return Ok(ScaleRow {
                 n,
                 vehicles,
-                nz,
+                nx,
                 design: Err(e.to_string()),
                 ticks: Vec::new(),
                 first_tick: Duration::ZERO,
@@ -175,7 +178,7 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
     Ok(ScaleRow {
         n,
         vehicles,
-        nz,
+        nx,
         design: Ok(design),
         ticks: times,
         first_tick,
@@ -210,7 +213,7 @@ pub fn report(rows: &[ScaleRow]) -> String {
             "| {} | {} | {} | {} | {} | {} | {design} | {plan} | {:.1}; {:.0} |",
             r.n,
             r.vehicles,
-            r.nz,
+            r.nx,
             ms(r.tick_quantile(0.5)),
             ms(r.tick_quantile(0.99)),
             ms(r.first_tick),

@@ -197,12 +197,12 @@ fn walk(p: &SystemParams, t: f64, y: &FlatOutputs, method: Method) -> Result<Fla
     let x0_top = x0.clone();
     // What each point's acceleration is computed from: its own jet (exact), or its jet
     // completed to order K + 2 by x_0's top coefficients (the closure).
-    let completed = |x: &Jet3| -> Jet3 {
+    fn completed<'a>(x: &'a Jet3, top: &Jet3, method: Method) -> std::borrow::Cow<'a, Jet3> {
         match method {
-            Method::Exact => x.clone(),
-            Method::Closed { order } => complete(x, &x0_top, order + 2),
+            Method::Exact => std::borrow::Cow::Borrowed(x),
+            Method::Closed { order } => std::borrow::Cow::Owned(complete(x, top, order + 2)),
         }
-    };
+    }
     let mut given = y.tensions.iter().map(|T| match method {
         Method::Exact => T.clone(),
         Method::Closed { order } => truncate(T, order),
@@ -218,14 +218,14 @@ fn walk(p: &SystemParams, t: f64, y: &FlatOutputs, method: Method) -> Result<Fla
         } else if p.quad_at(k).is_some() || (k == 0 && p.is_tethered()) {
             Some(given.next().expect("counted above"))
         } else {
-            let w = weight_plus_inertia(p, k, &completed(&xs[k]));
+            let w = weight_plus_inertia(p, k, &completed(&xs[k], &x0_top, method));
             Some(match below {
                 Some(b) => &w + b,
                 None => w,
             })
         };
         if p.quad_at(k).is_some() {
-            let mut F = weight_plus_inertia(p, k, &completed(&xs[k]));
+            let mut F = weight_plus_inertia(p, k, &completed(&xs[k], &x0_top, method));
             if let Some(b) = below {
                 F = &F + b;
             }

@@ -33,6 +33,10 @@ pub const MAX_SAMPLES: usize = 20_000;
 /// Step of the five-point stencil the dynamics residual is measured with \[s\].
 pub const RESIDUAL_STEP: f64 = 0.01;
 
+/// Exact flatness's residual is measured at every this-many validation samples (the
+/// planner's at every one).
+pub const RESIDUAL_STRIDE: usize = 8;
+
 /// Climb and descent speed assumed for take-off and landing time estimates \[m/s\].
 pub const VERTICAL_SPEED: f64 = 0.5;
 
@@ -87,29 +91,38 @@ pub fn validate(
     battery_check(p, plan, limits, battery, &mut a)?;
     let times = sample_times(plan)?;
     let max_tilt = limits.max_tilt_deg.to_radians();
-    for (tau, step, kind) in times {
+    // The residual at every sample of the planner's motion; exact flatness is exact to
+    // round-off, so every RESIDUAL_STRIDE-th of its samples (each costs four more).
+    let stride = if a.method == Method::Exact { RESIDUAL_STRIDE } else { 1 };
+    for (m, (tau, step, kind)) in times.into_iter().enumerate() {
         let fail = |field: &str, value: String, reason: String| {
             MissionError::at(step, kind, field, value, &format!("{reason} at τ = {tau:.2} s"))
         };
-        let around = [-2.0, -1.0, 0.0, 1.0, 2.0]
-            .map(|k| plan.trajectory.sample(p, tau + k * RESIDUAL_STEP))
-            .into_iter()
-            .collect::<Result<Vec<FlatSample>, _>>()
-            .map_err(|e| fail("trajectory", "(flat outputs)".into(), format!("not reachable: {e}")))?;
-        let (residual, _) = crate::flatness::dynamics_residual(&around, RESIDUAL_STEP);
-        a.dynamics_residual = a.dynamics_residual.max(residual);
-        if residual.is_nan() || residual > RESIDUAL_TOLERANCE {
-            return Err(fail(
-                "dynamics_residual",
-                format!("{residual:.2e} m/s²"),
-                format!(
-                    "the desired motion ({}) is off the hose's dynamics by more than {RESIDUAL_TOLERANCE} m/s²: \
-                     make the step slower",
-                    a.method.describe()
-                ),
-            ));
+        let reachable = |e: crate::flatness::TrajectoryError| {
+            fail("trajectory", "(flat outputs)".into(), format!("not reachable: {e}"))
+        };
+        let d = plan.trajectory.sample(p, tau).map_err(reachable)?;
+        if m % stride == 0 {
+            let around = [-2.0, -1.0, 0.0, 1.0, 2.0]
+                .map(|k| if k == 0.0 { Ok(d.clone()) } else { plan.trajectory.sample(p, tau + k * RESIDUAL_STEP) })
+                .into_iter()
+                .collect::<Result<Vec<FlatSample>, _>>()
+                .map_err(reachable)?;
+            let (residual, _) = crate::flatness::dynamics_residual(&around, RESIDUAL_STEP);
+            a.dynamics_residual = a.dynamics_residual.max(residual);
+            if residual.is_nan() || residual > RESIDUAL_TOLERANCE {
+                return Err(fail(
+                    "dynamics_residual",
+                    format!("{residual:.2e} m/s²"),
+                    format!(
+                        "the desired motion ({}) is off the hose's dynamics by more than {RESIDUAL_TOLERANCE} m/s²: \
+                         make the step slower",
+                        a.method.describe()
+                    ),
+                ));
+            }
         }
-        let d = &around[2];
+        let d = &d;
         for (k, x) in d.x.iter().enumerate() {
             if !limits.inside(x, 0.0) {
                 return Err(fail(
