@@ -16,10 +16,8 @@
 //! It is refused when that exceeds a tolerance.
 #![allow(non_snake_case)]
 
-use nalgebra::Vector3;
-
+pub use super::map::Method;
 use super::map::{FlatSample, required_order};
-use crate::math::jet::Jet3;
 use crate::model::SystemParams;
 
 /// The highest jet order exact flatness is used at: 2n + 2 ≤ 24 (n ≤ 11 for a hose carried
@@ -35,19 +33,6 @@ pub const CLOSURE_ORDER: usize = 16;
 /// (tests/planner.rs): the 10 m hose in 15 s (residual 9e-4), the 30 m one in 30 s (9e-5;
 /// 2.3 in 20 s), the 50 m one in 40 s (0.08 in 30 s). The residual falls about as τ^{-K}.
 pub const RESIDUAL_TOLERANCE: f64 = 0.05;
-
-/// How the desired states and inputs are computed from the flat outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Method {
-    /// Exact flatness: jets of order [`required_order`].
-    Exact,
-    /// The long-hose planner: jets of order `order`, closed by x_0's top coefficients.
-    Closed {
-        /// K.
-        order: usize,
-    },
-}
 
 impl Method {
     /// The method for system `p`: exact where its order is at most [`EXACT_MAX_ORDER`],
@@ -76,21 +61,6 @@ impl Method {
 /// The order a system's flat outputs are sampled at ([`Method::for_system`]).
 pub fn reference_order(p: &SystemParams) -> usize {
     Method::for_system(p).outputs_order(p)
-}
-
-/// `x` truncated to `order` (unchanged if lower).
-pub(super) fn truncate(x: &Jet3, order: usize) -> Jet3 {
-    let c = x.coefficients();
-    Jet3::from_coefficients(c[..c.len().min(order + 1)].to_vec())
-}
-
-/// `x` to exactly `order`: its own coefficients, then `top`'s where it has none (zero where
-/// neither has).
-pub(super) fn complete(x: &Jet3, top: &Jet3, order: usize) -> Jet3 {
-    let (own, theirs) = (x.coefficients(), top.coefficients());
-    Jet3::from_coefficients(
-        (0..=order).map(|k| own.get(k).or_else(|| theirs.get(k)).copied().unwrap_or_else(Vector3::zeros)).collect(),
-    )
 }
 
 /// The dynamics residual of a sampled motion \[m/s²\]: at each of `samples` (consecutive,

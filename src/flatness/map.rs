@@ -19,10 +19,38 @@
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
-use super::closure::{Method, complete, truncate};
 use crate::math::jet::{Jet, Jet3};
 use crate::math::so3::vee;
 use crate::model::{Accelerations, Inputs, State, SystemParams};
+
+/// How the desired states and inputs are computed from the flat outputs (which one a
+/// system uses, and why: [`super::closure`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Method {
+    /// Exact flatness: jets of order [`required_order`].
+    Exact,
+    /// The long-hose planner: jets of order `order`, closed by x_0's top coefficients.
+    Closed {
+        /// K.
+        order: usize,
+    },
+}
+
+/// `x` truncated to `order` (unchanged if lower).
+fn truncate(x: &Jet3, order: usize) -> Jet3 {
+    let c = x.coefficients();
+    Jet3::from_coefficients(c[..c.len().min(order + 1)].to_vec())
+}
+
+/// `x` to exactly `order`: its own coefficients, then `top`'s where it has none (zero where
+/// neither has).
+fn complete(x: &Jet3, top: &Jet3, order: usize) -> Jet3 {
+    let (own, theirs) = (x.coefficients(), top.coefficients());
+    Jet3::from_coefficients(
+        (0..=order).map(|k| own.get(k).or_else(|| theirs.get(k)).copied().unwrap_or_else(Vector3::zeros)).collect(),
+    )
+}
 
 /// Why the flat outputs do not define a state.
 #[derive(Debug, Clone, PartialEq, Error)]
