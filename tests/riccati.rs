@@ -178,22 +178,14 @@ fn the_reduced_setpoint_system_has_a_care_solution_the_sweep_approaches() {
 #[test]
 fn the_cascade_gain_is_the_same_at_its_coarse_design_step() {
     use nalgebra::DVector;
-    use skyhose::control::cascade::{ATTITUDE_LAG, thrust_vector_system};
+    use skyhose::control::cascade::{ATTITUDE_LAG, lagged_system};
     for name in ["setpoint-2quad", "setpoint-3quad", "hose-10m-4quad"] {
         let sc = common::scenario(name);
         let p = &sc.system;
         let d = sc.trajectory.as_ref().unwrap().sample(p, 0.0).unwrap();
-        let (A_T, B_F) = thrust_vector_system(p, &d);
-        let (nt, nf) = (A_T.nrows(), B_F.ncols());
-        let n = nt + nf;
-        let mut A = DMatrix::zeros(n, n);
-        A.view_mut((0, 0), (nt, nt)).copy_from(&A_T);
-        A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
-        let mut B = DMatrix::zeros(n, nf);
-        for k in 0..nf {
-            A[(nt + k, nt + k)] = -1.0 / ATTITUDE_LAG;
-            B[(nt + k, k)] = 1.0 / ATTITUDE_LAG;
-        }
+        let (A, B) = lagged_system(p, &d, &vec![ATTITUDE_LAG; p.n_q()]);
+        let (n, nf) = (A.nrows(), B.ncols());
+        let nt = n - nf;
         for (label, w) in [
             ("coarse", skyhose::service::core::service_weights(p)),
             ("fine 6400", skyhose::service::core::fine_weights(p, 6400.0)),

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{Matrix3, Vector3};
 
 use crate::config::Scenario;
+use crate::control::DEFAULT_THRUST_FACTOR;
 use crate::link::codec::Telemetry;
 use crate::service::core::ControlCore;
 
@@ -92,7 +93,7 @@ fn telemetry(sc: &Scenario, t: f64) -> Vec<Vec<Telemetry>> {
         .zip(p.quads())
         .map(|(q, spec)| {
             let R: Matrix3<f64> = q.R;
-            let max = 2.5 * spec.mass * p.g();
+            let max = DEFAULT_THRUST_FACTOR * spec.mass * p.g();
             vec![
                 Telemetry::AttitudeTarget { t, R, thrust: q.f / max },
                 Telemetry::Attitude { t, R, Omega: Vector3::zeros() },
@@ -116,7 +117,7 @@ fn planning(sc: &Scenario) -> (Duration, Result<(String, f64), String>) {
     .expect("the bench mission parses");
     let mut limits = crate::safety::Limits::unbounded();
     limits.max_tilt_deg = 35.0;
-    let max_thrust: Vec<f64> = p.quads().iter().map(|q| 2.5 * q.mass * p.g()).collect();
+    let max_thrust: Vec<f64> = p.quads().iter().map(|q| DEFAULT_THRUST_FACTOR * q.mass * p.g()).collect();
     let start = Instant::now();
     let result = crate::mission::compile(p, &eq, eq.x[0], &mission)
         .and_then(|plan| crate::mission::validate(p, &plan, &limits, &max_thrust, None))

@@ -75,6 +75,25 @@ pub fn thrust_vector_system(p: &SystemParams, d: &FlatSample) -> (DMatrix<f64>, 
     (A_T, B_F)
 }
 
+/// The cascade's design model at the desired sample `d`: the thrust-vector system with
+/// vehicle j's attitude loop a first-order lag of `lags[j]` \[s\]:
+/// [δx_T; δF]' = [[A_T, B_F], [0, −I/τ]] [δx_T; δF] + [0; I/τ] δF_cmd.
+pub fn lagged_system(p: &SystemParams, d: &FlatSample, lags: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (A_T, B_F) = thrust_vector_system(p, d);
+    let (nt, nf) = (A_T.nrows(), B_F.ncols());
+    let n = nt + nf;
+    let mut A = DMatrix::zeros(n, n);
+    A.view_mut((0, 0), (nt, nt)).copy_from(&A_T);
+    A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
+    let mut B = DMatrix::zeros(n, nf);
+    for k in 0..nf {
+        let lag = lags[k / 3];
+        A[(nt + k, nt + k)] = -1.0 / lag;
+        B[(nt + k, k)] = 1.0 / lag;
+    }
+    (A, B)
+}
+
 /// The step of the design's Riccati sweep \[s\]. The sweep's steps are exact (the
 /// Hamiltonian's exponential), so the step trades round-off (the step matrix grows as
 /// e^{λ dt}) against the number of steps, not accuracy. At 0.5 s the 25 s gain equals the
@@ -142,19 +161,9 @@ impl ThrustVectorLqr {
     ) -> Result<Self, RiccatiStatus> {
         let lags: Vec<f64> = (0..p.n_q()).map(|j| lags.get(j).copied().unwrap_or(ATTITUDE_LAG).max(1e-3)).collect();
         let d = trajectory.sample(p, 0.0).map_err(|_| RiccatiStatus::Singular)?;
-        let (A_T, B_F) = thrust_vector_system(p, &d);
-        let (nt, nf) = (A_T.nrows(), B_F.ncols());
-        // Augmented: [δx_T; δF]' = [[A_T, B_F], [0, −I/τ]] [δx_T; δF] + [0; I/τ] δF_cmd.
-        let n = nt + nf;
-        let mut A = DMatrix::zeros(n, n);
-        A.view_mut((0, 0), (nt, nt)).copy_from(&A_T);
-        A.view_mut((0, nt), (nt, nf)).copy_from(&B_F);
-        let mut B = DMatrix::zeros(n, nf);
-        for k in 0..nf {
-            let lag = lags[k / 3];
-            A[(nt + k, nt + k)] = -1.0 / lag;
-            B[(nt + k, k)] = 1.0 / lag;
-        }
+        let (A, B) = lagged_system(p, &d, &lags);
+        let (n, nf) = (A.nrows(), B.ncols());
+        let nt = n - nf;
         let mut qa = DVector::zeros(n);
         qa.rows_mut(0, nt).copy_from(q);
         let Q = DMatrix::from_diagonal(&qa);
