@@ -276,16 +276,16 @@ fn replay_refuses_a_journal_line_that_is_not_json_naming_the_line() {
     let _ = std::fs::remove_file(&path);
 }
 
-/// `skyhose bench scale` measures a cell and prints its row: the exact path for a short
-/// hose, the planner past order 24.
+/// `skyhose bench scale` measures a cell and prints its row: the exact path and the dense
+/// filter for a short hose, the planner and the two-rate filter from 20 links.
 #[test]
 fn bench_scale_prints_a_row_per_cell() {
     let out = skyhose().args(["bench", "scale", "--n", "10,20", "--vehicles", "2", "--ticks", "3"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
-    assert!(text.contains("| n | vehicles | n_x | tick p50 ms"), "{text}");
+    assert!(text.contains("| n | vehicles | n_x | estimator | tick p50 ms"), "{text}");
     let row =
         |n: &str| text.lines().find(|l| l.starts_with(&format!("| {n} | 2 |"))).unwrap_or_else(|| panic!("{text}"));
-    assert!(row("10").contains("flatness (exact)"), "{text}");
-    assert!(row("20").contains("planner (closed at order 16)"), "{text}");
+    assert!(row("10").contains("flatness (exact)") && row("10").contains("| dense |"), "{text}");
+    assert!(row("20").contains("planner (closed at order 16)") && row("20").contains("| two-rate |"), "{text}");
 }

@@ -43,12 +43,18 @@ struct Run {
     nis: Vec<(f64, usize)>,
 }
 
-fn nees(p: &skyhose::model::SystemParams, truth_at: &State, b: &skyhose::estimate::Belief, u: &Inputs) -> f64 {
+fn nees(
+    p: &skyhose::model::SystemParams,
+    truth_at: &State,
+    b: &skyhose::estimate::Belief,
+    P: &nalgebra::DMatrix<f64>,
+    u: &Inputs,
+) -> f64 {
     use skyhose::linearize::{error_from, linearize, operating_point, reduce};
     let op = operating_point(p, b.t, &b.x, u).unwrap();
     let red = reduce(&linearize(p, &op), &op, Some(&b.axes));
     let z = &red.T_pinv * error_from(p, truth_at, &b.x);
-    let chol = b.P.clone().cholesky().unwrap();
+    let chol = P.clone().cholesky().unwrap();
     (z.transpose() * chol.solve(&z))[(0, 0)] / z.len() as f64
 }
 
@@ -74,11 +80,30 @@ fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f6
 }
 
 fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f64, start: State) -> Run {
+    watch_lagged(sc, telemetry, cfg, duration, start, 0)
+}
+
+/// [`watch_from`]; a two-rate filter's covariance jobs are installed `lag` estimates (10 ms
+/// apart) after they are taken, or before the estimate would pass the chain's end, its
+/// chain linearised about the scenario's reference as the service's is.
+fn watch_lagged(
+    sc: &Scenario,
+    telemetry: TelemetryConfig,
+    cfg: EkfConfig,
+    duration: f64,
+    start: State,
+    lag: usize,
+) -> Run {
     let p = &sc.system;
     let traj = sc.trajectory.clone().unwrap();
     let mut lqr = Lqr::new(p, &traj, &sc.control.lqr, sc.control.limits.clone(), |_| {}).unwrap();
     let mut truth = sc.initial.clone();
+    let two_rate = cfg.lane_window > 0;
     let mut filter = HoseFilter::new(p, cfg, 0.0, start);
+    if two_rate {
+        let (p2, tr) = (p.clone(), traj.clone());
+        filter.follow_reference(std::sync::Arc::new(move |t| tr.sample(&p2, t).ok().map(|s| (s.state(), s.inputs()))));
+    }
     let mut tel = Telemetry::new(p, telemetry);
     let mut integ = Rkmk4::new(p, ChainDynamics::new());
     let mut u = Inputs::zeros(p.n_q());
@@ -86,6 +111,8 @@ fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duratio
     let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![], nis: vec![] };
     let mut last_nis_t = f64::NEG_INFINITY;
     let mut history: std::collections::VecDeque<(f64, State)> = std::collections::VecDeque::new();
+    let mut job: Option<(usize, u64, skyhose::estimate::CovarianceJob)> = None;
+    let mut estimates = 0;
     for k in 0..(duration / dt).round() as usize {
         let t = k as f64 * dt;
         lqr.control(t, &truth, &mut u);
@@ -99,7 +126,17 @@ fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duratio
             history.pop_front();
         }
         if k % 10 == 0 {
+            // Installed `lag` estimates on, or before the estimate would pass the chain.
+            let needed = filter.lane_horizon().is_some_and(|h| h < t + 0.01);
+            if job.as_ref().is_some_and(|(due, ..)| *due <= estimates || needed) {
+                let (_, generation, j) = job.take().unwrap();
+                filter.install_covariance(generation, j.run());
+            }
             let est = filter.estimate(t).clone();
+            if job.is_none() {
+                job = filter.take_covariance_job().map(|(g, j)| (estimates + lag, g, j));
+            }
+            estimates += 1;
             let a = angles(&truth, &est);
             run.t.push(t);
             run.rms.push(rms(&a));
@@ -107,7 +144,7 @@ fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duratio
             run.per_link.push(a);
             let b = filter.belief();
             let then = history.iter().find(|(s, _)| (s - b.t).abs() < 5e-4).map(|x| x.1.clone());
-            run.nees.push(then.map_or(f64::NAN, |x| nees(p, &x, b, &u)));
+            run.nees.push(then.map_or(f64::NAN, |x| nees(p, &x, b, &filter.covariance(), &u)));
         }
         if let Some((tu, nis, dof)) = filter.last_update() {
             if tu > last_nis_t {
@@ -204,20 +241,23 @@ fn chi2_quantile(p: f64, k: usize) -> f64 {
     k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3)
 }
 
-#[test]
-fn the_filter_is_consistent_over_twenty_seeds() {
+/// Over 20 seeds on setpoint-2quad for 3 s, the initial error drawn from the filter's own
+/// prior: the fractions of NEES samples and NIS updates within their 95 % bounds, and the
+/// mean over seeds of the RMS link-angle error over the last second \[deg\].
+fn consistency(lane_window: usize, lag: usize) -> (f64, f64, f64) {
     let sc = common::scenario("setpoint-2quad");
     let nz = 6 + 4 * 10 + 12;
     let (lo, hi) = (chi2_quantile(0.025, nz) / nz as f64, chi2_quantile(0.975, nz) / nz as f64);
     let (mut nees_in, mut nees_all, mut nis_in, mut nis_all) = (0usize, 0usize, 0usize, 0usize);
+    let mut late_rms = Vec::new();
     for seed in 0..20 {
         let telemetry = TelemetryConfig { seed: 1000 + seed, ..TelemetryConfig::default() };
         // Monte Carlo consistency: the initial error is drawn from the filter's own prior,
         // here a moderate one (0.3 × the default: link angles 5°, link rates 0.09 rad/s).
-        let mut cfg = EkfConfig::default();
+        let mut cfg = EkfConfig { lane_window, ..EkfConfig::default() };
         cfg.initial_sigma.iter_mut().for_each(|s| *s *= 0.3);
         let start = sampled_estimate(&sc.system, &sc.initial, &cfg, 5000 + seed);
-        let run = watch_from(&sc, telemetry, cfg, 3.0, start);
+        let run = watch_lagged(&sc, telemetry, cfg, 3.0, start, lag);
         if seed < 3 {
             let bins: Vec<String> = (0..6)
                 .map(|b| {
@@ -241,14 +281,40 @@ fn the_filter_is_consistent_over_twenty_seeds() {
             nis_all += 1;
             nis_in += usize::from(*nis >= chi2_quantile(0.025, *dof) && *nis <= chi2_quantile(0.975, *dof));
         }
+        let late: Vec<f64> = run.t.iter().zip(&run.rms).filter(|(t, _)| **t >= 2.0).map(|x| *x.1).collect();
+        late_rms.push(rms(&late));
     }
     let (fe, fi) = (nees_in as f64 / nees_all as f64, nis_in as f64 / nis_all as f64);
+    let late = late_rms.iter().sum::<f64>() / late_rms.len() as f64;
     eprintln!(
-        "20 seeds, setpoint-2quad, 3 s: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates",
+        "20 seeds, setpoint-2quad, 3 s, lane window {lane_window}, lag {lag}: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates; link angles RMS over the last second {late:.3} deg",
         100.0 * fe,
         100.0 * fi
     );
+    (fe, fi, late)
+}
+
+#[test]
+fn the_filter_is_consistent_over_twenty_seeds() {
+    let (fe, fi, _) = consistency(0, 0);
     assert!(fe > 0.5 && fi > 0.8, "NEES {fe}, NIS {fi}");
+}
+
+/// The two-rate filter (its chain 5 periods a job, linearised about the reference, each
+/// job installed only when the chain is about to run out: the latest it can be) against the
+/// dense EKF on the same seeds. Measured: NEES within its bounds 40 % of samples against 52 %,
+/// NIS 92 % against 93 %, link angles 0.91° against 0.77° (its chain counts the samples on
+/// a 20 ms grid while the two vehicles sample 10 ms apart, and it does not iterate its
+/// update). About the mean instead of the reference, the same 20 seeds diverged to 21°.
+#[test]
+fn the_two_rate_filter_is_consistent_and_close_to_the_dense_one() {
+    let (fe0, fi0, late0) = consistency(0, 0);
+    let (fe, fi, late) = consistency(5, 1000);
+    assert!(fe > 0.3 && fi > 0.85, "two-rate: NEES {fe}, NIS {fi}");
+    assert!(
+        late <= 1.33 * late0,
+        "two-rate {late} deg against dense {late0} deg (NEES {fe} / {fe0}, NIS {fi} / {fi0})"
+    );
 }
 
 #[test]

@@ -3,7 +3,7 @@
 //! own code: the service's [`ControlCore`] built for a charged fire hose of n links of
 //! 0.5 m (0.6 kg per point, 1.2 kg/m) under v heavy-lift vehicles of 10 kg spread along it,
 //! fed each vehicle's telemetry (attitude, position, IMU, attitude target: what PX4 streams
-//! at 50 Hz) and ticked at 50 Hz on this thread; the mission planner compiling and checking
+//! at 50 Hz) and ticked at 50 Hz of wall time on this thread; the mission planner compiling and checking
 //! a 5 m move in 40 s.
 #![allow(non_snake_case)]
 
@@ -19,6 +19,9 @@ use crate::service::core::ControlCore;
 /// The tick period the table is measured at \[s\] (50 Hz).
 pub const TICK: f64 = 0.02;
 
+/// Ticks (a second at 50 Hz) after which a cell counts as settled.
+pub const SETTLED_TICKS: usize = 50;
+
 /// One cell of the table.
 #[derive(Debug, Clone)]
 pub struct ScaleRow {
@@ -33,8 +36,14 @@ pub struct ScaleRow {
     pub design: Result<Duration, String>,
     /// Ingest + tick, each of `ticks` ticks after the first, sorted.
     pub ticks: Vec<Duration>,
+    /// The same after the first [`SETTLED_TICKS`] (the two-rate filter's chain built up),
+    /// sorted.
+    pub settled: Vec<Duration>,
     /// The first tick (the filter's first linearisation).
     pub first_tick: Duration,
+    /// The estimator: "dense" or "two-rate", and for the two-rate filter its covariance
+    /// lane's record (each job's run on its thread, each join's wait on the control thread).
+    pub estimator: (&'static str, crate::service::core::LaneRecord),
     /// Planning the 5 m move: compile + validate, with the method and the residual, or why
     /// it was refused.
     pub planning: (Duration, Result<(String, f64), String>),
@@ -44,14 +53,22 @@ pub struct ScaleRow {
 }
 
 impl ScaleRow {
-    /// The q-quantile of the steady ticks.
+    /// The q-quantile of the ticks after the first.
     pub fn tick_quantile(&self, q: f64) -> Duration {
-        if self.ticks.is_empty() {
-            return Duration::ZERO;
-        }
-        let k = ((self.ticks.len() - 1) as f64 * q).round() as usize;
-        self.ticks[k]
+        quantile(&self.ticks, q)
     }
+
+    /// The q-quantile of the settled ticks.
+    pub fn settled_quantile(&self, q: f64) -> Duration {
+        quantile(&self.settled, q)
+    }
+}
+
+fn quantile(sorted: &[Duration], q: f64) -> Duration {
+    if sorted.is_empty() {
+        return Duration::ZERO;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// The scenario of one cell: vehicles at evenly spread joints, 0.85 of the hose between
@@ -100,7 +117,10 @@ fn telemetry(sc: &Scenario, t: f64) -> Vec<Vec<Telemetry>> {
                 Telemetry::LocalPosition { t, position: q.position, velocity: Vector3::zeros() },
                 Telemetry::Imu {
                     t,
-                    specific_force: R.transpose() * q.thrust_vector / spec.mass,
+                    // At rest the accelerometer feels thrust and hose together: g e3 (the
+                    // thrust alone, what this fed before, is off by the hose's pull and made
+                    // every filter gate and reset once a second).
+                    specific_force: R.transpose() * Vector3::z() * p.g(),
                     gyro: Vector3::zeros(),
                 },
             ]
@@ -147,17 +167,30 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
                 nx,
                 design: Err(e.to_string()),
                 ticks: Vec::new(),
+                settled: Vec::new(),
                 first_tick: Duration::ZERO,
+                estimator: ("", Default::default()),
                 planning: planned,
                 memory: (0, before.1),
             });
         }
     };
+    let two_rate = n >= crate::service::core::TWO_RATE_FROM_LINKS;
+    if two_rate {
+        core.use_two_rate(0.0, crate::service::core::LANE_WINDOW);
+    }
     let sysids: Vec<u8> = (1..=vehicles as u8).collect();
     let mut times = Vec::with_capacity(ticks);
     let mut first_tick = Duration::ZERO;
+    // Paced at 50 Hz of wall time, as the service ticks: what runs beside the loop (the
+    // two-rate filter's covariance jobs) has the time between ticks it has in flight.
+    let paced = Instant::now();
     for k in 0..=ticks {
-        let t = 1.0 + k as f64 * TICK;
+        // From the filter's start on: before the first telemetry its inputs are zero.
+        let t = (k + 1) as f64 * TICK;
+        if let Some(rest) = Duration::from_secs_f64(k as f64 * TICK).checked_sub(paced.elapsed()) {
+            std::thread::sleep(rest);
+        }
         let streams = telemetry(&sc, t);
         let start = Instant::now();
         for (j, messages) in streams.iter().enumerate() {
@@ -174,6 +207,8 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
             times.push(took);
         }
     }
+    let mut settled = times.get(SETTLED_TICKS..).unwrap_or_default().to_vec();
+    settled.sort();
     times.sort();
     let after = resident();
     Ok(ScaleRow {
@@ -182,7 +217,9 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
         nx,
         design: Ok(design),
         ticks: times,
+        settled,
         first_tick,
+        estimator: (if two_rate { "two-rate" } else { "dense" }, core.lane_record().clone()),
         planning: planned,
         memory: (after.0 - before.0, after.1),
     })
@@ -195,9 +232,9 @@ pub fn report(rows: &[ScaleRow]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| n | vehicles | n_x | tick p50 ms | tick p99 ms | first tick ms | start-up design s | planning 5 m / 40 s | memory MB (core; peak) |"
+        "| n | vehicles | n_x | estimator | tick p50 ms | tick p99 ms | p99 after 1 s ms | first tick ms | covariance job p50 / max ms | joins waited | start-up design s | planning 5 m / 40 s | memory MB (core; peak) |"
     );
-    let _ = writeln!(out, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(out, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for r in rows {
         let design = match &r.design {
             Ok(d) => format!("{:.2}", d.as_secs_f64()),
@@ -209,14 +246,27 @@ pub fn report(rows: &[ScaleRow]) -> String {
             }
             Err(e) => format!("{:.2} s, refused: {e}", r.planning.0.as_secs_f64()),
         };
+        let (kind, lane) = &r.estimator;
+        let (job, waited) = if lane.jobs.is_empty() {
+            ("–".to_string(), "–".to_string())
+        } else {
+            let mut jobs = lane.jobs.clone();
+            jobs.sort();
+            let waited = lane.waits.iter().filter(|w| w.as_secs_f64() > 1e-4).count();
+            (
+                format!("{} / {}", ms(jobs[jobs.len() / 2]), ms(jobs[jobs.len() - 1])),
+                format!("{waited} of {}", lane.waits.len()),
+            )
+        };
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {design} | {plan} | {:.1}; {:.0} |",
+            "| {} | {} | {} | {kind} | {} | {} | {} | {} | {job} | {waited} | {design} | {plan} | {:.1}; {:.0} |",
             r.n,
             r.vehicles,
             r.nx,
             ms(r.tick_quantile(0.5)),
             ms(r.tick_quantile(0.99)),
+            ms(r.settled_quantile(0.99)),
             ms(r.first_tick),
             r.memory.0 as f64 / 1e6,
             r.memory.1 as f64 / 1e6

@@ -84,6 +84,11 @@ pub struct EkfConfig {
     /// Horizontal disturbance forces on the quadrotors as filter states
     /// ([`super::disturbance`]); None: the paper's model only.
     pub disturbance: Option<DisturbanceModel>,
+    /// 0: the covariance at every update (the dense EKF). k ≥ 1: the two-rate filter
+    /// ([`super::two_rate`]): the mean at every update with the latest gain, the covariance
+    /// by a job per k updates, taken by [`super::HoseFilter::take_covariance_job`] to run
+    /// beside the loop.
+    pub lane_window: usize,
 }
 
 impl Default for EkfConfig {
@@ -105,6 +110,7 @@ impl Default for EkfConfig {
             vehicle_servos: Vec::new(),
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
             disturbance: None,
+            lane_window: 0,
         }
     }
 }
@@ -198,14 +204,14 @@ impl Belief {
 /// The operating point, linearisation and reduction about `x` under `inputs` with the
 /// belief's disturbances, and the reduced A (augmented when the filter has disturbances);
 /// the disturbance response too.
-fn linear_model(
+pub(super) fn linear_model(
     p: &SystemParams,
     cfg: &EkfConfig,
     b: &Belief,
     t: f64,
     x: &State,
     inputs: &Inputs,
-) -> Option<(FlatSample, crate::linearize::Linearization, crate::linearize::Reduced, Option<disturbance::Response>)> {
+) -> Option<LinearModel> {
     let external = b.external(p);
     let op = operating_point_with(p, t, x, inputs, &external)?;
     let lin = linearize(p, &op);
@@ -222,6 +228,11 @@ fn linear_model(
     };
     Some((op, lin, red, response))
 }
+
+/// The operating point, the linearisation, its reduction (A augmented with the disturbance
+/// states when the filter has them) and the disturbance response.
+pub(super) type LinearModel =
+    (FlatSample, crate::linearize::Linearization, crate::linearize::Reduced, Option<disturbance::Response>);
 
 /// The initial covariance from per-block standard deviations.
 pub fn initial_covariance(p: &SystemParams, sigma: &[f64; 6]) -> DMatrix<f64> {
@@ -425,7 +436,24 @@ pub fn propagate(
         return false;
     }
     b.P = P;
-    // Mean: the nonlinear model, the disturbances held over the interval, then decayed.
+    propagate_mean(p, cfg, b, t, inputs_at, integrator)
+}
+
+/// Propagates `b`'s mean (not its covariance) to time `t`: the nonlinear model, the
+/// disturbances held over the interval, then decayed. Returns `false` if the model became
+/// singular.
+pub fn propagate_mean(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    b: &mut Belief,
+    t: f64,
+    inputs_at: &dyn Fn(f64, &State) -> Inputs,
+    integrator: &mut Rkmk4<ChainDynamics>,
+) -> bool {
+    let dt_total = t - b.t;
+    if dt_total <= 0.0 {
+        return true;
+    }
     let external = b.external(p);
     let steps = (dt_total / cfg.step).ceil().max(1.0) as usize;
     let h = dt_total / steps as f64;
@@ -506,14 +534,28 @@ fn stack(
     batch: &[&Measurement],
     inputs: &Inputs,
 ) -> Option<Stacked> {
-    let (op, lin, red, response) = linear_model(p, cfg, b, b.t, x, inputs)?;
+    let model = linear_model(p, cfg, b, b.t, x, inputs)?;
+    let (r, H, Rn) = stack_at(p, cfg, &model, batch);
+    let (_, _, red, _) = model;
+    Some((r, H, Rn, red.T, red.A))
+}
+
+/// The stacked residual, Jacobian in full coordinates δx (disturbance columns after them) and
+/// noise variances of `batch` about a linear model.
+pub(super) fn stack_at(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    model: &LinearModel,
+    batch: &[&Measurement],
+) -> (DVector<f64>, DMatrix<f64>, DVector<f64>) {
+    let (op, lin, red, response) = model;
     let dof: usize = batch.iter().map(|m| m.dim()).sum();
     let nd = response.as_ref().map_or(0, |r| r.rates.ncols());
     let nx = red.T.nrows();
     let (mut r, mut H, mut Rn) = (DVector::zeros(dof), DMatrix::zeros(dof, nx + nd), DVector::zeros(dof));
     let mut at = 0;
     for m in batch {
-        let (ri, Hi) = m.model(p, &op, &lin.A);
+        let (ri, Hi) = m.model(p, op, &lin.A);
         let d = ri.len();
         r.rows_mut(at, d).copy_from(&ri);
         H.view_mut((at, 0), (d, nx)).copy_from(&Hi);
@@ -535,7 +577,7 @@ fn stack(
         Rn.rows_mut(at, d).fill(m.sigma(&cfg.noise).powi(2));
         at += d;
     }
-    Some((r, H, Rn, red.T, red.A))
+    (r, H, Rn)
 }
 
 /// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
@@ -667,14 +709,14 @@ pub fn update(
 }
 
 /// The NIS of an accelerometer residual's rotor-plane rows (body x, y) alone.
-fn plane_nis(S: &DMatrix<f64>, r: &DVector<f64>) -> f64 {
+pub(super) fn plane_nis(S: &DMatrix<f64>, r: &DVector<f64>) -> f64 {
     let (S2, r2) = (S.view((0, 0), (2, 2)).into_owned(), r.rows(0, 2).into_owned());
     S2.cholesky().map_or(f64::INFINITY, |c| (r2.transpose() * c.solve(&r2))[(0, 0)])
 }
 
 /// [H_x T, H_d]: a Jacobian in full coordinates (and disturbance columns after them) in the
 /// reduced coordinates of the prior's T.
-fn to_z(H: &DMatrix<f64>, T: &DMatrix<f64>) -> DMatrix<f64> {
+pub(super) fn to_z(H: &DMatrix<f64>, T: &DMatrix<f64>) -> DMatrix<f64> {
     let (nx, nz) = (T.nrows(), T.ncols());
     let nd = H.ncols() - nx;
     let mut out = DMatrix::zeros(H.nrows(), nz + nd);
@@ -692,7 +734,7 @@ const MAX_ITERATIONS: usize = 3;
 
 /// Re-picks a link's basis reference axis when the estimate's q_i comes too close to it, and
 /// rotates that link's covariance blocks into the new basis.
-fn refresh_axes(p: &SystemParams, b: &mut Belief) {
+pub(super) fn refresh_axes(p: &SystemParams, b: &mut Belief) {
     const MIN_SINE: f64 = 0.3;
     let z = ZLayout::of(&crate::linearize::Layout::of(p));
     for i in 1..=p.n() {

@@ -10,12 +10,13 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::Matrix3;
+use nalgebra::{DMatrix, Matrix3};
 
-use super::ekf::{Belief, EkfConfig, UpdateReport, propagate, update};
+use super::ekf::{Belief, EkfConfig, UpdateReport, propagate, propagate_mean, update};
 use super::measurement::{Measurement, Observation, Rejection};
 use super::quasi_static::quasi_static;
 use super::servo::AttitudeServo;
+use super::two_rate::{About, CovarianceJob, Lane, LaneGain, Reference};
 use crate::model::{ChainDynamics, Inputs, State, SystemParams};
 use crate::sim::Rkmk4;
 
@@ -80,6 +81,11 @@ pub struct HoseFilter {
     origin: State,
     /// Accelerometer body-z residuals not yet taken (see [`Self::take_thrust_residuals`]).
     thrust_residuals: Vec<(usize, f64)>,
+    /// The two-rate filter's chain (unused when [`EkfConfig::lane_window`] is 0).
+    lane: Lane,
+    /// Where the two-rate filter's chain is linearised at a time (the desired trajectory);
+    /// None: about the mean.
+    reference: Option<Reference>,
 }
 
 impl HoseFilter {
@@ -103,6 +109,8 @@ impl HoseFilter {
             rejected: 0,
             origin: b.x.clone(),
             thrust_residuals: Vec::new(),
+            lane: Lane::default(),
+            reference: None,
             now: b,
             cfg,
         }
@@ -223,8 +231,31 @@ impl HoseFilter {
             let at = self.pending.partition_point(|x| x.t <= m.t);
             self.pending.insert(at, m);
         }
-        self.committed = base.clone();
-        self.now = base;
+        if self.two_rate() {
+            // The covariance is the lane's latest, not the checkpoint's (which has none).
+            let P = std::mem::replace(&mut self.committed.P, DMatrix::zeros(0, 0));
+            self.committed = base;
+            self.committed.P = P;
+            self.lane.rollback();
+        } else {
+            self.committed = base;
+        }
+        self.now = self.snapshot();
+    }
+
+    fn two_rate(&self) -> bool {
+        self.cfg.lane_window > 0
+    }
+
+    /// The committed belief for a checkpoint or the prediction: whole for the dense filter;
+    /// without the covariance for the two-rate one (the lane keeps it; a copy per update would
+    /// cost more than the mean's update at n = 100).
+    fn snapshot(&self) -> Belief {
+        if !self.two_rate() {
+            return self.committed.clone();
+        }
+        let b = &self.committed;
+        Belief { t: b.t, x: b.x.clone(), P: DMatrix::zeros(0, 0), axes: b.axes.clone(), A_r: None, d: b.d.clone() }
     }
 
     /// Processes every pending measurement up to `t` and returns the estimate at `t`.
@@ -249,7 +280,7 @@ impl HoseFilter {
         }
         self.prune(t);
         if self.now.t > t || self.now.t < self.committed.t {
-            self.now = self.committed.clone();
+            self.now = self.snapshot();
         }
         let inputs = &self.inputs;
         let external = self.now.external(&self.p);
@@ -262,7 +293,7 @@ impl HoseFilter {
             if self.integrator.step(&self.p, &mut self.now.x, &u, &external, h) != crate::model::Solve::Solved
                 || !self.now.x.is_finite()
             {
-                self.now = self.committed.clone();
+                self.now = self.snapshot();
                 break;
             }
             self.now.t += h;
@@ -289,20 +320,39 @@ impl HoseFilter {
         if let Some(m) = &self.cfg.disturbance {
             self.committed.hold_disturbances(hold_d, m.initial, m.per_quad());
         }
-        let ok = propagate(
-            &self.p,
-            &cfg,
-            &mut self.committed,
-            stamp,
-            &|t, x| Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, t, x),
-            &mut self.integrator,
-        );
-        let report = if ok {
-            let u =
-                Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, stamp, &self.committed.x);
-            update(&self.p, &cfg, &mut self.committed, group, &u, gate)
+        let inputs_at =
+            |t, x: &State| Self::inputs_at(&self.p, (self.cfg.servo, &self.cfg.vehicle_servos), inputs, t, x);
+        let report = if self.two_rate() && self.lane.running() {
+            let ok = propagate_mean(&self.p, &cfg, &mut self.committed, stamp, &inputs_at, &mut self.integrator);
+            let u = inputs_at(stamp, &self.committed.x);
+            if ok { self.lane.update(&self.p, &cfg, &mut self.committed, group, &u, gate) } else { None }
         } else {
-            None
+            let ok = propagate(&self.p, &cfg, &mut self.committed, stamp, &inputs_at, &mut self.integrator);
+            let u = inputs_at(stamp, &self.committed.x);
+            let report = if ok { update(&self.p, &cfg, &mut self.committed, group, &u, gate) } else { None };
+            if report.is_some() && self.two_rate() {
+                // The chain's first period (at the start, after a reset) from the dense
+                // update's covariance, here and now: the mean lane needs a chain to run. One
+                // period only: the schedule knows only this batch's vehicles yet (a first
+                // window of 6 periods left setpoint-2quad's second vehicle out of them, and
+                // its 20 seeds ended 9.8° off against 0.91°).
+                self.lane.observe_dense(group);
+                let (p, belief, periods) = (self.p.clone(), self.committed.clone(), 1);
+                let cfg = cfg.clone().into_owned();
+                let (generation, job) = self.lane.take(|schedule, period| CovarianceJob {
+                    p,
+                    cfg,
+                    belief,
+                    t_mean: stamp,
+                    inputs: u,
+                    about: None,
+                    schedule: schedule.to_vec(),
+                    period,
+                    periods,
+                });
+                self.install_covariance(generation, job.run());
+            }
+            report
         };
         if let Some(m) = self.cfg.disturbance.filter(|_| hold_d) {
             self.committed.hold_disturbances(true, 0.0, m.per_quad());
@@ -312,8 +362,104 @@ impl HoseFilter {
             None => self.reset(stamp, group),
         }
         self.log.extend(group.iter().cloned());
-        self.checkpoints.push_back(self.committed.clone());
-        self.now = self.committed.clone();
+        self.checkpoints.push_back(self.snapshot());
+        self.now = self.snapshot();
+    }
+
+    /// The two-rate filter's next covariance job, when its chain reaches less than three
+    /// [`EkfConfig::lane_window`]s past the committed time and none is out (at once after
+    /// each install, when the caller keeps the chain a window ahead): run it
+    /// (beside the loop) and give its result to [`Self::install_covariance`] with the
+    /// generation returned here, before the mean passes [`Self::lane_horizon`]. None for the
+    /// dense filter.
+    pub fn take_covariance_job(&mut self) -> Option<(u64, CovarianceJob)> {
+        let horizon = self.lane.horizon()?;
+        if !self.two_rate()
+            || self.lane.outstanding()
+            || horizon - self.committed.t > (3 * self.cfg.lane_window) as f64 * self.lane.period()
+        {
+            return None;
+        }
+        let stamp = self.committed.t;
+        let mut cfg = self.cfg.clone();
+        if stamp - self.since < self.cfg.grace {
+            cfg.noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
+            if let Some(m) = cfg.disturbance.as_mut() {
+                m.frozen = m.hold_while_converging;
+            }
+        }
+        let (periods, period) = (self.cfg.lane_window, self.lane.period());
+        let about = self.reference.clone().map(|r| (r, horizon + 0.5 * periods as f64 * period));
+        let inputs = Self::inputs_at(
+            &self.p,
+            (self.cfg.servo, &self.cfg.vehicle_servos),
+            &self.inputs,
+            stamp,
+            &self.committed.x,
+        );
+        let belief = Belief {
+            t: horizon,
+            x: self.committed.x.clone(),
+            P: self.committed.P.clone(),
+            axes: self.lane.end_axes()?.to_vec(),
+            A_r: None,
+            d: self.committed.d.clone(),
+        };
+        let p = self.p.clone();
+        Some(self.lane.take(|schedule, period| CovarianceJob {
+            p,
+            cfg,
+            belief,
+            t_mean: stamp,
+            inputs,
+            about: about.map(|(reference, t)| About { reference, t }),
+            schedule: schedule.to_vec(),
+            period,
+            periods,
+        }))
+    }
+
+    /// The two-rate filter's chain is linearised about `reference` at each job's middle
+    /// period from now on (the desired trajectory: the chain runs periods ahead of the mean,
+    /// and the hose's stiff modes make a linearisation about a stale estimate diverge).
+    pub fn follow_reference(&mut self, reference: Reference) {
+        self.reference = Some(reference);
+    }
+
+    /// The two-rate filter's chain end: a job taken must be installed before the estimate
+    /// passes it (past it, the last period's gain is used, counted in `past_end`).
+    pub fn lane_horizon(&self) -> Option<f64> {
+        self.lane.horizon()
+    }
+
+    /// The two-rate filter's period (its chain's step) \[s\].
+    pub fn lane_period(&self) -> f64 {
+        self.lane.period()
+    }
+
+    /// Batches the two-rate filter corrected past its chain's end (a job late).
+    pub fn lane_past_end(&self) -> usize {
+        self.lane.past_end
+    }
+
+    /// The covariance of the estimate at the committed time: the belief's for the dense
+    /// filter; for the two-rate one its gain's, less what the batches since took in.
+    pub fn covariance(&self) -> std::borrow::Cow<'_, DMatrix<f64>> {
+        match self.lane.covariance(self.committed.t) {
+            Some(P) if self.two_rate() => std::borrow::Cow::Owned(P),
+            _ => std::borrow::Cow::Borrowed(&self.committed.P),
+        }
+    }
+
+    /// Installs a covariance job's periods (None: the job failed; the chain keeps what it
+    /// has). A job from before a reset is dropped.
+    pub fn install_covariance(&mut self, generation: u64, gain: Option<LaneGain>) {
+        if let Some(P) = self.lane.install(generation, gain, self.committed.t - self.cfg.window) {
+            self.committed.P = P;
+            if let Some(axes) = self.lane.end_axes() {
+                self.committed.axes = axes.to_vec();
+            }
+        }
     }
 
     fn account(&mut self, r: UpdateReport, group: &[Measurement]) {
@@ -402,6 +548,7 @@ impl HoseFilter {
         // mixed-conditions flights completed against 15 from zero, and 6 of 16 with a 20 %
         // weaker vehicle against 15, though 13 of 16 in 5 m/s of wind against 9.)
         self.committed = Belief::new(&self.p, &self.cfg, t, x);
+        self.lane.reset();
         self.nis.clear();
         self.gating.clear();
         self.resets += 1;

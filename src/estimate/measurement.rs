@@ -207,54 +207,63 @@ impl Measurement {
     /// `A` is the linearisation's A at `op` (its δv̇_0 and δω̇ rows give the acceleration's
     /// dependence on the state).
     pub fn model(&self, p: &SystemParams, op: &FlatSample, A: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+        (self.residual(p, op), self.jacobian(p, op, A))
+    }
+
+    /// The residual alone (measured − predicted at `op`): O(1) per measurement but for a
+    /// load cell's tension, which `op` carries already.
+    pub fn residual(&self, p: &SystemParams, op: &FlatSample) -> DVector<f64> {
+        let j = self.quad;
+        let k = p.quads()[j].index;
+        let v = |x: Vector3<f64>| DVector::from_column_slice(x.as_slice());
+        match &self.observation {
+            Observation::Position(y) => v(y - op.x[k]),
+            Observation::Velocity(y) => v(y - op.v[k]),
+            Observation::Attitude(R) => v(so3::log(&(op.quads[j].R.transpose() * R))),
+            Observation::BodyRates(w) => v(w - op.quads[j].Omega),
+            Observation::SpecificForce(s) => v(s - specific_force(p, op, j, k)),
+            Observation::Marker { link, fraction, position } => {
+                v(position - (op.x[link - 1] + op.q[link - 1] * (p.l(*link) * fraction)))
+            }
+            Observation::LoadCell { link, tension } => {
+                DVector::from_element(1, tension - op.T[link - 1].dot(&op.q[link - 1]))
+            }
+        }
+    }
+
+    /// The residual's Jacobian with respect to δx at `op` (see [`Self::model`]).
+    fn jacobian(&self, p: &SystemParams, op: &FlatSample, A: &DMatrix<f64>) -> DMatrix<f64> {
         let L = Layout::of(p);
         let j = self.quad;
         let k = p.quads()[j].index;
         let mut H = DMatrix::zeros(self.dim(), L.nx());
-        let residual: DVector<f64> = match &self.observation {
-            Observation::Position(y) => {
-                point_position_jacobian(p, op, &L, k, 1.0, &mut H);
-                DVector::from_column_slice((y - op.x[k]).as_slice())
-            }
-            Observation::Velocity(y) => {
-                point_velocity_jacobian(p, op, &L, k, &mut H);
-                DVector::from_column_slice((y - op.v[k]).as_slice())
-            }
-            Observation::Attitude(R) => {
-                H.fixed_view_mut::<3, 3>(0, L.eta(j)).copy_from(&Matrix3::identity());
-                DVector::from_column_slice(so3::log(&(op.quads[j].R.transpose() * R)).as_slice())
-            }
-            Observation::BodyRates(w) => {
-                H.fixed_view_mut::<3, 3>(0, L.dOmega(j)).copy_from(&Matrix3::identity());
-                DVector::from_column_slice((w - op.quads[j].Omega).as_slice())
-            }
-            Observation::SpecificForce(s) => {
-                let R = op.quads[j].R;
-                let world = op.a[k] + Vector3::z() * p.g();
-                let predicted = R.transpose() * world;
+        match &self.observation {
+            Observation::Position(_) => point_position_jacobian(p, op, &L, k, 1.0, &mut H),
+            Observation::Velocity(_) => point_velocity_jacobian(p, op, &L, k, &mut H),
+            Observation::Attitude(_) => H.fixed_view_mut::<3, 3>(0, L.eta(j)).copy_from(&Matrix3::identity()),
+            Observation::BodyRates(_) => H.fixed_view_mut::<3, 3>(0, L.dOmega(j)).copy_from(&Matrix3::identity()),
+            Observation::SpecificForce(_) => {
                 let Ha = point_acceleration_jacobian(p, op, A, &L, k);
-                H.copy_from(&(R.transpose() * Ha));
+                H.copy_from(&(op.quads[j].R.transpose() * Ha));
                 let mut eta = H.fixed_view_mut::<3, 3>(0, L.eta(j));
-                eta += hat(&predicted);
-                DVector::from_column_slice((s - predicted).as_slice())
+                eta += hat(&specific_force(p, op, j, k));
             }
-            Observation::Marker { link, fraction, position } => {
-                let predicted = op.x[link - 1] + op.q[link - 1] * (p.l(*link) * fraction);
+            Observation::Marker { link, fraction, .. } => {
                 point_position_jacobian(p, op, &L, link - 1, 1.0, &mut H);
                 let mut xi = H.fixed_view_mut::<3, 3>(0, L.xi(*link));
                 xi += -hat(&op.q[link - 1]) * (p.l(*link) * fraction);
-                DVector::from_column_slice((position - predicted).as_slice())
             }
-            Observation::LoadCell { link, tension } => {
-                // τ_i = T_i · q_i; δτ from the point equation of the quadrotor's neighbour is
-                // not needed: use T_i = τ_i q_i with τ_i from the dynamics (rows of A).
-                let predicted = op.T[link - 1].dot(&op.q[link - 1]);
-                tension_jacobian(p, op, A, &L, *link, &mut H);
-                DVector::from_element(1, tension - predicted)
-            }
-        };
-        (residual, H)
+            // τ_i = T_i · q_i; δτ from the point equation of the quadrotor's neighbour is
+            // not needed: use T_i = τ_i q_i with τ_i from the dynamics (rows of A).
+            Observation::LoadCell { link, .. } => tension_jacobian(p, op, A, &L, *link, &mut H),
+        }
+        H
     }
+}
+
+/// Quadrotor j's (at point k) predicted specific force R_jᵀ(a_k + g e3), body frame.
+fn specific_force(p: &SystemParams, op: &FlatSample, j: usize, k: usize) -> Vector3<f64> {
+    op.quads[j].R.transpose() * (op.a[k] + Vector3::z() * p.g())
 }
 
 /// Adds `scale ×` ∂x_k/∂δx to the 3 × n_x block `H`: δx_k = δx_0 − Σ_{i ≤ k} l_i q̂_i^× ξ_i.

@@ -17,6 +17,7 @@ pub mod servo;
 pub mod telemetry;
 pub mod thrust_effectiveness;
 pub mod thrust_map;
+pub mod two_rate;
 
 pub use disturbance::DisturbanceModel;
 pub use ekf::{Belief, EkfConfig, ProcessNoise};
@@ -27,3 +28,4 @@ pub use quasi_static::quasi_static;
 pub use servo::AttitudeServo;
 pub use thrust_effectiveness::ThrustEffectiveness;
 pub use thrust_map::ThrustMap;
+pub use two_rate::{CovarianceJob, LaneGain};

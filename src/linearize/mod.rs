@@ -17,4 +17,4 @@ pub use error::{error_from, error_state, psi_R, psi_q, retract, retract_from};
 pub use layout::Layout;
 pub use numeric::numeric_jacobian;
 pub use operating::{operating_point, operating_point_with};
-pub use reduced::{Reduced, ZLayout, constraint_rate_check, pbh_margin, reduce, reference_axis};
+pub use reduced::{Reduced, ZLayout, constraint_rate_check, pbh_margin, reduce, reference_axis, tangent};

@@ -97,6 +97,35 @@ impl ZLayout {
     }
 }
 
+/// The normal part of δω_i per unit ζ_i: N = −q (q × ω)ᵀ B.
+fn normal_part(q: &Vector3<f64>, w: &Vector3<f64>, B: &Matrix3x2<f64>) -> Matrix3x2<f64> {
+    -(q * q.cross(w).transpose()) * B
+}
+
+/// T: z → δx at `d` with reference axes `axes` (one per link), without the rest of the
+/// reduction: what a filter needs to apply a correction in z (O(n) to fill).
+pub fn tangent(L: &Layout, d: &FlatSample, axes: &[Vector3<f64>]) -> DMatrix<f64> {
+    let z = ZLayout::of(L);
+    let mut T = DMatrix::<f64>::zeros(L.nx(), L.nx() - 2 * L.n);
+    if L.base {
+        for k in 0..3 {
+            T[(L.dx0() + k, k)] = 1.0;
+            T[(L.dv0() + k, z.dv0() + k)] = 1.0;
+        }
+    }
+    for i in 1..=L.n {
+        let (q, w) = (d.q[i - 1], d.omega[i - 1]);
+        let (Bi, _) = basis(&q, &w.cross(&q), &axes[i - 1]);
+        T.fixed_view_mut::<3, 2>(L.xi(i), z.zeta(i)).copy_from(&Bi);
+        T.fixed_view_mut::<3, 2>(L.dw(i), z.varpi(i)).copy_from(&Bi);
+        T.fixed_view_mut::<3, 2>(L.dw(i), z.zeta(i)).copy_from(&normal_part(&q, &w, &Bi));
+    }
+    for k in 0..6 * L.n_q {
+        T[(L.eta(0) + k, z.rest() + k)] = 1.0;
+    }
+    T
+}
+
 /// Reduces `lin` (built about `d`); `axes` fixes the basis reference per link (pass the
 /// same axes along a trajectory so that the bases vary smoothly), `None` picks them from `d`.
 pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>) -> Reduced {
@@ -108,13 +137,11 @@ pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>
         Some(a) => a.to_vec(),
         None => d.q.iter().map(reference_axis).collect(),
     };
-    let mut T = DMatrix::<f64>::zeros(nx, nz);
+    let T = tangent(&L, d, &reference_axes);
     let mut T_dot = DMatrix::<f64>::zeros(nx, nz);
     let mut T_pinv = DMatrix::<f64>::zeros(nz, nx);
     if L.base {
         for k in 0..3 {
-            T[(L.dx0() + k, k)] = 1.0;
-            T[(L.dv0() + k, z.dv0() + k)] = 1.0;
             T_pinv[(k, L.dx0() + k)] = 1.0;
             T_pinv[(z.dv0() + k, L.dv0() + k)] = 1.0;
         }
@@ -125,12 +152,8 @@ pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>
         let (Bi, Bi_dot) = basis(&q, &q_dot, &reference_axes[i - 1]);
         let qw = q.cross(&w);
         let qw_dot = q_dot.cross(&w) + q.cross(&w_dot);
-        // Normal part of δω_i: N ζ_i with N = −q (q × ω)ᵀ B.
-        let N = -(q * qw.transpose()) * Bi;
+        // The derivative of the normal part N ([`normal_part`]).
         let N_dot = -(q_dot * qw.transpose()) * Bi - (q * qw_dot.transpose()) * Bi - (q * qw.transpose()) * Bi_dot;
-        T.fixed_view_mut::<3, 2>(L.xi(i), z.zeta(i)).copy_from(&Bi);
-        T.fixed_view_mut::<3, 2>(L.dw(i), z.varpi(i)).copy_from(&Bi);
-        T.fixed_view_mut::<3, 2>(L.dw(i), z.zeta(i)).copy_from(&N);
         T_dot.fixed_view_mut::<3, 2>(L.xi(i), z.zeta(i)).copy_from(&Bi_dot);
         T_dot.fixed_view_mut::<3, 2>(L.dw(i), z.varpi(i)).copy_from(&Bi_dot);
         T_dot.fixed_view_mut::<3, 2>(L.dw(i), z.zeta(i)).copy_from(&N_dot);
@@ -139,7 +162,6 @@ pub fn reduce(lin: &Linearization, d: &FlatSample, axes: Option<&[Vector3<f64>]>
     }
     let quad_block = 6 * L.n_q;
     for k in 0..quad_block {
-        T[(L.eta(0) + k, z.rest() + k)] = 1.0;
         T_pinv[(z.rest() + k, L.eta(0) + k)] = 1.0;
     }
     // T has at most 6 entries per column and T⁺ 3 per row: the products in O(n_x n_z), not

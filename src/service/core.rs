@@ -71,6 +71,17 @@ pub const MEAN_STEP_H_OMEGA: f64 = 0.2;
 /// 30 % heavier flew to 4.6 cm instead of 1.3 (`skyhose rehearse`, 32 seeds).
 pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
 
+/// `skyhose bench scale` estimates hoses of at least this many links with the two-rate
+/// filter ([`crate::estimate::two_rate`], [`ControlCore::use_two_rate`]): its covariance
+/// beside the control loop, periods ahead. The dense EKF's cycle at 20 links under 4
+/// vehicles is 4 ms, at 60 under 6 it is 34 ms. Not yet the service's default: on the 10 m
+/// hose's take-off (tests/long_hoses.rs) the two-rate estimate did not settle in 30 s.
+pub const TWO_RATE_FROM_LINKS: usize = 20;
+
+/// Periods per covariance job of the service's two-rate filter: a job has about this many
+/// periods and more to run before the mean needs it.
+pub const LANE_WINDOW: usize = 5;
+
 /// The filter the service runs for system `p` about its formation (see
 /// [`BODY_PROCESS_NOISE`] and [`MEAN_STEP_H_OMEGA`]).
 pub fn service_filter(p: &crate::model::SystemParams, formation: &crate::flatness::FlatSample) -> EkfConfig {
@@ -240,6 +251,25 @@ pub struct ControlCore {
     thrust_map: crate::estimate::ThrustMap,
     /// The identification of the vehicles' attitude loops (doublets and records).
     identification: super::identification::Identification,
+    /// The two-rate filter's covariance job running beside the loop, with its generation.
+    covariance: Option<(u64, CovarianceThread)>,
+    /// The covariance lane's record so far.
+    lane: LaneRecord,
+}
+
+/// Jobs the covariance lane's record keeps (at least).
+pub const LANE_RECORD: usize = 1024;
+
+/// A covariance job on its thread: its gain and its run time.
+type CovarianceThread = std::thread::JoinHandle<(Option<crate::estimate::LaneGain>, std::time::Duration)>;
+
+/// What the two-rate filter's covariance lane has cost: its last [`LANE_RECORD`] jobs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LaneRecord {
+    /// Each job's run time on its thread, in order.
+    pub jobs: Vec<std::time::Duration>,
+    /// Each join's wait on the control thread (zero when the job was done), in order.
+    pub waits: Vec<std::time::Duration>,
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -263,7 +293,7 @@ impl ControlCore {
                 ..Default::default()
             });
         }
-        Ok(Self {
+        let mut core = Self {
             p: p.clone(),
             trajectory: traj.clone(),
             origin: 0.0,
@@ -282,7 +312,69 @@ impl ControlCore {
             effectiveness: crate::estimate::ThrustEffectiveness::new(p.n_q()),
             thrust_map: crate::estimate::ThrustMap::linear(p.n_q()),
             identification: super::identification::Identification::new(p.n_q(), Default::default()),
-        })
+            covariance: None,
+            lane: LaneRecord::default(),
+        };
+        core.follow_reference();
+        Ok(core)
+    }
+
+    /// Estimates with the two-rate filter from now on ([`crate::estimate::two_rate`], a
+    /// covariance job per `window` periods, run beside the loop), restarted at the
+    /// formation's state at time `t`.
+    pub fn use_two_rate(&mut self, t: f64, window: usize) {
+        self.filter_cfg.lane_window = window;
+        let state = self.desired(t).map_or_else(|| self.filter.belief().x.clone(), |s| s.state());
+        self.reset_estimate(t, state);
+    }
+
+    /// The filter's chain linearised about the reference followed (see
+    /// [`HoseFilter::follow_reference`]).
+    fn follow_reference(&mut self) {
+        let (p, trajectory, origin) = (self.p.clone(), self.trajectory.clone(), self.origin);
+        self.filter.follow_reference(std::sync::Arc::new(move |t| {
+            trajectory.sample(&p, t - origin).ok().map(|s| (s.state(), s.inputs()))
+        }));
+    }
+
+    /// The two-rate filter's covariance lane around an estimate up to ground time `until`:
+    /// the job out is joined (waiting for it if need be) when the chain reaches less than a
+    /// window past `until`; after, the next job starts on its own thread.
+    /// The join depends on the filter's state alone, so a flight in virtual time is the
+    /// same flight whatever the machine.
+    fn covariance_lane(&mut self, until: f64, after: bool) {
+        if after {
+            if self.covariance.is_none() {
+                if let Some((generation, job)) = self.filter.take_covariance_job() {
+                    let run = move || {
+                        let began = std::time::Instant::now();
+                        let gain = job.run();
+                        (gain, began.elapsed())
+                    };
+                    self.covariance = Some((generation, std::thread::spawn(run)));
+                }
+            }
+            return;
+        }
+        // Joined while the chain still reaches a window past the estimate: the next job,
+        // taken at once, then has a window's time to run (joined only when the chain is
+        // about to run out, every job would have a window less a period, and wait).
+        let window = (self.filter_cfg.lane_window + 1) as f64 * self.filter.lane_period();
+        let needed = self.filter.lane_horizon().is_some_and(|h| h < until + window);
+        if needed {
+            if let Some((generation, job)) = self.covariance.take() {
+                let began = std::time::Instant::now();
+                // A panicked job is a failed one: the chain keeps its periods.
+                let (gain, took) = job.join().unwrap_or((None, std::time::Duration::ZERO));
+                self.lane.waits.push(began.elapsed());
+                self.lane.jobs.push(took);
+                if self.lane.jobs.len() > 2 * LANE_RECORD {
+                    self.lane.jobs.drain(..LANE_RECORD);
+                    self.lane.waits.drain(..LANE_RECORD);
+                }
+                self.filter.install_covariance(generation, gain);
+            }
+        }
     }
 
     /// Feeds one telemetry message of vehicle `j` that arrived at ground time `arrival`.
@@ -337,7 +429,9 @@ impl ControlCore {
         // The setpoints reach the vehicles half a round trip from now: command for then.
         self.choose_fine_gain();
         let lead = self.uplink_delay();
+        self.covariance_lane(t + lead, false);
         let x = self.filter.estimate(t + lead).clone();
+        self.covariance_lane(t + lead, true);
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
         let cmds = self.ctrl.commands_against(tr, &x, &self.filter.belief().d).ok_or(CoreError::Desired(tr))?;
@@ -502,6 +596,7 @@ impl ControlCore {
         self.ctrl.set_trajectory(&trajectory);
         self.trajectory = trajectory;
         self.origin = origin;
+        self.follow_reference();
     }
 
     /// The reference followed and its origin.
@@ -518,7 +613,9 @@ impl ControlCore {
     /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {
+        self.covariance_lane(t, false);
         self.filter.estimate(t);
+        self.covariance_lane(t, true);
         self.learn_effectiveness();
     }
 
@@ -569,6 +666,9 @@ impl ControlCore {
     pub fn reset_estimate(&mut self, t: f64, state: crate::model::State) {
         self.filter = HoseFilter::new(&self.p, self.filter_cfg.clone(), t, state);
         self.filter.set_commands(t, &self.inputs, &self.setpoints);
+        // A job of the old filter's is void (its thread runs out on its own).
+        self.covariance = None;
+        self.follow_reference();
     }
 
     /// The quasi-static estimate from the filter's current quadrotor positions and
@@ -607,6 +707,11 @@ impl ControlCore {
     /// Per vehicle: thrust at full throttle \[N\].
     pub fn max_thrust(&self) -> &[f64] {
         &self.max_thrust
+    }
+
+    /// The two-rate filter's covariance lane so far (empty for the dense filter).
+    pub fn lane_record(&self) -> &LaneRecord {
+        &self.lane
     }
 
     /// The current hose-state estimate's filter.
