@@ -85,9 +85,9 @@ pub struct EkfConfig {
     /// ([`super::disturbance`]); None: the paper's model only.
     pub disturbance: Option<DisturbanceModel>,
     /// 0: the covariance at every update (the dense EKF). k ≥ 1: the two-rate filter
-    /// ([`super::two_rate`]): the mean at every update with the latest gain, the covariance
-    /// by a job per k updates, taken by [`super::HoseFilter::take_covariance_job`] to run
-    /// beside the loop.
+    /// ([`super::two_rate`]): the mean at every batch with its period's P Hᵀ and S, the
+    /// covariance's Riccati chain by a job of k periods, taken by
+    /// [`super::HoseFilter::take_covariance_job`] to run beside the loop.
     pub lane_window: usize,
 }
 

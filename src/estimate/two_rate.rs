@@ -16,8 +16,10 @@
 //!
 //! What it gives up against the dense EKF, measured in docs/performance.md: the covariance
 //! follows the schedule, not the measurements that arrived (a gated or missing one is still
-//! counted), each job's linearisation is frozen over its periods and a few periods old, the
-//! update is not iterated (no IEKF), and a kind not yet in the chain waits for its next job.
+//! counted) and on a grid (vehicles sampling between its periods are counted at their
+//! ends), each job's linearisation is frozen over its periods (about the reference, see
+//! [`REFERENCE_SHAPE_TOLERANCE`]), the update is not iterated (no IEKF), and a kind not yet
+//! in the chain waits for the next job.
 #![allow(non_snake_case)]
 
 use std::collections::VecDeque;
