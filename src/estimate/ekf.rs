@@ -503,7 +503,7 @@ pub(crate) fn add_process_noise(p: &SystemParams, cfg: &EkfConfig, P: &mut DMatr
 }
 
 /// Outcome of a batch update.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct UpdateReport {
     /// Measurements used.
     pub accepted: usize,
@@ -675,20 +675,7 @@ pub fn update(
         PHt = &b.P * H.transpose();
         S = &H * &PHt + &Rm;
     }
-    let mut x = retract_from(p, &prior, &(&T * z.rows(0, T.ncols())));
-    x.project_omega();
-    let mut d = b.d.clone();
-    if let Some(m) = &cfg.disturbance {
-        let (nz, per_quad) = (T.ncols(), m.per_quad());
-        for (j, dj) in d.iter_mut().enumerate() {
-            for c in 0..per_quad {
-                dj[c] += z[nz + per_quad * j + c];
-            }
-            if dj.norm() > m.max {
-                *dj *= m.max / dj.norm();
-            }
-        }
-    }
+    let (x, d) = corrected(p, cfg, &prior, &b.d, &T, &z);
     // The Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ (right for any gain K), expanded with
     // P Hᵀ: P − K (PHᵀ)ᵀ − PHᵀ Kᵀ + K (H PHᵀ + R) Kᵀ, in O(n_z² m) instead of O(n_z³).
     let K_PHt = &K * PHt.transpose();
@@ -706,6 +693,34 @@ pub fn update(
     b.d = d;
     refresh_axes(p, b);
     Some(UpdateReport { accepted: accepted.len(), gated, nis, dof, thrust_residuals, gated_force })
+}
+
+/// The state and disturbances after a correction z in reduced coordinates about `prior`
+/// (δx = T z, retracted; the disturbances after z's first T.ncols() entries, each bounded by
+/// the model's `max`).
+pub(super) fn corrected(
+    p: &SystemParams,
+    cfg: &EkfConfig,
+    prior: &State,
+    d: &[Vector3<f64>],
+    T: &DMatrix<f64>,
+    z: &DVector<f64>,
+) -> (State, Vec<Vector3<f64>>) {
+    let mut x = retract_from(p, prior, &(T * z.rows(0, T.ncols())));
+    x.project_omega();
+    let mut d = d.to_vec();
+    if let Some(m) = &cfg.disturbance {
+        let (nz, per_quad) = (T.ncols(), m.per_quad());
+        for (j, dj) in d.iter_mut().enumerate() {
+            for c in 0..per_quad {
+                dj[c] += z[nz + per_quad * j + c];
+            }
+            if dj.norm() > m.max {
+                *dj *= m.max / dj.norm();
+            }
+        }
+    }
+    (x, d)
 }
 
 /// The NIS of an accelerometer residual's rotor-plane rows (body x, y) alone.

@@ -301,15 +301,16 @@ impl HoseFilter {
         &self.now.x
     }
 
-    fn process_group(&mut self, group: &[Measurement]) {
-        let stamp = group[0].t;
-        let inputs = &self.inputs;
-        let converging = stamp - self.since < self.cfg.grace;
-        let hold_d = converging && self.cfg.disturbance.is_some_and(|m| m.hold_while_converging);
-        let gate = if converging { self.cfg.gate * self.cfg.grace_gate_factor } else { self.cfg.gate };
-        let mut cfg = std::borrow::Cow::Borrowed(&self.cfg);
+    /// The settings `base` at `stamp` for a filter started (or reset) at `since`, its gate, and whether the disturbances are held:
+    /// while converging (the grace period), the noise floor, the wider gate and, where the
+    /// model says so, frozen disturbances.
+    fn settings_at(base: &EkfConfig, since: f64, stamp: f64) -> (std::borrow::Cow<'_, EkfConfig>, f64, bool) {
+        let converging = stamp - since < base.grace;
+        let hold_d = converging && base.disturbance.is_some_and(|m| m.hold_while_converging);
+        let gate = if converging { base.gate * base.grace_gate_factor } else { base.gate };
+        let mut cfg = std::borrow::Cow::Borrowed(base);
         if converging {
-            cfg.to_mut().noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
+            cfg.to_mut().noise = base.noise.at_least(&base.grace_noise_floor);
             // A converging filter's residuals are its own initial errors, not forces: the
             // disturbance estimates (and their uncertainty) wait for the grace period to end,
             // unless the model says the force is there from the start.
@@ -317,6 +318,13 @@ impl HoseFilter {
                 m.frozen = hold_d;
             }
         }
+        (cfg, gate, hold_d)
+    }
+
+    fn process_group(&mut self, group: &[Measurement]) {
+        let stamp = group[0].t;
+        let inputs = &self.inputs;
+        let (cfg, gate, hold_d) = Self::settings_at(&self.cfg, self.since, stamp);
         if let Some(m) = &self.cfg.disturbance {
             self.committed.hold_disturbances(hold_d, m.initial, m.per_quad());
         }
@@ -336,7 +344,7 @@ impl HoseFilter {
                 // period only: the schedule knows only this batch's vehicles yet (a first
                 // window of 6 periods left setpoint-2quad's second vehicle out of them, and
                 // its 20 seeds ended 9.8° off against 0.91°).
-                self.lane.observe_dense(group);
+                self.lane.observe(group);
                 let (p, belief, periods) = (self.p.clone(), self.committed.clone(), 1);
                 let cfg = cfg.clone().into_owned();
                 let (generation, job) = self.lane.take(|schedule, period| CovarianceJob {
@@ -381,13 +389,7 @@ impl HoseFilter {
             return None;
         }
         let stamp = self.committed.t;
-        let mut cfg = self.cfg.clone();
-        if stamp - self.since < self.cfg.grace {
-            cfg.noise = self.cfg.noise.at_least(&self.cfg.grace_noise_floor);
-            if let Some(m) = cfg.disturbance.as_mut() {
-                m.frozen = m.hold_while_converging;
-            }
-        }
+        let cfg = Self::settings_at(&self.cfg, self.since, stamp).0.into_owned();
         let (periods, period) = (self.cfg.lane_window, self.lane.period());
         let about = self.reference.clone().map(|r| (r, horizon + 0.5 * periods as f64 * period));
         let inputs = Self::inputs_at(
@@ -427,7 +429,7 @@ impl HoseFilter {
     }
 
     /// The two-rate filter's chain end: a job taken must be installed before the estimate
-    /// passes it (past it, the last period's gain is used, counted in `past_end`).
+    /// passes it (past it, the last period's gain is used).
     pub fn lane_horizon(&self) -> Option<f64> {
         self.lane.horizon()
     }
@@ -435,11 +437,6 @@ impl HoseFilter {
     /// The two-rate filter's period (its chain's step) \[s\].
     pub fn lane_period(&self) -> f64 {
         self.lane.period()
-    }
-
-    /// Batches the two-rate filter corrected past its chain's end (a job late).
-    pub fn lane_past_end(&self) -> usize {
-        self.lane.past_end
     }
 
     /// The covariance of the estimate at the committed time: the belief's for the dense

@@ -28,11 +28,11 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, DVector};
 
 use super::ekf::{
-    Belief, EkfConfig, UpdateReport, add_process_noise, expm, is_finite, linear_model, plane_nis, refresh_axes,
-    stack_at, to_z,
+    Belief, EkfConfig, UpdateReport, add_process_noise, corrected, expm, is_finite, linear_model, plane_nis,
+    refresh_axes, stack_at, to_z,
 };
 use super::measurement::{Measurement, Observation, Rejection};
-use crate::linearize::{Layout, operating_point_with, retract_from, tangent};
+use crate::linearize::{Layout, operating_point_with, tangent};
 use crate::model::{Inputs, SystemParams};
 
 /// Which measurement a block of the gain's rows answers: (vehicle, kind, link).
@@ -271,8 +271,6 @@ pub struct Lane {
     outstanding: bool,
     /// Counts resets: a job from before the last one is not installed.
     generation: u64,
-    /// Batches that fell past the chain's end (the job was late).
-    pub past_end: usize,
 }
 
 impl Lane {
@@ -293,21 +291,17 @@ impl Lane {
 
     /// The period `t` falls in: the first whose nominal time is not before it (as the
     /// chain counts samples in (t_{k−1}, t_k]); the last one past the end.
-    fn period_at(&mut self, t: f64) -> Option<usize> {
+    fn period_at(&self, t: f64) -> Option<usize> {
         let tolerance = 1e-6 * self.period();
         let k = self.periods.partition_point(|q| q.t < t - tolerance);
         if k < self.periods.len() {
             return Some(k);
         }
-        if self.periods.is_empty() {
-            return None;
-        }
-        self.past_end += 1;
-        Some(self.periods.len() - 1)
+        self.periods.len().checked_sub(1)
     }
 
     /// Notes the kinds of a batch and their intervals.
-    fn observe(&mut self, batch: &[Measurement]) {
+    pub fn observe(&mut self, batch: &[Measurement]) {
         for m in batch {
             let slot = Slot::of(m);
             match self.schedule.iter_mut().find(|s| Slot::of(&s.exemplar) == slot) {
@@ -357,14 +351,7 @@ impl Lane {
         };
         let external = b.external(p);
         let op = operating_point_with(p, b.t, &b.x, inputs, &external)?;
-        let mut report = UpdateReport {
-            accepted: 0,
-            gated: Vec::new(),
-            nis: 0.0,
-            dof: 0,
-            thrust_residuals: Vec::new(),
-            gated_force: Vec::new(),
-        };
+        let mut report = UpdateReport::default();
         let rows_of =
             |m: &Measurement| shared.slots.iter().find(|(s, _)| *s == Slot::of(m)).map(|&(_, at)| at..at + m.dim());
         let answered: Vec<(&Measurement, std::ops::Range<usize>, DVector<f64>)> = batch
@@ -401,28 +388,14 @@ impl Lane {
             self.U = Some((period.t, U));
             return Some(report);
         }
-        let (G, S) = downdated(period, &shared.H, &U, rows);
+        let (G, S) = if report.gated.is_empty() { all } else { downdated(period, &shared.H, &U, rows) };
         let r = DVector::from_vec(residual);
         let chol = S.cholesky()?;
         let S_inv_r = chol.solve(&r);
         report.nis = r.dot(&S_inv_r);
         let z = &G * S_inv_r;
         let T = tangent(&Layout::of(p), &op, &shared.axes);
-        let nz0 = T.ncols();
-        let mut x = retract_from(p, &b.x, &(&T * z.rows(0, nz0)));
-        x.project_omega();
-        let mut d = b.d.clone();
-        if let Some(m) = &cfg.disturbance {
-            let per_quad = m.per_quad();
-            for (j, dj) in d.iter_mut().enumerate() {
-                for c in 0..per_quad {
-                    dj[c] += z[nz0 + per_quad * j + c];
-                }
-                if dj.norm() > m.max {
-                    *dj *= m.max / dj.norm();
-                }
-            }
-        }
+        let (x, d) = corrected(p, cfg, &b.x, &b.d, &T, &z);
         // The downdate block W = G L⁻ᵀ (S = L Lᵀ): P − G S⁻¹ Gᵀ = P − W Wᵀ.
         let Wt = chol.l().solve_lower_triangular(&G.transpose())?;
         if !x.is_finite() || d.iter().any(|v| !v.iter().all(|c| c.is_finite())) || !is_finite(&Wt) {
@@ -463,11 +436,6 @@ impl Lane {
         (self.generation, build(&self.schedule, self.period()))
     }
 
-    /// Notes the kinds of a batch the dense update took (before the chain runs).
-    pub fn observe_dense(&mut self, batch: &[Measurement]) {
-        self.observe(batch);
-    }
-
     /// Installs a job's periods (None: it failed; the chain keeps what it has); returns the
     /// chain end's covariance for the belief, or None when the job is from before a reset.
     /// Periods older than `keep_from` go.
@@ -494,7 +462,7 @@ impl Lane {
     /// stream at their rates).
     pub fn reset(&mut self) {
         let schedule = std::mem::take(&mut self.schedule);
-        *self = Lane { generation: self.generation + 1, schedule, past_end: self.past_end, ..Lane::default() };
+        *self = Lane { generation: self.generation + 1, schedule, ..Lane::default() };
     }
 
     /// A rollback: the period's downdate starts over (the replayed batches downdate again).

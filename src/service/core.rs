@@ -337,25 +337,11 @@ impl ControlCore {
         }));
     }
 
-    /// The two-rate filter's covariance lane around an estimate up to ground time `until`:
-    /// the job out is joined (waiting for it if need be) when the chain reaches less than a
-    /// window past `until`; after, the next job starts on its own thread.
+    /// Before an estimate up to ground time `until`: the two-rate filter's job out is joined
+    /// (waiting for it if need be) when its chain reaches less than a window past `until`.
     /// The join depends on the filter's state alone, so a flight in virtual time is the
     /// same flight whatever the machine.
-    fn covariance_lane(&mut self, until: f64, after: bool) {
-        if after {
-            if self.covariance.is_none() {
-                if let Some((generation, job)) = self.filter.take_covariance_job() {
-                    let run = move || {
-                        let began = std::time::Instant::now();
-                        let gain = job.run();
-                        (gain, began.elapsed())
-                    };
-                    self.covariance = Some((generation, std::thread::spawn(run)));
-                }
-            }
-            return;
-        }
+    fn join_covariance(&mut self, until: f64) {
         // Joined while the chain still reaches a window past the estimate: the next job,
         // taken at once, then has a window's time to run (joined only when the chain is
         // about to run out, every job would have a window less a period, and wait).
@@ -374,6 +360,22 @@ impl ControlCore {
                 }
                 self.filter.install_covariance(generation, gain);
             }
+        }
+    }
+
+    /// After an estimate: the two-rate filter's next covariance job, if due, starts on its
+    /// own thread.
+    fn start_covariance(&mut self) {
+        if self.covariance.is_some() {
+            return;
+        }
+        if let Some((generation, job)) = self.filter.take_covariance_job() {
+            let run = move || {
+                let began = std::time::Instant::now();
+                let gain = job.run();
+                (gain, began.elapsed())
+            };
+            self.covariance = Some((generation, std::thread::spawn(run)));
         }
     }
 
@@ -429,9 +431,9 @@ impl ControlCore {
         // The setpoints reach the vehicles half a round trip from now: command for then.
         self.choose_fine_gain();
         let lead = self.uplink_delay();
-        self.covariance_lane(t + lead, false);
+        self.join_covariance(t + lead);
         let x = self.filter.estimate(t + lead).clone();
-        self.covariance_lane(t + lead, true);
+        self.start_covariance();
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
         let cmds = self.ctrl.commands_against(tr, &x, &self.filter.belief().d).ok_or(CoreError::Desired(tr))?;
@@ -613,9 +615,9 @@ impl ControlCore {
     /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {
-        self.covariance_lane(t, false);
+        self.join_covariance(t);
         self.filter.estimate(t);
-        self.covariance_lane(t, true);
+        self.start_covariance();
         self.learn_effectiveness();
     }
 
