@@ -41,6 +41,8 @@ struct Run {
     per_link: Vec<Vec<f64>>,
     /// (NIS, dof) of every update.
     nis: Vec<(f64, usize)>,
+    /// Times the two-rate filter's chain ran out and it fell back on a dense update.
+    restarts: usize,
 }
 
 fn nees(
@@ -80,19 +82,20 @@ fn watch(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f6
 }
 
 fn watch_from(sc: &Scenario, telemetry: TelemetryConfig, cfg: EkfConfig, duration: f64, start: State) -> Run {
-    watch_lagged(sc, telemetry, cfg, duration, start, 0)
+    watch_lagged(sc, telemetry, cfg, duration, start, Some(0))
 }
 
 /// [`watch_from`]; a two-rate filter's covariance jobs are installed `lag` estimates (10 ms
 /// apart) after they are taken, or before the estimate would pass the chain's end, its
-/// chain linearised about the scenario's reference as the service's is.
+/// chain linearised about the scenario's reference as the service's is. `lag` None: every
+/// job is dropped, as though it failed.
 fn watch_lagged(
     sc: &Scenario,
     telemetry: TelemetryConfig,
     cfg: EkfConfig,
     duration: f64,
     start: State,
-    lag: usize,
+    lag: Option<usize>,
 ) -> Run {
     let p = &sc.system;
     let traj = sc.trajectory.clone().unwrap();
@@ -108,7 +111,7 @@ fn watch_lagged(
     let mut integ = Rkmk4::new(p, ChainDynamics::new());
     let mut u = Inputs::zeros(p.n_q());
     let dt = 1e-3;
-    let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![], nis: vec![] };
+    let mut run = Run { t: vec![], rms: vec![], max: vec![], nees: vec![], per_link: vec![], nis: vec![], restarts: 0 };
     let mut last_nis_t = f64::NEG_INFINITY;
     let mut history: std::collections::VecDeque<(f64, State)> = std::collections::VecDeque::new();
     let mut job: Option<(usize, u64, skyhose::estimate::CovarianceJob)> = None;
@@ -130,11 +133,11 @@ fn watch_lagged(
             let needed = filter.lane_horizon().is_some_and(|h| h < t + 0.01);
             if job.as_ref().is_some_and(|(due, ..)| *due <= estimates || needed) {
                 let (_, generation, j) = job.take().unwrap();
-                filter.install_covariance(generation, j.run());
+                filter.install_covariance(generation, if lag.is_some() { j.run() } else { None });
             }
             let est = filter.estimate(t).clone();
             if job.is_none() {
-                job = filter.take_covariance_job().map(|(g, j)| (estimates + lag, g, j));
+                job = filter.take_covariance_job().map(|(g, j)| (estimates + lag.unwrap_or(0), g, j));
             }
             estimates += 1;
             let a = angles(&truth, &est);
@@ -154,6 +157,7 @@ fn watch_lagged(
         }
         assert_eq!(integ.step(p, &mut truth, &u, &[], dt), Solve::Solved);
     }
+    run.restarts = filter.lane_restarts();
     run
 }
 
@@ -244,12 +248,14 @@ fn chi2_quantile(p: f64, k: usize) -> f64 {
 /// Over 20 seeds on setpoint-2quad for 3 s, the initial error drawn from the filter's own
 /// prior: the fractions of NEES samples and NIS updates within their 95 % bounds, and the
 /// mean over seeds of the RMS link-angle error over the last second \[deg\].
-fn consistency(lane_window: usize, lag: usize) -> (f64, f64, f64) {
+/// With it, the two-rate filter's fall-backs on a dense update (all seeds).
+fn consistency(lane_window: usize, lag: Option<usize>) -> (f64, f64, f64, usize) {
     let sc = common::scenario("setpoint-2quad");
     let nz = 6 + 4 * 10 + 12;
     let (lo, hi) = (chi2_quantile(0.025, nz) / nz as f64, chi2_quantile(0.975, nz) / nz as f64);
     let (mut nees_in, mut nees_all, mut nis_in, mut nis_all) = (0usize, 0usize, 0usize, 0usize);
     let mut late_rms = Vec::new();
+    let mut restarts = 0;
     for seed in 0..20 {
         let telemetry = TelemetryConfig { seed: 1000 + seed, ..TelemetryConfig::default() };
         // Monte Carlo consistency: the initial error is drawn from the filter's own prior,
@@ -258,6 +264,7 @@ fn consistency(lane_window: usize, lag: usize) -> (f64, f64, f64) {
         cfg.initial_sigma.iter_mut().for_each(|s| *s *= 0.3);
         let start = sampled_estimate(&sc.system, &sc.initial, &cfg, 5000 + seed);
         let run = watch_lagged(&sc, telemetry, cfg, 3.0, start, lag);
+        restarts += run.restarts;
         if seed < 3 {
             let bins: Vec<String> = (0..6)
                 .map(|b| {
@@ -287,16 +294,16 @@ fn consistency(lane_window: usize, lag: usize) -> (f64, f64, f64) {
     let (fe, fi) = (nees_in as f64 / nees_all as f64, nis_in as f64 / nis_all as f64);
     let late = late_rms.iter().sum::<f64>() / late_rms.len() as f64;
     eprintln!(
-        "20 seeds, setpoint-2quad, 3 s, lane window {lane_window}, lag {lag}: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates; link angles RMS over the last second {late:.3} deg",
+        "20 seeds, setpoint-2quad, 3 s, lane window {lane_window}, lag {lag:?}: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates; link angles RMS over the last second {late:.3} deg; fall-backs on a dense update {restarts}",
         100.0 * fe,
         100.0 * fi
     );
-    (fe, fi, late)
+    (fe, fi, late, restarts)
 }
 
 #[test]
 fn the_filter_is_consistent_over_twenty_seeds() {
-    let (fe, fi, _) = consistency(0, 0);
+    let (fe, fi, ..) = consistency(0, Some(0));
     assert!(fe > 0.5 && fi > 0.8, "NEES {fe}, NIS {fi}");
 }
 
@@ -306,15 +313,26 @@ fn the_filter_is_consistent_over_twenty_seeds() {
 /// NIS 92 % against 93 %, link angles 0.91° against 0.77° (its chain counts the samples on
 /// a 20 ms grid while the two vehicles sample 10 ms apart, and it does not iterate its
 /// update). About the mean instead of the reference, the same 20 seeds diverged to 21°.
+///
+/// With every job failing, the chain runs out a period after each dense update: the filter
+/// falls back on a dense update and starts over, about as good as the dense EKF. (Before the
+/// fall-back, the mean went on with the last period's prior, downdated batch after batch to
+/// nothing: on the 10 m hose's move the gain vanished and the estimate lagged by 5 cm.)
 #[test]
 fn the_two_rate_filter_is_consistent_and_close_to_the_dense_one() {
-    let (fe0, fi0, late0) = consistency(0, 0);
-    let (fe, fi, late) = consistency(5, 1000);
+    let (fe0, fi0, late0, _) = consistency(0, Some(0));
+    let (fe, fi, late, restarts) = consistency(5, Some(1000));
     assert!(fe > 0.3 && fi > 0.85, "two-rate: NEES {fe}, NIS {fi}");
     assert!(
         late <= 1.33 * late0,
         "two-rate {late} deg against dense {late0} deg (NEES {fe} / {fe0}, NIS {fi} / {fi0})"
     );
+    assert_eq!(restarts, 0, "installed in time, the chain never runs out");
+    let (fe, fi, late, restarts) = consistency(5, None);
+    // Measured: 1980 fall-backs (33 a second), NEES 31 % within its bounds, NIS 92.5 %,
+    // 0.88°: the dense EKF's precision, its NEES no better than the two-rate one's.
+    assert!(restarts > 20 * 3 * 10, "every job failed: {restarts} fall-backs in 20 × 3 s");
+    assert!(fe > 0.3 && fi > 0.85 && late <= 1.33 * late0, "jobs failing: NEES {fe}, NIS {fi}, {late} deg");
 }
 
 #[test]

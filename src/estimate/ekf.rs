@@ -302,14 +302,22 @@ pub fn expm(M: &DMatrix<f64>) -> DMatrix<f64> {
 /// large over one step is a diverged linearisation, not a model.
 pub const MAX_SQUARINGS: i32 = 40;
 
+/// The largest scale [`balance`] gives an axis: 2^±this. exp(M) = D exp(B) D⁻¹ carries
+/// exp(B)'s rounding (ε‖exp(B)‖) times up to κ(D) = 2^(2·this) into exp(M): at 2¹⁶ that is
+/// ~4e-7 of ‖exp(B)‖, the truncation's size. Unbounded, the 1e-49 couplings of a reference
+/// far from the hold (the 10 m hose's move, 110 states) drove D to 2^±320, and the
+/// exponential overflowed to NaN on every covariance job of the move.
+pub const MAX_SCALE_EXPONENT: i32 = 16;
+
 /// Balances `M` by powers of two: returns (D⁻¹ M D, diag D). Each factor stays within
-/// 2^±[`MAX_BALANCE_EXPONENT`] per sweep.
+/// 2^±[`MAX_BALANCE_EXPONENT`] per sweep, and 2^±[`MAX_SCALE_EXPONENT`] in all.
 fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     const SWEEPS: usize = 5;
     const MAX_BALANCE_EXPONENT: usize = 64;
     let n = M.nrows();
     let mut B = M.clone();
     let mut d = vec![1.0; n];
+    let mut exponent = vec![0i32; n];
     // Off-diagonal absolute row and column sums, kept up to date as rows and columns scale.
     let mut col = vec![0.0; n];
     let mut row = vec![0.0; n];
@@ -331,20 +339,24 @@ fn balance(M: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
             let mut f = 1.0;
             let (mut cc, mut rr) = (c, r);
             let mut steps = 0;
-            while cc < rr / 2.0 && steps < MAX_BALANCE_EXPONENT {
+            let mut e = exponent[i];
+            while cc < rr / 2.0 && steps < MAX_BALANCE_EXPONENT && e < MAX_SCALE_EXPONENT {
                 steps += 1;
+                e += 1;
                 cc *= 2.0;
                 rr /= 2.0;
                 f *= 2.0;
             }
-            while cc > rr * 2.0 && steps < MAX_BALANCE_EXPONENT {
+            while cc > rr * 2.0 && steps < MAX_BALANCE_EXPONENT && e > -MAX_SCALE_EXPONENT {
                 steps += 1;
+                e -= 1;
                 cc /= 2.0;
                 rr *= 2.0;
                 f /= 2.0;
             }
             if f != 1.0 && (cc + rr) < 0.95 * (c + r) {
                 changed = true;
+                exponent[i] = e;
                 d[i] *= f;
                 // Row i divides by f, column i multiplies by f.
                 for k in 0..n {
@@ -382,6 +394,26 @@ mod tests {
         let M = M * 0.05;
         let ours = expm(&M);
         let theirs = M.clone().exp();
+        assert!((&ours - &theirs).norm() <= 1e-6 * theirs.norm(), "{}", (&ours - &theirs).norm() / theirs.norm());
+    }
+
+    /// A dt of the 10 m hose's chain about its moving reference (tests/data): beside
+    /// ordinary entries, some of 1e-49. Balancing them away once took D to 2^±320, and
+    /// exp(B)'s rounding, scaled back by D, overflowed to NaN on every covariance job of the
+    /// move. The answer agrees with nalgebra's on the same matrix.
+    #[test]
+    fn expm_of_a_matrix_with_vanishing_entries_is_finite_and_right() {
+        let text = include_str!("../../tests/data/expm-hose-10m-move.txt");
+        let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+        let n: usize = lines.next().unwrap().parse().unwrap();
+        let mut M = DMatrix::<f64>::zeros(n, n);
+        for l in lines {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            M[(v[0].parse().unwrap(), v[1].parse().unwrap())] = v[2].parse().unwrap();
+        }
+        assert!(M.iter().any(|v| *v != 0.0 && v.abs() < 1e-45));
+        let (ours, theirs) = (expm(&M), M.clone().exp());
+        assert!(ours.iter().all(|v| v.is_finite()), "not finite");
         assert!((&ours - &theirs).norm() <= 1e-6 * theirs.norm(), "{}", (&ours - &theirs).norm() / theirs.norm());
     }
 

@@ -83,6 +83,8 @@ pub struct HoseFilter {
     thrust_residuals: Vec<(usize, f64)>,
     /// The two-rate filter's chain (unused when [`EkfConfig::lane_window`] is 0).
     lane: Lane,
+    /// Times the chain ran out and the two-rate filter fell back on a dense update.
+    lane_restarts: usize,
     /// Where the two-rate filter's chain is linearised at a time (the desired trajectory);
     /// None: about the mean.
     reference: Option<Reference>,
@@ -110,6 +112,7 @@ impl HoseFilter {
             origin: b.x.clone(),
             thrust_residuals: Vec::new(),
             lane: Lane::default(),
+            lane_restarts: 0,
             reference: None,
             now: b,
             cfg,
@@ -243,7 +246,8 @@ impl HoseFilter {
         self.now = self.snapshot();
     }
 
-    fn two_rate(&self) -> bool {
+    /// Whether this is the two-rate filter ([`EkfConfig::lane_window`] > 0).
+    pub fn two_rate(&self) -> bool {
         self.cfg.lane_window > 0
     }
 
@@ -323,6 +327,15 @@ impl HoseFilter {
 
     fn process_group(&mut self, group: &[Measurement]) {
         let stamp = group[0].t;
+        if self.two_rate() && self.lane.stale(stamp) {
+            // The chain ran out (its job failed, or came late): the mean would go on with
+            // the last period's prior, downdated batch after batch until it is nothing (on
+            // the 10 m hose's move, a NaN exponential failed every job, the gain shrank to
+            // nothing, the estimate lagged the hose by 5 cm and reset). A dense update, and a
+            // new chain from it.
+            self.leave_lane();
+            self.lane_restarts += 1;
+        }
         let inputs = &self.inputs;
         let (cfg, gate, hold_d) = Self::settings_at(&self.cfg, self.since, stamp);
         if let Some(m) = &self.cfg.disturbance {
@@ -428,10 +441,45 @@ impl HoseFilter {
         self.reference = Some(reference);
     }
 
+    /// Estimates with the two-rate filter (`window` periods a job, see
+    /// [`EkfConfig::lane_window`]) or the dense EKF (0) from now on, carrying the belief
+    /// over: from the dense filter, the next update is dense and starts the chain; to it, the
+    /// covariance is the lane's latest. The checkpoints start over from here (the two-rate
+    /// ones have no covariance), and a job out is void.
+    pub fn set_lane_window(&mut self, window: usize) {
+        if window == self.cfg.lane_window {
+            return;
+        }
+        self.leave_lane();
+        self.cfg.lane_window = window;
+        self.checkpoints.clear();
+        self.checkpoints.push_back(self.snapshot());
+        self.log.clear();
+        self.now = self.snapshot();
+    }
+
+    /// The two-rate filter's chain stops; the belief takes its covariance at the committed
+    /// time (with its axes), and the next update is dense (for the two-rate filter, it starts
+    /// a new chain). A job out is void.
+    fn leave_lane(&mut self) {
+        if let Some((P, axes)) = self.lane.covariance(self.committed.t).filter(|_| self.two_rate()) {
+            let axes = axes.to_vec();
+            self.committed.P = P;
+            self.committed.axes = axes;
+        }
+        self.lane.reset();
+    }
+
     /// The two-rate filter's chain end: a job taken must be installed before the estimate
     /// passes it (past it, the last period's gain is used).
     pub fn lane_horizon(&self) -> Option<f64> {
         self.lane.horizon()
+    }
+
+    /// Times the two-rate filter's chain ran out (a job failed or came late) and it fell
+    /// back on a dense update to start a new one.
+    pub fn lane_restarts(&self) -> usize {
+        self.lane_restarts
     }
 
     /// The two-rate filter's period (its chain's step) \[s\].
@@ -443,7 +491,7 @@ impl HoseFilter {
     /// filter; for the two-rate one its gain's, less what the batches since took in.
     pub fn covariance(&self) -> std::borrow::Cow<'_, DMatrix<f64>> {
         match self.lane.covariance(self.committed.t) {
-            Some(P) if self.two_rate() => std::borrow::Cow::Owned(P),
+            Some((P, _)) if self.two_rate() => std::borrow::Cow::Owned(P),
             _ => std::borrow::Cow::Borrowed(&self.committed.P),
         }
     }

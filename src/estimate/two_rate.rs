@@ -410,9 +410,16 @@ impl Lane {
         Some(report)
     }
 
-    /// The lane's covariance at `t`: the prior of its period less the downdate so far; None
-    /// without a chain.
-    pub fn covariance(&self, t: f64) -> Option<DMatrix<f64>> {
+    /// Whether the mean at `t` has run past the chain's end (its job failed, or came too
+    /// late): the last period's prior, downdated batch after batch with no process noise
+    /// between them, would collapse.
+    pub fn stale(&self, t: f64) -> bool {
+        self.horizon().is_some_and(|h| t > h + 1e-6 * self.period())
+    }
+
+    /// The lane's covariance at `t` and the reference axes it is in: the prior of its period
+    /// less the downdate so far; None without a chain.
+    pub fn covariance(&self, t: f64) -> Option<(DMatrix<f64>, &[nalgebra::Vector3<f64>])> {
         let k = self.periods.partition_point(|q| q.t < t);
         let q = self.periods.get(k.saturating_sub(1).min(self.periods.len().checked_sub(1)?))?;
         let mut out = q.prior.clone();
@@ -421,7 +428,7 @@ impl Lane {
                 out -= U * U.transpose();
             }
         }
-        Some(out)
+        Some((out, &q.shared.axes))
     }
 
     /// Whether a job is out.

@@ -71,11 +71,13 @@ pub const MEAN_STEP_H_OMEGA: f64 = 0.2;
 /// 30 % heavier flew to 4.6 cm instead of 1.3 (`skyhose rehearse`, 32 seeds).
 pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
 
-/// `skyhose bench scale` estimates hoses of at least this many links with the two-rate
-/// filter ([`crate::estimate::two_rate`], [`ControlCore::use_two_rate`]): its covariance
-/// beside the control loop, periods ahead. The dense EKF's cycle at 20 links under 4
-/// vehicles is 4 ms, at 60 under 6 it is 34 ms. Not yet the service's default: on the 10 m
-/// hose's take-off (tests/long_hoses.rs) the two-rate estimate did not settle in 30 s.
+/// Hoses of at least this many links are estimated with the two-rate filter
+/// ([`crate::estimate::two_rate`]: its covariance beside the control loop, periods ahead)
+/// once the team flies ([`ControlCore::estimate_with`]; `skyhose bench scale` from its first
+/// tick). The dense EKF's cycle at 20 links under 4 vehicles is 4 ms, at 60 under 6 it is
+/// 34 ms. The take-off settles on the dense filter: on the 10 m hose's take-off the
+/// two-rate estimate, its chain linearised about a formation not yet reached, did not
+/// settle in 30 s.
 pub const TWO_RATE_FROM_LINKS: usize = 20;
 
 /// Periods per covariance job of the service's two-rate filter: a job has about this many
@@ -326,6 +328,20 @@ impl ControlCore {
         self.filter_cfg.lane_window = window;
         let state = self.desired(t).map_or_else(|| self.filter.belief().x.clone(), |s| s.state());
         self.reset_estimate(t, state);
+    }
+
+    /// Hands the estimate over, belief and all, to the filter for the hose's size: the
+    /// two-rate one from [`TWO_RATE_FROM_LINKS`] links (`two_rate`), else the dense EKF. The
+    /// flight manager takes off on the dense one (the two-rate chain is linearised about the
+    /// reference, which a team still lifting its hose has not reached) and hands over once
+    /// the estimate has settled on the hold.
+    pub fn estimate_with(&mut self, two_rate: bool) {
+        let window = if two_rate && self.p.n() >= TWO_RATE_FROM_LINKS { LANE_WINDOW } else { 0 };
+        if window != self.filter_cfg.lane_window {
+            self.filter_cfg.lane_window = window;
+            self.filter.set_lane_window(window);
+            self.covariance = None;
+        }
     }
 
     /// The filter's chain linearised about the reference followed (see

@@ -393,6 +393,7 @@ impl FlightManager {
                 self.team_hold(t, "take-off: no hanging shape fits the vehicles' positions");
                 return;
             };
+            self.core.estimate_with(false);
             self.core.reset_estimate(t, x);
             self.estimate_since = t;
             self.resets_seen = 0;
@@ -413,6 +414,11 @@ impl FlightManager {
             let x0 = self.core.filter().belief().x.x0;
             let hold = self.state.mission().map_or(x0, |a| a.plan.start);
             self.core.set_reference(self.hold_trajectory(hold), 0.0);
+            self.core.estimate_with(true);
+            if self.core.filter().two_rate() {
+                let lane = "the two-rate filter from now on (its covariance beside the loop)";
+                self.event(t, None, "estimate", format!("{} links: {lane}", self.core.system().n()));
+            }
             let why = if to.in_air {
                 "take-over in the air: the estimate has settled on the vehicles' own hold"
             } else {
