@@ -304,9 +304,9 @@ pub const MAX_SQUARINGS: i32 = 40;
 
 /// The largest scale [`balance`] gives an axis: 2^±this. exp(M) = D exp(B) D⁻¹ carries
 /// exp(B)'s rounding (ε‖exp(B)‖) times up to κ(D) = 2^(2·this) into exp(M): at 2¹⁶ that is
-/// ~4e-7 of ‖exp(B)‖, the truncation's size. Unbounded, the 1e-49 couplings of a reference
-/// far from the hold (the 10 m hose's move, 110 states) drove D to 2^±320, and the
-/// exponential overflowed to NaN on every covariance job of the move.
+/// ~4e-7 of ‖exp(B)‖, the truncation's size. Unbounded, entries of 1e-49 in the 10 m hose's
+/// chain about its moving reference (110 states) drove D to 2^±320, and the exponential
+/// overflowed to NaN on every covariance job of the move.
 pub const MAX_SCALE_EXPONENT: i32 = 16;
 
 /// Balances `M` by powers of two: returns (D⁻¹ M D, diag D). Each factor stays within

@@ -471,7 +471,8 @@ impl HoseFilter {
     }
 
     /// The two-rate filter's chain end: a job taken must be installed before the estimate
-    /// passes it (past it, the last period's gain is used).
+    /// passes it (past it, the filter falls back on a dense update and starts a new chain:
+    /// [`Self::lane_restarts`]).
     pub fn lane_horizon(&self) -> Option<f64> {
         self.lane.horizon()
     }

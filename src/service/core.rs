@@ -76,8 +76,7 @@ pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
 /// once the team flies ([`ControlCore::estimate_with`]; `skyhose bench scale` from its first
 /// tick). The dense EKF's cycle at 20 links under 4 vehicles is 4 ms, at 60 under 6 it is
 /// 34 ms. The take-off settles on the dense filter: on the 10 m hose's take-off the
-/// two-rate estimate, its chain linearised about a formation not yet reached, did not
-/// settle in 30 s.
+/// two-rate estimate did not settle in 30 s (the cause is not found: docs/performance.md).
 pub const TWO_RATE_FROM_LINKS: usize = 20;
 
 /// Periods per covariance job of the service's two-rate filter: a job has about this many
@@ -332,9 +331,8 @@ impl ControlCore {
 
     /// Hands the estimate over, belief and all, to the filter for the hose's size: the
     /// two-rate one from [`TWO_RATE_FROM_LINKS`] links (`two_rate`), else the dense EKF. The
-    /// flight manager takes off on the dense one (the two-rate chain is linearised about the
-    /// reference, which a team still lifting its hose has not reached) and hands over once
-    /// the estimate has settled on the hold.
+    /// flight manager takes off on the dense one (see [`TWO_RATE_FROM_LINKS`]) and hands
+    /// over once the estimate has settled on the hold.
     pub fn estimate_with(&mut self, two_rate: bool) {
         let window = if two_rate && self.p.n() >= TWO_RATE_FROM_LINKS { LANE_WINDOW } else { 0 };
         if window != self.filter_cfg.lane_window {
