@@ -79,6 +79,19 @@ pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
 /// two-rate estimate did not settle in 30 s (the cause is not found: docs/performance.md).
 pub const TWO_RATE_FROM_LINKS: usize = 20;
 
+/// The least time between two messages of one kind from one vehicle that the dense filter
+/// takes on a hose of [`THIN_FROM_LINKS`] links or more (the take-off's, the vehicles
+/// holding on their own) \[s\]. Every message at 60 links under 6 vehicles made ticks of
+/// 0.17–0.86 s on the control thread, and the link-loss failsafe held the team; at 0.2 s
+/// (each vehicle at its own phase) the 30 m hose flew its mission live.
+pub const DENSE_TELEMETRY_INTERVAL: f64 = 0.2;
+
+/// From this many links the take-off's dense filter is thinned
+/// ([`DENSE_TELEMETRY_INTERVAL`]). Below, it keeps up at 50 Hz (the 10 m hose's 20 links
+/// flew live without it), and thinned it settles worse: the 10 m hose on a field day with
+/// offset-free completed 19 of 32 flights against 31.
+pub const THIN_FROM_LINKS: usize = 50;
+
 /// Periods per covariance job of the service's two-rate filter: a job has about this many
 /// periods and more to run before the mean needs it.
 pub const LANE_WINDOW: usize = 5;
@@ -256,6 +269,8 @@ pub struct ControlCore {
     covariance: Option<(u64, CovarianceThread)>,
     /// The covariance lane's record so far.
     lane: LaneRecord,
+    /// Which telemetry the filter leaves out ([`DENSE_TELEMETRY_INTERVAL`]).
+    thin: Thinning,
 }
 
 /// Jobs the covariance lane's record keeps (at least).
@@ -276,6 +291,39 @@ pub struct LaneRecord {
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
 /// commanded thrust does \[s\].
 pub const REPORT_STALE: f64 = 0.2;
+
+/// The telemetry the filter leaves out: of each kind from each vehicle, all but one message
+/// per `every` seconds (0: none left out).
+#[derive(Debug, Clone)]
+struct Thinning {
+    every: f64,
+    /// Per vehicle, the grid slot each kind was last taken in.
+    taken: Vec<Vec<(std::mem::Discriminant<Telemetry>, i64)>>,
+}
+
+impl Thinning {
+    /// Whether vehicle `j`'s `telemetry` at ground time `t` is left out of the filter: one
+    /// message of each kind per thinning interval, on a grid whose phase differs per vehicle
+    /// (so that the vehicles' updates fall in different ticks), late ones left out too (each
+    /// would roll the filter back).
+    fn skip(&mut self, j: usize, telemetry: &Telemetry, t: f64) -> bool {
+        let n_q = self.taken.len() as f64;
+        let (Some(last), true) = (self.taken.get_mut(j), self.every > 0.0) else { return false };
+        let kind = std::mem::discriminant(telemetry);
+        let slot = (t / self.every + j as f64 / n_q + 1e-9).floor() as i64;
+        match last.iter_mut().find(|(k, _)| *k == kind) {
+            Some((_, taken)) if slot <= *taken => true,
+            Some((_, taken)) => {
+                *taken = slot;
+                false
+            }
+            None => {
+                last.push((kind, slot));
+                false
+            }
+        }
+    }
+}
 
 impl ControlCore {
     /// Builds the core for a scenario's formation.
@@ -315,6 +363,7 @@ impl ControlCore {
             identification: super::identification::Identification::new(p.n_q(), Default::default()),
             covariance: None,
             lane: LaneRecord::default(),
+            thin: Thinning { every: 0.0, taken: vec![Vec::new(); p.n_q()] },
         };
         core.follow_reference();
         Ok(core)
@@ -329,12 +378,20 @@ impl ControlCore {
         self.reset_estimate(t, state);
     }
 
-    /// Hands the estimate over, belief and all, to the filter for the hose's size: the
-    /// two-rate one from [`TWO_RATE_FROM_LINKS`] links (`two_rate`), else the dense EKF. The
-    /// flight manager takes off on the dense one (see [`TWO_RATE_FROM_LINKS`]) and hands
-    /// over once the estimate has settled on the hold.
-    pub fn estimate_with(&mut self, two_rate: bool) {
-        let window = if two_rate && self.p.n() >= TWO_RATE_FROM_LINKS { LANE_WINDOW } else { 0 };
+    /// Hands the estimate over, belief and all, to the filter for the hose's size and the
+    /// phase (`flying`: the team under the LQR; else its take-off). Flying, a hose of
+    /// [`TWO_RATE_FROM_LINKS`] links or more is estimated with the two-rate filter, unless
+    /// the filter estimates disturbances (`[control] offset_free`: the 30 m hose on a field
+    /// day completed 4 of 8 flights on the two-rate filter, 16 of 16 on the dense one). The
+    /// take-off settles on the dense filter (see [`TWO_RATE_FROM_LINKS`]), thinned from
+    /// [`THIN_FROM_LINKS`] links unless it estimates disturbances (thinned, the 10 m hose's
+    /// field day with offset-free completed 19 of 32 flights against 31).
+    pub fn estimate_with(&mut self, flying: bool) {
+        let long = self.p.n() >= TWO_RATE_FROM_LINKS;
+        let plain = self.filter_cfg.disturbance.is_none();
+        let window = if flying && long && plain { LANE_WINDOW } else { 0 };
+        let thin = !flying && plain && self.p.n() >= THIN_FROM_LINKS;
+        self.thin.every = if thin { DENSE_TELEMETRY_INTERVAL } else { 0.0 };
         if window != self.filter_cfg.lane_window {
             self.filter_cfg.lane_window = window;
             self.filter.set_lane_window(window);
@@ -431,6 +488,9 @@ impl ControlCore {
             if position.iter().all(|v| v.is_finite()) && self.measured[j].is_none_or(|(s, _)| t >= s) {
                 self.measured[j] = Some((t, *position));
             }
+        }
+        if self.thin.skip(j, telemetry, t) {
+            return;
         }
         for m in measurements(telemetry, j, t) {
             let _ = self.filter.push(m);
@@ -733,5 +793,51 @@ impl ControlCore {
     /// The current hose-state estimate's filter.
     pub fn filter(&self) -> &HoseFilter {
         &self.filter
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 30 m hose's dense filter takes one message of a kind per vehicle per interval,
+    /// each vehicle on a grid of its own phase, and no late one; the two-rate filter and
+    /// shorter hoses take every message.
+    #[test]
+    fn a_long_hoses_dense_filter_takes_a_few_messages_a_second_each_vehicle_at_its_phase() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let sc = Scenario::load(&root.join("configs/scenarios/hose-30m-6quad.toml")).unwrap();
+        let mut core = ControlCore::new(&sc).unwrap();
+        let attitude = |t| Telemetry::Attitude { t, R: Matrix3::identity(), Omega: Vector3::zeros() };
+        core.estimate_with(false);
+        assert_eq!(core.thin.every, DENSE_TELEMETRY_INTERVAL);
+        // 50 Hz for 2 s: vehicle j's grid is shifted by j/6 of the interval.
+        let taken = |core: &mut ControlCore, j: usize| -> Vec<f64> {
+            (0..100).map(|k| k as f64 * 0.02).filter(|&t| !core.thin.skip(j, &attitude(t), t)).collect()
+        };
+        let (a, b) = (taken(&mut core, 0), taken(&mut core, 3));
+        assert_eq!(a.len(), 10, "{a:?}");
+        assert_eq!(b.len(), 11, "{b:?}");
+        assert!(a.windows(2).all(|w| (w[1] - w[0] - DENSE_TELEMETRY_INTERVAL).abs() < 1e-9), "{a:?}");
+        // Vehicle 3 is half an interval out of phase with vehicle 0.
+        assert!((b[1] - a[1] + 0.1).abs() < 1e-9 || (b[1] - a[1] - 0.1).abs() < 1e-9, "{a:?} {b:?}");
+        // A late message is left out.
+        assert!(core.thin.skip(0, &attitude(0.5), 0.5));
+        core.estimate_with(true);
+        assert_eq!(core.thin.every, 0.0);
+        assert!(!core.thin.skip(0, &attitude(0.5), 0.5));
+        assert!(core.filter().two_rate());
+        // With disturbances estimated (offset-free): dense and every message, throughout.
+        core.filter_cfg.disturbance = Some(Default::default());
+        for flying in [false, true] {
+            core.estimate_with(flying);
+            assert_eq!(core.thin.every, 0.0);
+            assert!(!core.filter().two_rate());
+        }
+        // The 10 m hose's (20 links) takes every message.
+        let short = Scenario::load(&root.join("configs/scenarios/hose-10m-4quad.toml")).unwrap();
+        let mut core = ControlCore::new(&short).unwrap();
+        core.estimate_with(false);
+        assert_eq!(taken(&mut core, 0).len(), 100);
     }
 }
