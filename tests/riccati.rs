@@ -5,7 +5,7 @@
 mod common;
 
 use nalgebra::{DMatrix, dmatrix};
-use skyhose::control::{care, solve_time_invariant, solve_time_varying};
+use skyhose::control::{care, solve_time_invariant, solve_time_invariant_doubling, solve_time_varying};
 use skyhose::linearize::{linearize, reduce};
 
 /// −Ṗ = Q + AᵀP + PA − P B R⁻¹ Bᵀ P.
@@ -113,6 +113,22 @@ fn time_invariant_sweep_matches_adaptive_integration_and_davison_maki() {
     }
 }
 
+/// The doubling's P(0) against an adaptive integration of the Riccati equation (an
+/// independent method), with a terminal weight and horizons that are not a power of two
+/// steps (the doubling's step is then shorter than asked for).
+#[test]
+fn doubling_matches_adaptive_integration() {
+    let (A, B, Q, R, P_T) = small_lti();
+    let R_inv_Bt = R.clone().try_inverse().unwrap() * B.transpose();
+    for (T, step) in [(0.3, 0.5), (5.0, 0.05), (7.3, 0.4), (40.0, 0.5)] {
+        let P_ref = dopri_backwards(&|_| (A.clone(), B.clone()), &Q, &R, &P_T, T, 0.0, 1e-12);
+        let (K, P) = solve_time_invariant_doubling(&A, &B, &Q, &R, &P_T, T, step).unwrap();
+        let (eP, eK) = (rel(&P, &P_ref), rel(&K, &(&R_inv_Bt * &P_ref)));
+        eprintln!("T = {T}, step {step}: P vs adaptive {eP:.2e}, K {eK:.2e}");
+        assert!(eP <= 1e-8 && eK <= 1e-8, "{T} {step}: {eP:e} {eK:e}");
+    }
+}
+
 #[test]
 fn time_varying_sweep_matches_adaptive_integration() {
     let system = |t: f64| {
@@ -201,6 +217,12 @@ fn the_cascade_gain_is_the_same_at_its_coarse_design_step() {
                 (k, t.elapsed().as_secs_f64() * 1e3)
             };
             let (k1, t1) = gain(0.1);
+            let t = std::time::Instant::now();
+            let (kd, _) = solve_time_invariant_doubling(&A, &B, &Q, &R, &PT, 25.0, 0.5).unwrap();
+            let td = t.elapsed().as_secs_f64() * 1e3;
+            let rel_d = (&kd - &k1).norm() / k1.norm();
+            eprintln!("{name} {label}: doubling: relative gain difference {rel_d:.1e}; {t1:.0} -> {td:.0} ms");
+            assert!(rel_d < 1e-9, "{name} {label} doubling: {rel_d:e}");
             for dt in [skyhose::control::cascade::DESIGN_STEP, 1.0] {
                 let (k2, t2) = gain(dt);
                 let rel = (&k2 - &k1).norm() / k1.norm();

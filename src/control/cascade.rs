@@ -13,7 +13,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
 
 use super::fine::{EngageRadius, FineGain};
-use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant};
+use super::riccati::{GainSchedule, RiccatiStatus, solve_time_invariant_doubling};
 use crate::flatness::{Desired, FlatSample, FlatTrajectory, attitude_from_thrust};
 use crate::linearize::{Layout, error_state, linearize};
 use crate::math::so3::hat;
@@ -94,11 +94,12 @@ pub fn lagged_system(p: &SystemParams, d: &FlatSample, lags: &[f64]) -> (DMatrix
     (A, B)
 }
 
-/// The step of the design's Riccati sweep \[s\]. The sweep's steps are exact (the
+/// The longest step of the design's Riccati doubling \[s\] (`solve_time_invariant_doubling`:
+/// the step is the horizon over a power of two, 25 s / 64 = 0.39 s). The steps are exact (the
 /// Hamiltonian's exponential), so the step trades round-off (the step matrix grows as
-/// e^{λ dt}) against the number of steps, not accuracy. At 0.5 s the 25 s gain equals the
-/// 0.1 s one to 6e-13 on the paper's systems and 7e-12 on the 10 m hose, coarse and fine
-/// weights, in a fifth of the time (tests/riccati.rs).
+/// e^{λ dt}) against the number of doublings, not accuracy. The 25 s gain equals the 0.1 s
+/// sweep's to 6e-13 on the paper's systems and 7e-12 on the 10 m hose, coarse and fine
+/// weights (tests/riccati.rs).
 pub const DESIGN_STEP: f64 = 0.5;
 
 /// Time constant of the onboard attitude loop as seen by the thrust vector \[s\]: the
@@ -168,9 +169,9 @@ impl ThrustVectorLqr {
         qa.rows_mut(0, nt).copy_from(q);
         let Q = DMatrix::from_diagonal(&qa);
         let R = DMatrix::identity(nf, nf) * r;
-        let schedule = solve_time_invariant(&A, &B, &Q, &R, &(DMatrix::identity(n, n) * p_t), horizon, DESIGN_STEP)?;
+        let P_T = DMatrix::identity(n, n) * p_t;
+        let (K, _) = solve_time_invariant_doubling(&A, &B, &Q, &R, &P_T, horizon, DESIGN_STEP)?;
         let F_model = d.quads.iter().map(|q| q.thrust_vector).collect();
-        let K = schedule.gain(0.0);
         let K_flown = K.clone();
         Ok(Self {
             p: p.clone(),

@@ -14,7 +14,9 @@ pub mod riccati;
 pub use baseline::{Baseline, BaselineGains, OpenLoop};
 pub use limits::{DEFAULT_MAX_MOMENT, DEFAULT_THRUST_FACTOR, Limits};
 pub use lqr::{Lqr, LqrWeights};
-pub use riccati::{GainSchedule, RiccatiStatus, care, solve_time_invariant, solve_time_varying};
+pub use riccati::{
+    GainSchedule, RiccatiStatus, care, solve_time_invariant, solve_time_invariant_doubling, solve_time_varying,
+};
 
 use crate::model::{Inputs, State};
 

@@ -17,6 +17,8 @@
 
 use nalgebra::DMatrix;
 
+use crate::math::expm::expm_precise;
+
 /// Relative change of P per step below which the backward sweep has converged.
 pub const CONVERGED: f64 = 1e-13;
 /// Maximum sign-function iterations.
@@ -146,6 +148,71 @@ pub fn solve_time_invariant(
     times.reverse();
     gains.reverse();
     Ok(GainSchedule { times, gains, P_first: P })
+}
+
+/// The largest number of doublings [`solve_time_invariant_doubling`] takes (2³⁰ steps).
+const MAX_DOUBLINGS: u32 = 30;
+
+/// P(0) and K(0) of the same finite-horizon problem as [`solve_time_invariant`], without the
+/// schedule: the structure-preserving doubling of the exact Hamiltonian step. With
+/// Φ = exp(−H h), h = horizon / 2^k ≤ `step`, one step P ↦ (Φ₂₁ + Φ₂₂ P)(Φ₁₁ + Φ₁₂ P)⁻¹ is
+/// P ↦ H₀ + A₀ᵀ P (I + G₀ P)⁻¹ A₀ with A₀ = Φ₁₁⁻¹, G₀ = Φ₁₁⁻¹ Φ₁₂, H₀ = Φ₂₁ Φ₁₁⁻¹ (Φ is
+/// symplectic, so Φ₂₂ − Φ₂₁ Φ₁₁⁻¹ Φ₁₂ = Φ₁₁⁻ᵀ, and G₀, H₀ are symmetric). Composing the
+/// map with itself keeps that form:
+/// W = I + G H, A' = A W⁻¹ A, G' = G + A W⁻¹ G Aᵀ, H' = H + Aᵀ H W⁻¹ A,
+/// so k doublings are 2^k steps: H_k is P(0) from P(horizon) = 0, and from P_T it is
+/// H_k + A_kᵀ P_T (I + G_k P_T)⁻¹ A_k. That is k inversions instead of 2^k solves, and the
+/// iterates stay bounded where Φ^(2^k) would not (Chu, Fan, Lin 2005). The sweep's early
+/// stop once P converges changes nothing here: past convergence every step is the identity
+/// on P.
+pub fn solve_time_invariant_doubling(
+    A: &DMatrix<f64>,
+    B: &DMatrix<f64>,
+    Q: &DMatrix<f64>,
+    R: &DMatrix<f64>,
+    P_T: &DMatrix<f64>,
+    horizon: f64,
+    step: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), RiccatiStatus> {
+    let n = A.nrows();
+    let (S, R_inv_Bt) = input_weights(B, R)?;
+    let ratio = (horizon / step).max(1.0);
+    let k = (ratio.log2().ceil().max(0.0) as u32).min(MAX_DOUBLINGS);
+    let h = horizon / 2f64.powi(k as i32);
+    let Phi = expm_precise(&(hamiltonian(A, &S, Q) * (-h)));
+    let inv = |M: DMatrix<f64>| M.try_inverse().ok_or(RiccatiStatus::Singular);
+    let mut Ak = inv(Phi.view((0, 0), (n, n)).into_owned())?;
+    let mut Gk = &Ak * Phi.view((0, n), (n, n));
+    let mut Hk = Phi.view((n, 0), (n, n)) * &Ak;
+    symmetrize(&mut Gk);
+    symmetrize(&mut Hk);
+    let I = DMatrix::<f64>::identity(n, n);
+    for _ in 0..k {
+        let W_inv = inv(&I + &Gk * &Hk)?;
+        let W_inv_A = &W_inv * &Ak;
+        let W_inv_G = &W_inv * &Gk;
+        let mut G_next = &Gk + &Ak * W_inv_G * Ak.transpose();
+        let mut H_next = &Hk + Ak.transpose() * (&Hk * &W_inv_A);
+        Ak = &Ak * W_inv_A;
+        symmetrize(&mut G_next);
+        symmetrize(&mut H_next);
+        Gk = G_next;
+        Hk = H_next;
+        if !(is_finite(&Ak) && is_finite(&Gk) && is_finite(&Hk)) {
+            return Err(RiccatiStatus::Diverged);
+        }
+    }
+    // P(0) = H_k + A_kᵀ P_T (I + G_k P_T)⁻¹ A_k.
+    let mut P = &Hk + Ak.transpose() * P_T * inv(&I + &Gk * P_T)? * &Ak;
+    symmetrize(&mut P);
+    if !is_finite(&P) {
+        return Err(RiccatiStatus::Diverged);
+    }
+    Ok((&R_inv_Bt * &P, P))
+}
+
+fn is_finite(M: &DMatrix<f64>) -> bool {
+    M.iter().all(|v| v.is_finite())
 }
 
 /// The Riccati right-hand side −Ṗ = Q + AᵀP + PA − (PB) R⁻¹ (PB)ᵀ, using the low rank of

@@ -2,6 +2,7 @@
 //!
 //! Owns nothing of the hose; knows no model type. Must not touch I/O, clocks or threads.
 
+pub mod expm;
 pub mod jet;
 pub mod rng;
 pub mod so3;
