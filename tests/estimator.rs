@@ -249,7 +249,7 @@ fn chi2_quantile(p: f64, k: usize) -> f64 {
 /// prior: the fractions of NEES samples and NIS updates within their 95 % bounds, and the
 /// mean over seeds of the RMS link-angle error over the last second \[deg\].
 /// With it, the two-rate filter's fall-backs on a dense update (all seeds).
-fn consistency(lane_window: usize, lag: Option<usize>) -> (f64, f64, f64, usize) {
+fn consistency(lane_window: usize, lane_stride: usize, rate: f64, lag: Option<usize>) -> (f64, f64, f64, usize) {
     let sc = common::scenario("setpoint-2quad");
     let nz = 6 + 4 * 10 + 12;
     let (lo, hi) = (chi2_quantile(0.025, nz) / nz as f64, chi2_quantile(0.975, nz) / nz as f64);
@@ -257,10 +257,10 @@ fn consistency(lane_window: usize, lag: Option<usize>) -> (f64, f64, f64, usize)
     let mut late_rms = Vec::new();
     let mut restarts = 0;
     for seed in 0..20 {
-        let telemetry = TelemetryConfig { seed: 1000 + seed, ..TelemetryConfig::default() };
+        let telemetry = TelemetryConfig { seed: 1000 + seed, rate, ..TelemetryConfig::default() };
         // Monte Carlo consistency: the initial error is drawn from the filter's own prior,
         // here a moderate one (0.3 × the default: link angles 5°, link rates 0.09 rad/s).
-        let mut cfg = EkfConfig { lane_window, ..EkfConfig::default() };
+        let mut cfg = EkfConfig { lane_window, lane_stride, ..EkfConfig::default() };
         cfg.initial_sigma.iter_mut().for_each(|s| *s *= 0.3);
         let start = sampled_estimate(&sc.system, &sc.initial, &cfg, 5000 + seed);
         let run = watch_lagged(&sc, telemetry, cfg, 3.0, start, lag);
@@ -294,7 +294,7 @@ fn consistency(lane_window: usize, lag: Option<usize>) -> (f64, f64, f64, usize)
     let (fe, fi) = (nees_in as f64 / nees_all as f64, nis_in as f64 / nis_all as f64);
     let late = late_rms.iter().sum::<f64>() / late_rms.len() as f64;
     eprintln!(
-        "20 seeds, setpoint-2quad, 3 s, lane window {lane_window}, lag {lag:?}: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates; link angles RMS over the last second {late:.3} deg; fall-backs on a dense update {restarts}",
+        "20 seeds, setpoint-2quad, 3 s, {rate} Hz, lane window {lane_window}, stride {lane_stride}, lag {lag:?}: NEES within its 95% bounds {:.1}% of {nees_all} samples; NIS {:.1}% of {nis_all} updates; link angles RMS over the last second {late:.3} deg; fall-backs on a dense update {restarts}",
         100.0 * fe,
         100.0 * fi
     );
@@ -303,7 +303,7 @@ fn consistency(lane_window: usize, lag: Option<usize>) -> (f64, f64, f64, usize)
 
 #[test]
 fn the_filter_is_consistent_over_twenty_seeds() {
-    let (fe, fi, ..) = consistency(0, Some(0));
+    let (fe, fi, ..) = consistency(0, 1, 50.0, Some(0));
     assert!(fe > 0.5 && fi > 0.8, "NEES {fe}, NIS {fi}");
 }
 
@@ -320,19 +320,38 @@ fn the_filter_is_consistent_over_twenty_seeds() {
 /// nothing: on the 10 m hose's move the gain vanished and the estimate lagged by 5 cm.)
 #[test]
 fn the_two_rate_filter_is_consistent_and_close_to_the_dense_one() {
-    let (fe0, fi0, late0, _) = consistency(0, Some(0));
-    let (fe, fi, late, restarts) = consistency(5, Some(1000));
+    let (fe0, fi0, late0, _) = consistency(0, 1, 50.0, Some(0));
+    let (fe, fi, late, restarts) = consistency(5, 1, 50.0, Some(1000));
     assert!(fe > 0.3 && fi > 0.85, "two-rate: NEES {fe}, NIS {fi}");
     assert!(
         late <= 1.33 * late0,
         "two-rate {late} deg against dense {late0} deg (NEES {fe} / {fe0}, NIS {fi} / {fi0})"
     );
     assert_eq!(restarts, 0, "installed in time, the chain never runs out");
-    let (fe, fi, late, restarts) = consistency(5, None);
+    let (fe, fi, late, restarts) = consistency(5, 1, 50.0, None);
     // Measured: 1980 fall-backs (33 a second), NEES 31 % within its bounds, NIS 92.5 %,
     // 0.88°: the dense EKF's precision, its NEES no better than the two-rate one's.
     assert!(restarts > 20 * 3 * 10, "every job failed: {restarts} fall-backs in 20 × 3 s");
     assert!(fe > 0.3 && fi > 0.85 && late <= 1.33 * late0, "jobs failing: NEES {fe}, NIS {fi}, {late} deg");
+}
+
+/// The two-rate chain stepping two sample intervals at a time (`lane_stride` 2, the
+/// longest hoses' setting: half the products per second) uses the samples of each period's
+/// last interval only: it is the two-rate filter on half the data. Against that filter fed
+/// 25 Hz telemetry, on the same 20 seeds, installed at the last moment. Measured: NEES
+/// within its bounds 10.4 % against 6.4 %, NIS 89.4 % against 90.0 %, link angles 1.53°
+/// against 1.77° (at 50 Hz and stride 1: 40 %, 92 %, 0.91°; the dense EKF at 25 Hz: 23 %,
+/// 91 %, 1.16°). At 25 Hz this stiff 1 m hose is estimated worse, and overconfidently.
+#[test]
+fn the_two_rate_chain_at_stride_two_is_the_filter_on_half_the_data() {
+    let (fe, fi, late, restarts) = consistency(5, 2, 50.0, Some(1000));
+    let (fe_half, fi_half, late_half, _) = consistency(5, 1, 25.0, Some(1000));
+    eprintln!(
+        "stride 2 against 25 Hz: NEES {fe:.3} / {fe_half:.3}, NIS {fi:.3} / {fi_half:.3}, {late:.3} / {late_half:.3} deg"
+    );
+    assert!(fi > 0.85 && fe >= 0.9 * fe_half, "stride 2: NEES {fe} (25 Hz: {fe_half}), NIS {fi}");
+    assert!(late <= 1.05 * late_half, "stride 2 {late} deg against 25 Hz {late_half} deg");
+    assert_eq!(restarts, 0, "installed in time, the chain never runs out");
 }
 
 #[test]

@@ -232,3 +232,29 @@ fn the_cascade_gain_is_the_same_at_its_coarse_design_step() {
         }
     }
 }
+
+/// The doubling at the size its speed is for: the 30 m hose under 6 vehicles (n_aug = 384),
+/// coarse and fine weights, against the 0.5 s sweep the service used before it. Measured:
+/// 6.6e-11 and 2.5e-11, in 0.5 s against 1.7 s each (the 50 m hose: 1.7e-10 and 7.1e-11).
+#[test]
+fn the_doubling_gives_the_sweeps_gain_on_the_30_m_hose() {
+    use nalgebra::DVector;
+    use skyhose::control::cascade::{ATTITUDE_LAG, lagged_system};
+    let sc = common::scenario("hose-30m-6quad");
+    let p = &sc.system;
+    let d = sc.trajectory.as_ref().unwrap().sample(p, 0.0).unwrap();
+    let (A, B) = lagged_system(p, &d, &vec![ATTITUDE_LAG; p.n_q()]);
+    let (n, nf) = (A.nrows(), B.ncols());
+    for w in [skyhose::service::core::service_weights(p), skyhose::service::core::fine_weights(p, 6400.0)] {
+        let mut q = DVector::zeros(n);
+        q.rows_mut(0, n - nf).copy_from(&w);
+        let Q = DMatrix::from_diagonal(&q);
+        let R = DMatrix::identity(nf, nf) * 5.0;
+        let PT = DMatrix::identity(n, n) * 0.01;
+        let sweep = solve_time_invariant(&A, &B, &Q, &R, &PT, 25.0, 0.5).unwrap().gain(0.0);
+        let (doubled, _) = solve_time_invariant_doubling(&A, &B, &Q, &R, &PT, 25.0, 0.5).unwrap();
+        let rel = (&doubled - &sweep).norm() / sweep.norm();
+        eprintln!("30 m hose: doubling against the sweep {rel:.1e}");
+        assert!(rel < 1e-9, "{rel:e}");
+    }
+}

@@ -89,6 +89,12 @@ pub struct EkfConfig {
     /// covariance's Riccati chain by a job of k periods, taken by
     /// [`super::HoseFilter::take_covariance_job`] to run beside the loop.
     pub lane_window: usize,
+    /// The two-rate chain's step in sample intervals (0 and 1: every interval of the fastest
+    /// kind). At k, each step propagates k intervals at once, and only the samples in its
+    /// last interval update the estimate (the mean lane skips the others): a k-th of the
+    /// chain's products per second for a k-th of the data, with the same alignment of
+    /// samples to steps as at 1. For hoses where the job outruns its window.
+    pub lane_stride: usize,
 }
 
 impl Default for EkfConfig {
@@ -111,6 +117,7 @@ impl Default for EkfConfig {
             initial_sigma: [0.05, 0.3, 0.2, 0.3, 0.05, 0.2],
             disturbance: None,
             lane_window: 0,
+            lane_stride: 1,
         }
     }
 }
@@ -431,6 +438,29 @@ pub(super) fn stack_at(
     (r, H, Rn)
 }
 
+/// The gate on one measurement `m` with residual `r` and its block `S` of the innovation
+/// covariance: refused (its rejection returned) when its NIS passes `gate` · d / 3 (d its
+/// dimension); a refused accelerometer whose rotor-plane NIS passes `gate` · 2 / 3 is noted
+/// in `gated_force` (what the horizontal disturbances answer for).
+pub(super) fn gate_one(
+    m: &Measurement,
+    S: &DMatrix<f64>,
+    r: &DVector<f64>,
+    gate: f64,
+    gated_force: &mut Vec<usize>,
+) -> Option<Rejection> {
+    let d = m.dim();
+    let nis = S.clone().cholesky().map(|c| (r.transpose() * c.solve(r))[(0, 0)]).unwrap_or(f64::INFINITY);
+    if nis <= gate * d as f64 / 3.0 {
+        return None;
+    }
+    if matches!(m.observation, super::measurement::Observation::SpecificForce(_)) && plane_nis(S, r) > gate * 2.0 / 3.0
+    {
+        gated_force.push(m.quad);
+    }
+    Some(Rejection::Gated { quad: m.quad, t: m.t, nis })
+}
+
 /// Updates `b` with measurements all taken at `b.t` (the caller propagated to it), with the
 /// inputs `inputs` in force. Each measurement is first gated on its own NIS (χ² threshold
 /// `gate` per 3 degrees of freedom); the accepted ones
@@ -469,14 +499,8 @@ pub fn update(
         }
         let S = S_all.view((at, at), (d, d)).into_owned();
         let r = r_all.rows(at, d).into_owned();
-        let nis = S.clone().cholesky().map(|c| (r.transpose() * c.solve(&r))[(0, 0)]).unwrap_or(f64::INFINITY);
-        if nis > gate * d as f64 / 3.0 {
-            if matches!(m.observation, super::measurement::Observation::SpecificForce(_))
-                && plane_nis(&S, &r) > gate * 2.0 / 3.0
-            {
-                gated_force.push(m.quad);
-            }
-            gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
+        if let Some(rejection) = gate_one(m, &S, &r, gate, &mut gated_force) {
+            gated.push(rejection);
         } else {
             accepted.push(m);
             rows.extend(at..at + d);

@@ -111,7 +111,7 @@ impl HoseFilter {
             rejected: 0,
             origin: b.x.clone(),
             thrust_residuals: Vec::new(),
-            lane: Lane::default(),
+            lane: Lane::with_stride(cfg.lane_stride),
             lane_restarts: 0,
             reference: None,
             now: b,
@@ -336,6 +336,12 @@ impl HoseFilter {
             self.leave_lane();
             self.lane_restarts += 1;
         }
+        if self.two_rate() && self.lane.running() && !self.lane.counts(stamp) {
+            // At a stride, a batch outside its period's last interval is not used (the chain
+            // did not count it); the schedule still learns its rates.
+            self.lane.observe(group);
+            return;
+        }
         let inputs = &self.inputs;
         let (cfg, gate, hold_d) = Self::settings_at(&self.cfg, self.since, stamp);
         if let Some(m) = &self.cfg.disturbance {
@@ -360,7 +366,7 @@ impl HoseFilter {
                 self.lane.observe(group);
                 let (p, belief, periods) = (self.p.clone(), self.committed.clone(), 1);
                 let cfg = cfg.clone().into_owned();
-                let (generation, job) = self.lane.take(|schedule, period| CovarianceJob {
+                let (generation, job) = self.lane.take(|schedule, period, stride| CovarianceJob {
                     p,
                     cfg,
                     belief,
@@ -370,6 +376,7 @@ impl HoseFilter {
                     schedule: schedule.to_vec(),
                     period,
                     periods,
+                    stride,
                 });
                 self.install_covariance(generation, job.run());
             }
@@ -421,7 +428,7 @@ impl HoseFilter {
             d: self.committed.d.clone(),
         };
         let p = self.p.clone();
-        Some(self.lane.take(|schedule, period| CovarianceJob {
+        Some(self.lane.take(|schedule, period, stride| CovarianceJob {
             p,
             cfg,
             belief,
@@ -431,6 +438,7 @@ impl HoseFilter {
             schedule: schedule.to_vec(),
             period,
             periods,
+            stride,
         }))
     }
 

@@ -28,10 +28,10 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, DVector};
 
 use super::ekf::{
-    Belief, EkfConfig, UpdateReport, add_process_noise, corrected, expm, is_finite, linear_model, plane_nis,
+    Belief, EkfConfig, UpdateReport, add_process_noise, corrected, expm, gate_one, is_finite, linear_model,
     refresh_axes, stack_at, to_z,
 };
-use super::measurement::{Measurement, Observation, Rejection};
+use super::measurement::{Measurement, Observation};
 use crate::linearize::{Layout, operating_point_with, tangent};
 use crate::model::{Inputs, SystemParams};
 
@@ -167,13 +167,16 @@ pub struct CovarianceJob {
     pub period: f64,
     /// Periods to add.
     pub periods: usize,
+    /// Sample intervals per period ([`EkfConfig::lane_stride`]): only the samples in a
+    /// period's last interval update the chain.
+    pub stride: usize,
 }
 
 impl CovarianceJob {
     /// The next `periods` periods of the chain; None if the model is singular or the
     /// covariance not finite.
     pub fn run(self) -> Option<LaneGain> {
-        let CovarianceJob { p, cfg, mut belief, t_mean, inputs, about, schedule, period, periods } = self;
+        let CovarianceJob { p, cfg, mut belief, t_mean, inputs, about, schedule, period, periods, stride } = self;
         if schedule.is_empty() || period.is_nan() || period <= 0.0 {
             return None;
         }
@@ -217,11 +220,12 @@ impl CovarianceJob {
             for (k, v) in Rn.iter().enumerate() {
                 S[(k, k)] += v;
             }
-            // The kinds due in (t, next] update the chain.
+            // The kinds due in (t, next] update the chain; at a stride, in its last interval.
+            let from = if stride > 1 { next - period / stride as f64 } else { t };
             let rows: Vec<usize> = schedule
                 .iter()
                 .zip(&shared.slots)
-                .filter(|(s, _)| due(s, t, next))
+                .filter(|(s, _)| due(s, from, next))
                 .flat_map(|(s, (_, at))| *at..*at + s.exemplar.dim())
                 .collect();
             P = if rows.is_empty() {
@@ -271,6 +275,8 @@ pub struct Lane {
     outstanding: bool,
     /// Counts resets: a job from before the last one is not installed.
     generation: u64,
+    /// Sample intervals per period ([`EkfConfig::lane_stride`]; 0 is 1).
+    stride: usize,
 }
 
 impl Lane {
@@ -284,9 +290,26 @@ impl Lane {
         self.end.as_ref().map(|e| e.0)
     }
 
-    /// The chain's period: the shortest measured interval of a kind.
+    /// A lane whose periods are `stride` sample intervals ([`EkfConfig::lane_stride`]).
+    pub fn with_stride(stride: usize) -> Self {
+        Self { stride: stride.max(1), ..Self::default() }
+    }
+
+    /// The chain's period: the shortest measured interval of a kind, times the stride.
     pub fn period(&self) -> f64 {
-        self.schedule.iter().map(|s| s.interval).fold(f64::INFINITY, f64::min).clamp(1e-3, 1.0)
+        let interval = self.schedule.iter().map(|s| s.interval).fold(f64::INFINITY, f64::min).clamp(1e-3, 1.0);
+        interval * self.stride.max(1) as f64
+    }
+
+    /// Whether a batch at `t` updates the estimate: at a stride, only one in the last
+    /// sample interval of its period (as the chain counts them).
+    pub fn counts(&self, t: f64) -> bool {
+        if self.stride <= 1 {
+            return true;
+        }
+        let period = self.period();
+        let interval = period / self.stride as f64;
+        self.period_at(t).is_none_or(|k| t > self.periods[k].t - interval + 1e-6 * period)
     }
 
     /// The period `t` falls in: the first whose nominal time is not before it (as the
@@ -371,12 +394,8 @@ impl Lane {
             let d = range.len();
             let S = all.1.view((at, at), (d, d)).into_owned();
             at += d;
-            let nis = S.clone().cholesky().map_or(f64::INFINITY, |c| (r.transpose() * c.solve(r))[(0, 0)]);
-            if nis > gate * d as f64 / 3.0 {
-                if matches!(m.observation, Observation::SpecificForce(_)) && plane_nis(&S, r) > gate * 2.0 / 3.0 {
-                    report.gated_force.push(m.quad);
-                }
-                report.gated.push(Rejection::Gated { quad: m.quad, t: m.t, nis });
+            if let Some(rejection) = gate_one(m, &S, r, gate, &mut report.gated_force) {
+                report.gated.push(rejection);
                 continue;
             }
             rows.extend(range.clone());
@@ -438,9 +457,9 @@ impl Lane {
 
     /// Hands out the next job (its generation with it); `build` makes it from the chain's
     /// end time, the schedule and the period.
-    pub fn take(&mut self, build: impl FnOnce(&[Scheduled], f64) -> CovarianceJob) -> (u64, CovarianceJob) {
+    pub fn take(&mut self, build: impl FnOnce(&[Scheduled], f64, usize) -> CovarianceJob) -> (u64, CovarianceJob) {
         self.outstanding = true;
-        (self.generation, build(&self.schedule, self.period()))
+        (self.generation, build(&self.schedule, self.period(), self.stride.max(1)))
     }
 
     /// Installs a job's periods (None: it failed; the chain keeps what it has); returns the
@@ -469,7 +488,7 @@ impl Lane {
     /// stream at their rates).
     pub fn reset(&mut self) {
         let schedule = std::mem::take(&mut self.schedule);
-        *self = Lane { generation: self.generation + 1, schedule, ..Lane::default() };
+        *self = Lane { generation: self.generation + 1, schedule, stride: self.stride, ..Lane::default() };
     }
 
     /// A rollback: the period's downdate starts over (the replayed batches downdate again).

@@ -96,6 +96,15 @@ pub const THIN_FROM_LINKS: usize = 50;
 /// periods and more to run before the mean needs it.
 pub const LANE_WINDOW: usize = 5;
 
+/// From this many links the two-rate chain steps two sample intervals at a time
+/// ([`crate::estimate::EkfConfig::lane_stride`]).
+pub const LANE_STRIDE_FROM_LINKS: usize = 80;
+
+/// The two-rate chain's step in sample intervals for a hose of `n` links.
+pub fn lane_stride(n: usize) -> usize {
+    if n >= LANE_STRIDE_FROM_LINKS { 2 } else { 1 }
+}
+
 /// The filter the service runs for system `p` about its formation (see
 /// [`BODY_PROCESS_NOISE`] and [`MEAN_STEP_H_OMEGA`]).
 pub fn service_filter(p: &crate::model::SystemParams, formation: &crate::flatness::FlatSample) -> EkfConfig {
@@ -334,6 +343,7 @@ impl ControlCore {
         let (ctrl, fine) = service_cascade(p, &traj, &max_thrust, &[]).map_err(CoreError::Design)?;
         let nominal = traj.sample(p, 0.0).map_err(|_| CoreError::Desired(0.0))?;
         let mut filter_cfg = service_filter(p, &nominal);
+        filter_cfg.lane_stride = lane_stride(p.n());
         if sc.control.offset_free {
             // With a vertical component beside κ_j (see [`VERTICAL_DISTURBANCE_RATE`]).
             filter_cfg.disturbance = Some(crate::estimate::DisturbanceModel {
