@@ -177,7 +177,7 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
     };
     let two_rate = n >= crate::service::core::TWO_RATE_FROM_LINKS;
     if two_rate {
-        core.use_two_rate(0.0, crate::service::core::LANE_WINDOW);
+        core.use_two_rate(0.0, crate::service::core::lane_window(n));
     }
     let sysids: Vec<u8> = (1..=vehicles as u8).collect();
     let mut times = Vec::with_capacity(ticks);

@@ -96,13 +96,26 @@ pub const THIN_FROM_LINKS: usize = 50;
 /// periods and more to run before the mean needs it.
 pub const LANE_WINDOW: usize = 5;
 
-/// From this many links the two-rate chain steps two sample intervals at a time
-/// ([`crate::estimate::EkfConfig::lane_stride`]).
+/// From this many links the two-rate chain steps two sample intervals at a time, and a job
+/// has [`LANE_WINDOW_STRIDED`] periods ([`crate::estimate::EkfConfig::lane_stride`]: the
+/// filter on half the data). `skyhose bench scale --n 100 --vehicles 8`: at stride 1 a job
+/// took 140 ms per 100 ms of chain (linearisation 29, exponential 23, Φ P Φᵀ 48, the
+/// measurement products 38), so the chain fell behind and ticks waited up to 220 ms; at
+/// stride 2 with 10 periods a job, 208 ms per 400 ms.
 pub const LANE_STRIDE_FROM_LINKS: usize = 80;
+
+/// Periods per covariance job at a stride of 2 (400 ms of chain at 50 Hz: the job's fixed
+/// cost, its linearisation and exponential, over more periods).
+pub const LANE_WINDOW_STRIDED: usize = 10;
 
 /// The two-rate chain's step in sample intervals for a hose of `n` links.
 pub fn lane_stride(n: usize) -> usize {
     if n >= LANE_STRIDE_FROM_LINKS { 2 } else { 1 }
+}
+
+/// Periods per covariance job for a hose of `n` links.
+pub fn lane_window(n: usize) -> usize {
+    if lane_stride(n) > 1 { LANE_WINDOW_STRIDED } else { LANE_WINDOW }
 }
 
 /// The filter the service runs for system `p` about its formation (see
@@ -399,7 +412,7 @@ impl ControlCore {
     pub fn estimate_with(&mut self, flying: bool) {
         let long = self.p.n() >= TWO_RATE_FROM_LINKS;
         let plain = self.filter_cfg.disturbance.is_none();
-        let window = if flying && long && plain { LANE_WINDOW } else { 0 };
+        let window = if flying && long && plain { lane_window(self.p.n()) } else { 0 };
         let thin = !flying && plain && self.p.n() >= THIN_FROM_LINKS;
         self.thin.every = if thin { DENSE_TELEMETRY_INTERVAL } else { 0.0 };
         if window != self.filter_cfg.lane_window {
