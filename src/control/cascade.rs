@@ -98,7 +98,7 @@ pub fn lagged_system(p: &SystemParams, d: &FlatSample, lags: &[f64]) -> (DMatrix
 /// the step is the horizon over a power of two, 25 s / 64 = 0.39 s). The steps are exact (the
 /// Hamiltonian's exponential), so the step trades round-off (the step matrix grows as
 /// e^{λ dt}) against the number of doublings, not accuracy. The 25 s gain equals the 0.1 s
-/// sweep's to 6e-13 on the paper's systems and 7e-12 on the 10 m hose, coarse and fine
+/// sweep's to 4e-13 on the paper's systems and 3e-12 on the 10 m hose, coarse and fine
 /// weights (tests/riccati.rs).
 pub const DESIGN_STEP: f64 = 0.5;
 

@@ -18,6 +18,7 @@
 use nalgebra::DMatrix;
 
 use crate::math::expm::expm_precise;
+use crate::math::is_finite;
 
 /// Relative change of P per step below which the backward sweep has converged.
 pub const CONVERGED: f64 = 1e-13;
@@ -209,10 +210,6 @@ pub fn solve_time_invariant_doubling(
         return Err(RiccatiStatus::Diverged);
     }
     Ok((&R_inv_Bt * &P, P))
-}
-
-fn is_finite(M: &DMatrix<f64>) -> bool {
-    M.iter().all(|v| v.is_finite())
 }
 
 /// The Riccati right-hand side −Ṗ = Q + AᵀP + PA − (PB) R⁻¹ (PB)ᵀ, using the low rank of

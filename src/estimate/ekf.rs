@@ -329,10 +329,7 @@ pub fn propagate_mean(
     true
 }
 
-/// Whether every entry of `M` is finite.
-pub fn is_finite(M: &DMatrix<f64>) -> bool {
-    M.iter().all(|v| v.is_finite())
-}
+pub use crate::math::is_finite;
 
 /// Adds one period's process noise q² dt on the diagonal of `P` (base velocity, link rates,
 /// body rates and, unless frozen, the disturbance random walks).

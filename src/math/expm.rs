@@ -5,9 +5,7 @@
 
 use nalgebra::DMatrix;
 
-fn is_finite(M: &DMatrix<f64>) -> bool {
-    M.iter().all(|v| v.is_finite())
-}
+use super::is_finite;
 
 /// exp(M) by scaling and squaring of a 6th-order Taylor polynomial, after a diagonal
 /// balancing D⁻¹MD (Parlett & Reinsch 1969; powers of two, so exact) that evens out row and

@@ -7,3 +7,9 @@ pub mod jet;
 pub mod rng;
 pub mod so3;
 pub mod tridiagonal;
+
+/// Whether every entry of `M` is finite.
+#[allow(non_snake_case)]
+pub fn is_finite(M: &nalgebra::DMatrix<f64>) -> bool {
+    M.iter().all(|v| v.is_finite())
+}
