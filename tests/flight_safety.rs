@@ -56,6 +56,44 @@ fn a_diverging_estimate_pauses_the_mission_then_puts_the_team_on_its_own_hold() 
     assert!(fleet.autopilots().iter().all(|a| a.mode() == skyhose::emulator::Mode::Hold));
 }
 
+#[test]
+fn a_stalled_control_loop_holds_a_flying_team_and_is_only_an_event_when_held() {
+    let sc = common::scenario("setpoint-2quad");
+    let mut fleet = Fleet::new(&sc.system, sc.initial.clone(), 1, skyhose::control::DEFAULT_THRUST_FACTOR);
+    fleet.set_sensors(sc.telemetry.clone());
+    let core = skyhose::service::ControlCore::new(&sc).unwrap();
+    let eq = sc.equilibrium.clone().unwrap();
+    let mut fm = FlightManager::new(core, vec![1, 2], Default::default(), eq, Limits::unbounded(), true);
+    let mission: Mission = serde_json::from_str(r#"{"steps": [{"kind": "hold", "duration": 60}]}"#).unwrap();
+    let bound = skyhose::service::flight::LOOP_STALL;
+    let (mut short, mut long, mut again) = (None, None, None);
+    fly_manager(&mut fleet, &mut fm, 1, 12.0, 1e-3, 10, |t, fm, _| {
+        if t > 4.0 && fm.missions().is_empty() {
+            fm.command(t, TeamCommand::Create(mission.clone())).unwrap();
+            fm.command(t, TeamCommand::Start(1)).unwrap();
+        }
+        // A tick just inside the bound, then one past it, then another once held.
+        if t > 6.0 && short.is_none() {
+            short = Some((fm.watch_loop(t, 0.99 * bound), fm.mode().0));
+        }
+        if t > 7.0 && long.is_none() {
+            long = Some((fm.watch_loop(t, 2.0 * bound), fm.mode().0));
+        }
+        if t > 8.0 && again.is_none() {
+            again = Some((fm.watch_loop(t, 2.0 * bound), fm.mode().0));
+        }
+    });
+    let (mode, _, why) = fm.mode();
+    eprintln!("short {short:?}, long {long:?}, again {again:?}; {mode:?}: {why}");
+    assert_eq!(short, Some((false, TeamMode::Flying)), "inside the bound nothing happens");
+    assert_eq!(long, Some((true, TeamMode::Holding)), "past it the flying team holds at once");
+    assert_eq!(again, Some((true, TeamMode::Holding)), "a held team stays held");
+    assert!(why.starts_with("loop stall: a control tick took 500 ms of work (bound 250 ms)"), "{why}");
+    assert_eq!(fm.breach().map(|b| b.kind), Some("loop_stall"));
+    assert_eq!(fm.missions()[0].state, MissionState::Aborted);
+    assert!(fleet.autopilots().iter().all(|a| a.mode() == skyhose::emulator::Mode::Hold));
+}
+
 /// Flies the air-start team for `seconds` under `limits`; returns the breach that ended in a
 /// team hold, if one did.
 fn breach_under(limits: Limits, seconds: f64) -> Option<skyhose::service::flight::Breach> {

@@ -23,6 +23,17 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Runs serve (at `rate`) against the emulated fleet of `name` for `seconds`.
 fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (ServeReport, udp::UdpStats, Fleet) {
+    fly_with(name, seconds, rate, cut, None)
+}
+
+/// [`fly`] with a tick's work past `loop_stall` seconds a loop stall (None: the default).
+fn fly_with(
+    name: &str,
+    seconds: f64,
+    rate: f64,
+    cut: Option<(usize, f64)>,
+    loop_stall: Option<f64>,
+) -> (ServeReport, udp::UdpStats, Fleet) {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let sc = common::scenario(name);
     let listen: Vec<SocketAddr> = (0..sc.system.n_q()).map(|_| free_port()).collect();
@@ -42,6 +53,7 @@ fn fly(name: &str, seconds: f64, rate: f64, cut: Option<(usize, f64)>) -> (Serve
         journal: None,
         // No site: the scenario's formation hangs below z = 0.
         limits: skyhose::safety::Limits::unbounded(),
+        loop_stall,
         ..Default::default()
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
@@ -109,6 +121,28 @@ fn serve_holds_setpoint_2quad_over_udp_at_50_hz_with_noisy_late_telemetry() {
     // A shared 2-core machine: a few misses may happen; most ticks are on time.
     assert!(report.miss_causes.total() * 20 < report.ticks, "{} misses", report.miss_causes.total());
     assert!(x0 <= 0.02 && psi_q <= 1e-3, "x0 {x0} psi_q {psi_q}");
+}
+
+#[test]
+fn a_tick_past_the_stall_bound_holds_the_team_on_its_own() {
+    // A bound of 0.1 ms: every tick's own work (the estimate, the LQR, the setpoints) is past
+    // it, so the first tick that flies stalls, by the loop's own clock.
+    let (report, _, fleet) = fly_with("setpoint-2quad", 3.0, 50.0, None, Some(1e-4));
+    eprintln!(
+        "stalls {} (first {:?}), {} ticks, {} setpoints, link lost {:?}",
+        report.stalls.len(),
+        report.stalls.first(),
+        report.ticks,
+        report.setpoints,
+        report.link_lost
+    );
+    let (t, work) = *report.stalls.first().expect("a stall was seen");
+    assert!(t < 1.0 && work > 1e-4, "{t} {work}");
+    // Held at the first stall: the team gets its own hold, no more attitude setpoints.
+    assert!(report.setpoints <= 2 * 2, "{} setpoints", report.setpoints);
+    assert!(report.ticks > 100, "{}", report.ticks);
+    assert!(fleet.autopilots().iter().all(|a| a.mode() == Mode::Hold));
+    assert!(report.link_lost.iter().all(Option::is_none), "{:?}", report.link_lost);
 }
 
 #[test]

@@ -231,6 +231,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
         background: None,
         realtime_priority: c.realtime_priority,
         ready: Some(ready_tx),
+        loop_stall: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let report = rt.block_on(async {

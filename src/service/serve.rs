@@ -80,6 +80,9 @@ pub struct ServeConfig {
     /// clock starts (an in-process emulated fleet waits for it, so that its clock and the
     /// ground's start together however long the design takes).
     pub ready: Option<tokio::sync::oneshot::Sender<()>>,
+    /// A tick's work past this is a loop stall, and holds a team under the service \[s\]
+    /// (None: [`crate::service::flight::LOOP_STALL`]).
+    pub loop_stall: Option<f64>,
 }
 
 /// What a serve run did.
@@ -119,6 +122,8 @@ pub struct ServeReport {
     pub miss_causes: super::deadline::DeadlineMisses,
     /// The longest tick, from its scheduled start to its end.
     pub longest_tick: Duration,
+    /// Ticks whose work (wake-up to end) was a loop stall: (ground time, work \[s\]).
+    pub stalls: Vec<(f64, f64)>,
 }
 
 /// Frames wait this long before the tlog, so that a datagram stamped on arrival but polled a
@@ -204,6 +209,9 @@ pub async fn serve(
     }
     if cfg.identify {
         fm = fm.with_identification(cfg.identify_bounds).with_background_design();
+    }
+    if let Some(bound) = cfg.loop_stall {
+        fm = fm.with_loop_stall(bound);
     }
     let mut links = Vec::with_capacity(n_q);
     for v in &cfg.vehicles {
@@ -295,6 +303,9 @@ pub async fn serve(
         if cfg.duration.is_some_and(|d| t >= d) {
             break;
         }
+        // The links' receivers share this thread's runtime: they read what arrived during a
+        // long tick before silence is judged (a stall is the loop's, held by `watch_loop`).
+        tokio::task::yield_now().await;
         for (j, link) in links.iter_mut().enumerate() {
             for (arrival, msg, tel) in link.poll(t) {
                 fm.heard(j, arrival, &msg, &tel);
@@ -401,6 +412,10 @@ pub async fn serve(
         ));
         report.longest_tick = report.longest_tick.max(work);
         last_deadline = Some(scheduled + period);
+        let own = done.saturating_duration_since(woke).as_secs_f64();
+        if fm.watch_loop(ground(done), own) {
+            report.stalls.push((ground(done), own));
+        }
     }
     report.miss_causes = deadline.misses;
     report.withheld = fm.withheld();

@@ -23,7 +23,7 @@ use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use serde::Serialize;
 
 pub use missions::{CommandError, MissionRecord, MissionState, TeamCommand};
-pub use monitor::Breach;
+pub use monitor::{Breach, LOOP_STALL};
 use state::{Flight, TeamState};
 pub use vehicle::Vehicle;
 
@@ -111,11 +111,22 @@ pub struct FlightManager {
     estimate_since: f64,
     /// When the recent divergences happened.
     divergences: Vec<f64>,
+    /// A tick's work past this holds the team \[s\] ([`monitor::LOOP_STALL`]).
+    loop_stall: f64,
     /// The identification of the attitude loops before the first mission.
     identify: identify::IdentifyGate,
 }
 
 impl FlightManager {
+    /// The same manager with a tick's work past `bound` seconds a loop stall
+    /// ([`FlightManager::watch_loop`]; a bound that is not positive keeps the default).
+    pub fn with_loop_stall(mut self, bound: f64) -> Self {
+        if bound > 0.0 {
+            self.loop_stall = bound;
+        }
+        self
+    }
+
     /// The same manager before it has flown, vehicle j speaking `profiles[j]` (a mixed
     /// team; vehicles beyond the list keep theirs).
     pub fn with_profiles(mut self, profiles: &[Profile]) -> Self {
@@ -158,6 +169,7 @@ impl FlightManager {
             outbox: Vec::new(),
             estimate_since: 0.0,
             divergences: Vec::new(),
+            loop_stall: monitor::LOOP_STALL,
             identify: Default::default(),
         }
     }

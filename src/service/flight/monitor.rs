@@ -1,6 +1,6 @@
-//! The in-flight safety monitor: link loss, the estimate against the geofence, tilt and
-//! separation limits, thrust saturation, and estimator divergence, each turned into the
-//! team's defined response (see the module above).
+//! The in-flight safety monitor: link loss, a stalled control loop, the estimate against the
+//! geofence, tilt and separation limits, thrust saturation, and estimator divergence, each
+//! turned into the team's defined response (see the module above).
 
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -21,13 +21,22 @@ pub const DIVERGENCE_LIMIT: usize = 3;
 /// See [`DIVERGENCE_LIMIT`] \[s\].
 pub const DIVERGENCE_WINDOW: f64 = 10.0;
 
+/// A control tick whose work (from its wake-up to its setpoints sent) took longer than this
+/// holds the team \[s\]: for that long no setpoint went out, no telemetry was read and no
+/// limit was watched. Under [`crate::link::health::SILENT_AFTER`] (0.3 s), so a loop that
+/// stalls is named as such before the unread telemetry looks like a lost link (the 50 m
+/// hose's dense take-off filter made ticks of 111 and 257 ms live, and the link-loss failsafe
+/// held the team for a silence that was the loop's own). The 30 m hose's live take-off, whose
+/// longest ticks were 100 ms, is inside it.
+pub const LOOP_STALL: f64 = 0.25;
+
 /// A safety limit crossed.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Breach {
     /// Ground time \[s\].
     pub t: f64,
-    /// `link_lost`, `disarmed`, `geofence`, `tilt`, `separation`, `disturbance`, `thrust`,
-    /// `divergence`.
+    /// `link_lost`, `loop_stall`, `disarmed`, `geofence`, `tilt`, `separation`,
+    /// `disturbance`, `thrust`, `divergence`.
     pub kind: &'static str,
     /// The vehicle concerned, if one.
     pub vehicle: Option<usize>,
@@ -61,6 +70,28 @@ impl FlightManager {
             }
             self.vehicles[j].lost = lost;
         }
+    }
+
+    /// The control loop's last tick at ground time `t` took `work` seconds: past the stall
+    /// bound ([`LOOP_STALL`], or the one set by [`FlightManager::with_loop_stall`]) a team
+    /// under the service (flying, or taking off) holds on the vehicles' own, the mission
+    /// aborted; in any other mode the stall is an event. Returns whether it was a stall.
+    pub fn watch_loop(&mut self, t: f64, work: f64) -> bool {
+        if work.is_nan() || work <= self.loop_stall {
+            return false;
+        }
+        let detail = format!(
+            "a control tick took {:.0} ms of work (bound {:.0} ms): no setpoints, telemetry or limits for that long",
+            work * 1e3,
+            self.loop_stall * 1e3
+        );
+        tracing::warn!(t, work, "safety: loop stall: {detail}");
+        self.event(t, None, "safety", format!("loop_stall: {detail}"));
+        if matches!(self.state.mode(), TeamMode::Flying | TeamMode::TakingOff) {
+            self.breach = Some(Breach { t, kind: "loop_stall", vehicle: None, detail: detail.clone() });
+            self.team_hold(t, &format!("loop stall: {detail}"));
+        }
+        true
     }
 
     /// A vehicle that disarms in flight (a reboot, its own failsafe, someone's stick) no
