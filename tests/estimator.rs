@@ -250,6 +250,12 @@ fn chi2_quantile(p: f64, k: usize) -> f64 {
 /// mean over seeds of the RMS link-angle error over the last second \[deg\].
 /// With it, the two-rate filter's fall-backs on a dense update (all seeds).
 fn consistency(lane_window: usize, lane_stride: usize, rate: f64, lag: Option<usize>) -> (f64, f64, f64, usize) {
+    consistency_of(EkfConfig { lane_window, lane_stride, ..EkfConfig::default() }, rate, lag)
+}
+
+/// [`consistency`] of the filter `base` (its initial sigmas scaled as there).
+fn consistency_of(base: EkfConfig, rate: f64, lag: Option<usize>) -> (f64, f64, f64, usize) {
+    let (lane_window, lane_stride) = (base.lane_window, base.lane_stride);
     let sc = common::scenario("setpoint-2quad");
     let nz = 6 + 4 * 10 + 12;
     let (lo, hi) = (chi2_quantile(0.025, nz) / nz as f64, chi2_quantile(0.975, nz) / nz as f64);
@@ -260,7 +266,7 @@ fn consistency(lane_window: usize, lane_stride: usize, rate: f64, lag: Option<us
         let telemetry = TelemetryConfig { seed: 1000 + seed, rate, ..TelemetryConfig::default() };
         // Monte Carlo consistency: the initial error is drawn from the filter's own prior,
         // here a moderate one (0.3 × the default: link angles 5°, link rates 0.09 rad/s).
-        let mut cfg = EkfConfig { lane_window, lane_stride, ..EkfConfig::default() };
+        let mut cfg = base.clone();
         cfg.initial_sigma.iter_mut().for_each(|s| *s *= 0.3);
         let start = sampled_estimate(&sc.system, &sc.initial, &cfg, 5000 + seed);
         let run = watch_lagged(&sc, telemetry, cfg, 3.0, start, lag);
@@ -309,9 +315,9 @@ fn the_filter_is_consistent_over_twenty_seeds() {
 
 /// The two-rate filter (its chain 5 periods a job, linearised about the reference, each
 /// job installed only when the chain is about to run out: the latest it can be) against the
-/// dense EKF on the same seeds. Measured: NEES within its bounds 40 % of samples against 52 %,
-/// NIS 92 % against 93 %, link angles 0.91° against 0.77° (its chain counts the samples on
-/// a 20 ms grid while the two vehicles sample 10 ms apart, and it does not iterate its
+/// dense EKF on the same seeds. Measured: NEES within its bounds 49 % of samples against 52 %,
+/// NIS 92.6 % against 92.5 %, link angles 0.80° against 0.77° (its chain counts the samples
+/// on a 20 ms grid while the two vehicles sample 10 ms apart, and it does not iterate its
 /// update). About the mean instead of the reference, the same 20 seeds diverged to 21°.
 ///
 /// With every job failing, the chain runs out a period after each dense update: the filter
@@ -322,15 +328,12 @@ fn the_filter_is_consistent_over_twenty_seeds() {
 fn the_two_rate_filter_is_consistent_and_close_to_the_dense_one() {
     let (fe0, fi0, late0, _) = consistency(0, 1, 50.0, Some(0));
     let (fe, fi, late, restarts) = consistency(5, 1, 50.0, Some(1000));
-    assert!(fe > 0.3 && fi > 0.85, "two-rate: NEES {fe}, NIS {fi}");
-    assert!(
-        late <= 1.33 * late0,
-        "two-rate {late} deg against dense {late0} deg (NEES {fe} / {fe0}, NIS {fi} / {fi0})"
-    );
+    assert!(fe > 0.45 && fi > 0.9, "two-rate: NEES {fe}, NIS {fi}");
+    assert!(late <= 1.1 * late0, "two-rate {late} deg against dense {late0} deg (NEES {fe} / {fe0}, NIS {fi} / {fi0})");
     assert_eq!(restarts, 0, "installed in time, the chain never runs out");
     let (fe, fi, late, restarts) = consistency(5, 1, 50.0, None);
-    // Measured: 1980 fall-backs (33 a second), NEES 31 % within its bounds, NIS 92.5 %,
-    // 0.88°: the dense EKF's precision, its NEES no better than the two-rate one's.
+    // Measured: 1840 fall-backs (31 a second), NEES 54 % within its bounds, NIS 92.4 %,
+    // 0.77°: the dense EKF's precision and consistency.
     assert!(restarts > 20 * 3 * 10, "every job failed: {restarts} fall-backs in 20 × 3 s");
     assert!(fe > 0.3 && fi > 0.85 && late <= 1.33 * late0, "jobs failing: NEES {fe}, NIS {fi}, {late} deg");
 }
@@ -339,8 +342,8 @@ fn the_two_rate_filter_is_consistent_and_close_to_the_dense_one() {
 /// longest hoses' setting: half the products per second) uses the samples of each period's
 /// last interval only: it is the two-rate filter on half the data. Against that filter fed
 /// 25 Hz telemetry, on the same 20 seeds, installed at the last moment. Measured: NEES
-/// within its bounds 10.4 % against 6.4 %, NIS 89.4 % against 90.0 %, link angles 1.53°
-/// against 1.77° (at 50 Hz and stride 1: 40 %, 92 %, 0.91°; the dense EKF at 25 Hz: 23 %,
+/// within its bounds 34 % against 21 %, NIS 90.8 % against 92.2 %, link angles 1.08°
+/// against 1.23° (at 50 Hz and stride 1: 49 %, 92.6 %, 0.80°; the dense EKF at 25 Hz: 23 %,
 /// 91 %, 1.16°). At 25 Hz this stiff 1 m hose is estimated worse, and overconfidently.
 #[test]
 fn the_two_rate_chain_at_stride_two_is_the_filter_on_half_the_data() {
@@ -352,6 +355,21 @@ fn the_two_rate_chain_at_stride_two_is_the_filter_on_half_the_data() {
     assert!(fi > 0.85 && fe >= 0.9 * fe_half, "stride 2: NEES {fe} (25 Hz: {fe_half}), NIS {fi}");
     assert!(late <= 1.05 * late_half, "stride 2 {late} deg against 25 Hz {late_half} deg");
     assert_eq!(restarts, 0, "installed in time, the chain never runs out");
+}
+
+/// The two-rate filter's chain starts after [`skyhose::estimate::LANE_DENSE_START`] of
+/// dense updates: a chain started at the first update (the prior's covariance, the start's
+/// large corrections) is frozen over its periods about a linearisation they move away from.
+/// Measured on the same 20 seeds: NEES within its bounds 49 % against 40 %, link angles
+/// 0.80° against 0.91°, NIS 92.6 % against 92.2 %.
+#[test]
+fn the_two_rate_chain_starts_after_a_few_dense_updates() {
+    let base = EkfConfig { lane_window: 5, ..EkfConfig::default() };
+    let (fe, fi, late, _) = consistency_of(base.clone(), 50.0, Some(1000));
+    let (fe0, fi0, late0, _) = consistency_of(EkfConfig { lane_dense_start: 0.0, ..base }, 50.0, Some(1000));
+    eprintln!("dense start against none: NEES {fe:.3} / {fe0:.3}, NIS {fi:.3} / {fi0:.3}, {late:.3} / {late0:.3} deg");
+    assert!(fe > fe0 + 0.05 && fi >= fi0 - 0.01, "NEES {fe} against {fe0}, NIS {fi} against {fi0}");
+    assert!(late < 0.95 * late0, "{late} deg against {late0} deg");
 }
 
 #[test]

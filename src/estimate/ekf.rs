@@ -95,7 +95,20 @@ pub struct EkfConfig {
     /// chain's products per second for a k-th of the data, with the same alignment of
     /// samples to steps as at 1. For hoses where the job outruns its window.
     pub lane_stride: usize,
+    /// After a start or a reset, the two-rate filter updates densely this long \[s\] before
+    /// its chain starts ([`super::two_rate`]: a job's linearisation is frozen over its
+    /// periods, which holds once the corrections are small, not while they are the start's
+    /// large ones).
+    pub lane_dense_start: f64,
 }
+
+/// The two-rate filter's dense start ([`EkfConfig::lane_dense_start`]) \[s\]. On the 10 m
+/// hose's take-off (the vehicles holding on their own, the estimate started from the hanging
+/// shape while the hose still swings), a chain started at the first update diverged at once:
+/// its accelerometer residuals grew from 0.1 to 2 m/s² in 0.1 s, about half of all
+/// measurements were gated from then on, and the estimate never settled. Started after 0.1 s
+/// of dense updates (6 batches) it gated none in 30 s; after 0.03 s (3 batches) it diverged.
+pub const LANE_DENSE_START: f64 = 0.2;
 
 impl Default for EkfConfig {
     fn default() -> Self {
@@ -118,6 +131,7 @@ impl Default for EkfConfig {
             disturbance: None,
             lane_window: 0,
             lane_stride: 1,
+            lane_dense_start: LANE_DENSE_START,
         }
     }
 }

@@ -234,13 +234,18 @@ impl HoseFilter {
             let at = self.pending.partition_point(|x| x.t <= m.t);
             self.pending.insert(at, m);
         }
-        if self.two_rate() {
+        if self.two_rate() && base.P.is_empty() {
             // The covariance is the lane's latest, not the checkpoint's (which has none).
             let P = std::mem::replace(&mut self.committed.P, DMatrix::zeros(0, 0));
             self.committed = base;
             self.committed.P = P;
             self.lane.rollback();
         } else {
+            // A dense checkpoint (the dense filter's, or the two-rate one's before its chain
+            // started): whole, and a chain started after it starts again from the replay.
+            if self.two_rate() && self.lane.running() {
+                self.lane.reset();
+            }
             self.committed = base;
         }
         self.now = self.snapshot();
@@ -255,7 +260,7 @@ impl HoseFilter {
     /// without the covariance for the two-rate one (the lane keeps it; a copy per update would
     /// cost more than the mean's update at n = 100).
     fn snapshot(&self) -> Belief {
-        if !self.two_rate() {
+        if !self.two_rate() || !self.lane.running() {
             return self.committed.clone();
         }
         let b = &self.committed;
@@ -357,7 +362,8 @@ impl HoseFilter {
             let ok = propagate(&self.p, &cfg, &mut self.committed, stamp, &inputs_at, &mut self.integrator);
             let u = inputs_at(stamp, &self.committed.x);
             let report = if ok { update(&self.p, &cfg, &mut self.committed, group, &u, gate) } else { None };
-            if report.is_some() && self.two_rate() {
+            let started = stamp - self.since >= self.cfg.lane_dense_start;
+            if report.is_some() && self.two_rate() && started {
                 // The chain's first period (at the start, after a reset) from the dense
                 // update's covariance, here and now: the mean lane needs a chain to run. One
                 // period only: the schedule knows only this batch's vehicles yet (a first

@@ -20,7 +20,7 @@ pub mod thrust_map;
 pub mod two_rate;
 
 pub use disturbance::DisturbanceModel;
-pub use ekf::{Belief, EkfConfig, ProcessNoise};
+pub use ekf::{Belief, EkfConfig, LANE_DENSE_START, ProcessNoise};
 pub use filter::{Health, HoseFilter};
 pub use floor::{Floor, closed_loop_floor};
 pub use measurement::{Measurement, Observation, Rejection, SensorNoise};

@@ -73,15 +73,15 @@ pub const VERTICAL_DISTURBANCE_RATE: f64 = 0.1;
 
 /// Hoses of at least this many links are estimated with the two-rate filter
 /// ([`crate::estimate::two_rate`]: its covariance beside the control loop, periods ahead)
-/// once the team flies ([`ControlCore::estimate_with`]; `skyhose bench scale` from its first
-/// tick). The dense EKF's cycle at 20 links under 4 vehicles is 4 ms, at 60 under 6 it is
-/// 34 ms. The take-off settles on the dense filter: on the 10 m hose's take-off the
-/// two-rate estimate did not settle in 30 s (the cause is not found: docs/performance.md).
+/// once the estimate has converged ([`ControlCore::estimate_with`]: the take-off's first
+/// [`crate::service::flight::TAKEOFF_CONVERGE`] seconds on the dense filter, then to the
+/// end of the flight; `skyhose bench scale` from its first tick). The dense EKF's cycle at
+/// 20 links under 4 vehicles is 4 ms, at 60 under 6 it is 34 ms.
 pub const TWO_RATE_FROM_LINKS: usize = 20;
 
 /// The least time between two messages of one kind from one vehicle that the dense filter
-/// takes on a hose of [`THIN_FROM_LINKS`] links or more (the take-off's, the vehicles
-/// holding on their own) \[s\]. Every message at 60 links under 6 vehicles made ticks of
+/// takes on a hose of [`THIN_FROM_LINKS`] links or more (while a take-off's estimate
+/// converges, the vehicles holding on their own) \[s\]. Every message at 60 links under 6 vehicles made ticks of
 /// 0.17–0.86 s on the control thread, and the link-loss failsafe held the team; at 0.2 s
 /// (each vehicle at its own phase) the 30 m hose flew its mission live.
 pub const DENSE_TELEMETRY_INTERVAL: f64 = 0.2;
@@ -402,18 +402,20 @@ impl ControlCore {
     }
 
     /// Hands the estimate over, belief and all, to the filter for the hose's size and the
-    /// phase (`flying`: the team under the LQR; else its take-off). Flying, a hose of
-    /// [`TWO_RATE_FROM_LINKS`] links or more is estimated with the two-rate filter, unless
-    /// the filter estimates disturbances (`[control] offset_free`: the 30 m hose on a field
-    /// day completed 4 of 8 flights on the two-rate filter, 16 of 16 on the dense one). The
-    /// take-off settles on the dense filter (see [`TWO_RATE_FROM_LINKS`]), thinned from
-    /// [`THIN_FROM_LINKS`] links unless it estimates disturbances (thinned, the 10 m hose's
-    /// field day with offset-free completed 19 of 32 flights against 31).
-    pub fn estimate_with(&mut self, flying: bool) {
+    /// phase (`converged`: the team under the LQR, or a take-off's estimate past its first
+    /// [`crate::service::flight::TAKEOFF_CONVERGE`] seconds; else a take-off's estimate
+    /// converging). Converged, a hose of [`TWO_RATE_FROM_LINKS`] links or more is estimated
+    /// with the two-rate filter, unless the filter estimates disturbances (`[control]
+    /// offset_free`: the 30 m hose on a field day completed 4 of 8 flights on the two-rate
+    /// filter, 16 of 16 on the dense one). An estimate converges on the dense filter (see
+    /// [`TWO_RATE_FROM_LINKS`]), thinned from [`THIN_FROM_LINKS`] links unless it estimates
+    /// disturbances (thinned, the 10 m hose's field day with offset-free completed 19 of 32
+    /// flights against 31).
+    pub fn estimate_with(&mut self, converged: bool) {
         let long = self.p.n() >= TWO_RATE_FROM_LINKS;
         let plain = self.filter_cfg.disturbance.is_none();
-        let window = if flying && long && plain { lane_window(self.p.n()) } else { 0 };
-        let thin = !flying && plain && self.p.n() >= THIN_FROM_LINKS;
+        let window = if converged && long && plain { lane_window(self.p.n()) } else { 0 };
+        let thin = !converged && plain && self.p.n() >= THIN_FROM_LINKS;
         self.thin.every = if thin { DENSE_TELEMETRY_INTERVAL } else { 0.0 };
         if window != self.filter_cfg.lane_window {
             self.filter_cfg.lane_window = window;
@@ -852,8 +854,8 @@ mod tests {
         assert!(core.filter().two_rate());
         // With disturbances estimated (offset-free): dense and every message, throughout.
         core.filter_cfg.disturbance = Some(Default::default());
-        for flying in [false, true] {
-            core.estimate_with(flying);
+        for converged in [false, true] {
+            core.estimate_with(converged);
             assert_eq!(core.thin.every, 0.0);
             assert!(!core.filter().two_rate());
         }

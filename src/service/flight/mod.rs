@@ -45,6 +45,13 @@ pub const TAKEOFF_SETTLE: f64 = 5.0;
 /// A take-off whose estimate has not settled this long after reaching its height ends in a
 /// team hold \[s\].
 pub const TAKEOFF_TIMEOUT: f64 = 30.0;
+/// A take-off's estimate converges this long on the dense filter \[s\]; after it, a long
+/// hose's goes on with the two-rate one until the team flies
+/// ([`ControlCore::estimate_with`]). The two-rate filter holds a converged estimate but does
+/// not converge one from the hanging shape: its jobs' linearisations are frozen over their
+/// periods, right once corrections are small. Started after 1 s of dense updates the 30 m
+/// hose's estimate reset 23 times in 30 s; after 3 s, none (`skyhose rehearse`, seed 1).
+pub const TAKEOFF_CONVERGE: f64 = 3.0;
 /// Telemetry kept for the estimate while it is not advanced \[s\].
 pub const TELEMETRY_KEPT: f64 = 1.0;
 /// Between repeated arm, take-off, hold, land or disarm requests not yet shown by the
@@ -414,6 +421,9 @@ impl FlightManager {
             }
             return;
         }
+        // Converged, a long hose's estimate goes on with the two-rate filter (a reset
+        // starts it over on the dense one).
+        self.core.estimate_with(t - self.estimate_since >= TAKEOFF_CONVERGE);
         self.core.update_estimate(t);
         let resets = self.core.filter().health(t).resets;
         if resets > self.resets_seen {
