@@ -122,9 +122,13 @@ pub struct ServeReport {
     pub miss_causes: super::deadline::DeadlineMisses,
     /// The longest tick, from its scheduled start to its end.
     pub longest_tick: Duration,
-    /// Ticks whose work (wake-up to end) was a loop stall: (ground time, work \[s\]).
+    /// Ticks whose work (wake-up to end) was a loop stall: (ground time, work \[s\]), the
+    /// first [`MAX_STALLS_REPORTED`].
     pub stalls: Vec<(f64, f64)>,
 }
+
+/// The most loop stalls a [`ServeReport`] lists.
+pub const MAX_STALLS_REPORTED: usize = 1024;
 
 /// Frames wait this long before the tlog, so that a datagram stamped on arrival but polled a
 /// tick later still lands in time order \[µs\].
@@ -413,7 +417,7 @@ pub async fn serve(
         report.longest_tick = report.longest_tick.max(work);
         last_deadline = Some(scheduled + period);
         let own = done.saturating_duration_since(woke).as_secs_f64();
-        if fm.watch_loop(ground(done), own) {
+        if fm.watch_loop(ground(done), own) && report.stalls.len() < MAX_STALLS_REPORTED {
             report.stalls.push((ground(done), own));
         }
     }
