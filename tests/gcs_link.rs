@@ -57,3 +57,39 @@ async fn garbage_foreign_and_v1_frames_are_counted_and_ignored() {
     assert!(link.health.report(0.2 + SILENT_AFTER + 0.01).silent, "silent after {SILENT_AFTER} s");
     eprintln!("foreign {}, rejected {}", link.health.foreign, link.health.rejected);
 }
+
+/// Datagrams that came while the caller's runtime did not run the link's receiving task (a
+/// long tick on a current-thread runtime) are read by the poll itself, from the socket: a
+/// stalled loop does not judge its own silence a lost link.
+#[test]
+fn a_poll_reads_what_the_receiving_task_has_not_yet() {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut link = GcsLink::bind("127.0.0.1:0".parse().unwrap(), 1).await.unwrap();
+        let to = link.local_addr().unwrap();
+        let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let frame =
+            |k: u8| to_frame(header(1, k), &attitude_quaternion(f64::from(k), &Matrix3::identity(), &Vector3::zeros()));
+        // Heard once, through the receiving task.
+        vehicle.send_to(&frame(0), to).unwrap();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        assert_eq!(link.poll(0.0).len(), 1);
+        // Then 0.4 s of work without an await: the task cannot run.
+        std::thread::sleep(Duration::from_millis(400));
+        for k in 1..=5 {
+            vehicle.send_to(&frame(k), to).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+        let heard = link.poll(0.42);
+        assert_eq!(heard.len(), 5, "{heard:?}");
+        let stamps: Vec<u8> = heard
+            .iter()
+            .map(|(_, _, tel)| match tel {
+                Telemetry::Attitude { t, .. } => *t as u8,
+                _ => 255,
+            })
+            .collect();
+        assert_eq!(stamps, vec![1, 2, 3, 4, 5], "in the order sent");
+        assert!(!link.health.report(0.42).silent, "heard just now");
+    });
+}

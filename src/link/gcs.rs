@@ -50,6 +50,10 @@ pub fn gcs_heartbeat() -> MavMessage {
 /// One vehicle link.
 pub struct GcsLink {
     socket: Arc<UdpSocket>,
+    /// The same socket, read by [`GcsLink::poll`] itself with a system call of its own
+    /// (tokio's reads answer from the readiness its reactor last saw, which a loop that has
+    /// not yielded has not updated); non-blocking, as tokio left it.
+    direct: Option<std::net::UdpSocket>,
     inbound: tokio::sync::mpsc::Receiver<Datagram>,
     receiver: tokio::task::JoinHandle<()>,
     /// Datagrams the receiving task dropped (the queue was full).
@@ -96,8 +100,16 @@ impl GcsLink {
                 }
             }
         });
+        #[cfg(unix)]
+        let direct = {
+            use std::os::fd::AsFd;
+            socket.as_fd().try_clone_to_owned().ok().map(std::net::UdpSocket::from)
+        };
+        #[cfg(not(unix))]
+        let direct = None;
         Ok(Self {
             socket,
+            direct,
             inbound,
             receiver,
             overflow,
@@ -162,10 +174,27 @@ impl GcsLink {
     /// clock (`t` being now). Frames from other system ids are counted in `health.foreign`
     /// and dropped; undecodable datagrams in `health.rejected`; with signing required,
     /// unsigned and badly signed frames in `health.unsigned` and `health.bad_signature`.
+    ///
+    /// The datagrams still in the socket are read here too, after the receiving task's: that
+    /// task shares the caller's runtime, and after a long tick it has not run since they
+    /// came, so without them a stalled loop would judge its own silence a lost link.
     pub fn poll(&mut self, t: f64) -> Vec<(f64, MavMessage, Telemetry)> {
         let mut out = Vec::new();
+        let mut waiting: Vec<Datagram> = std::iter::from_fn(|| self.inbound.try_recv().ok()).collect();
+        let mut buf = [0u8; MAX_DATAGRAM];
+        while let Some(Ok((len, from))) = self.direct.as_ref().map(|s| s.recv_from(&mut buf)) {
+            if let Some(f) = self.forward.get() {
+                let _ = f.try_send(buf[..len].into());
+            }
+            waiting.push(Datagram {
+                at: Instant::now(),
+                unix_us: super::tlog::unix_us(),
+                from,
+                bytes: buf[..len].to_vec(),
+            });
+        }
         let now = Instant::now();
-        while let Ok(d) = self.inbound.try_recv() {
+        for d in waiting {
             let arrival = t - now.saturating_duration_since(d.at).as_secs_f64();
             if let Some(tap) = &mut self.tap {
                 tap.push((d.unix_us, d.bytes.clone()));

@@ -307,9 +307,6 @@ pub async fn serve(
         if cfg.duration.is_some_and(|d| t >= d) {
             break;
         }
-        // The links' receivers share this thread's runtime: they read what arrived during a
-        // long tick before silence is judged (a stall is the loop's, held by `watch_loop`).
-        tokio::task::yield_now().await;
         for (j, link) in links.iter_mut().enumerate() {
             for (arrival, msg, tel) in link.poll(t) {
                 fm.heard(j, arrival, &msg, &tel);
