@@ -88,7 +88,9 @@ fn a_stopped_process_misses_its_deadline_for_not_being_scheduled() {
     // Stopped at any phase of a 10-ms period, the tick due next waits for the rest.
     assert!(late > least - 12.0 && late < most + 30.0, "late {late} ms, stood {least:.1} to {most:.1} ms");
     assert!(asleep > 0.8 * late && asleep <= late + 1.0, "asleep {asleep} of {late} ms");
-    assert!(miss["own_work_ms"].as_f64().unwrap() < 5.0, "{miss}");
+    // Its own work is the tick's, with the backlog the stop left in the links' sockets (the
+    // poll reads them all: 150 ms of two vehicles' telemetry, 0.5–6.4 ms measured).
+    assert!(miss["own_work_ms"].as_f64().unwrap() < 15.0, "{miss}");
 }
 
 /// Misses in 3 s of 16 busy loops on the CPU that every thread of the service is put on:
