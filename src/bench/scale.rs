@@ -184,10 +184,24 @@ pub fn measure(n: usize, vehicles: usize, ticks: usize) -> Result<ScaleRow, Stri
     let mut first_tick = Duration::ZERO;
     // Paced at 50 Hz of wall time, as the service ticks: what runs beside the loop (the
     // two-rate filter's covariance jobs) has the time between ticks it has in flight.
+    // The two-rate filter's dense start ([`crate::estimate::LANE_DENSE_START`]) is run
+    // first, untimed and unpaced: the service's chain starts from a converged take-off, so
+    // the ticks timed are those of a running chain (paced through its dense updates, about
+    // 100 ms each at n = 100, the loop fell a second behind and then waited for its jobs).
+    let warm = if two_rate { (crate::estimate::LANE_DENSE_START / TICK).ceil() as usize } else { 0 };
+    for k in 0..warm {
+        let t = (k + 1) as f64 * TICK;
+        for (j, messages) in telemetry(&sc, t).iter().enumerate() {
+            for m in messages {
+                core.ingest(j, m, t);
+            }
+        }
+        std::hint::black_box(core.tick(t, &sysids).ok());
+    }
     let paced = Instant::now();
     for k in 0..=ticks {
         // From the filter's start on: before the first telemetry its inputs are zero.
-        let t = (k + 1) as f64 * TICK;
+        let t = (warm + k + 1) as f64 * TICK;
         if let Some(rest) = Duration::from_secs_f64(k as f64 * TICK).checked_sub(paced.elapsed()) {
             std::thread::sleep(rest);
         }
