@@ -47,6 +47,21 @@ pub fn gcs_heartbeat() -> MavMessage {
     })
 }
 
+impl Datagram {
+    /// `bytes` from `from`, received now; also put on the observers' forwarder, if one is set
+    /// (full: the observers lose it, counted there; the vehicle link does not wait).
+    fn arrived(
+        bytes: &[u8],
+        from: SocketAddr,
+        forward: &std::sync::OnceLock<tokio::sync::mpsc::Sender<Arc<[u8]>>>,
+    ) -> Self {
+        if let Some(f) = forward.get() {
+            let _ = f.try_send(bytes.into());
+        }
+        Self { at: Instant::now(), unix_us: super::tlog::unix_us(), from, bytes: bytes.to_vec() }
+    }
+}
+
 /// One vehicle link.
 pub struct GcsLink {
     socket: Arc<UdpSocket>,
@@ -84,16 +99,7 @@ impl GcsLink {
                 let mut buf = [0u8; MAX_DATAGRAM];
                 // Ends with the link: dropped, it aborts this task.
                 while let Ok((len, from)) = socket.recv_from(&mut buf).await {
-                    if let Some(f) = forward.get() {
-                        // Full: the observers lose it (counted there), the vehicle link does not wait.
-                        let _ = f.try_send(buf[..len].into());
-                    }
-                    let d = Datagram {
-                        at: Instant::now(),
-                        unix_us: super::tlog::unix_us(),
-                        from,
-                        bytes: buf[..len].to_vec(),
-                    };
+                    let d = Datagram::arrived(&buf[..len], from, &forward);
                     if let Err(tokio::sync::mpsc::error::TrySendError::Full(_)) = tx.try_send(d) {
                         overflow.fetch_add(1, Ordering::Relaxed);
                     }
@@ -183,15 +189,7 @@ impl GcsLink {
         let mut waiting: Vec<Datagram> = std::iter::from_fn(|| self.inbound.try_recv().ok()).collect();
         let mut buf = [0u8; MAX_DATAGRAM];
         while let Some(Ok((len, from))) = self.direct.as_ref().map(|s| s.recv_from(&mut buf)) {
-            if let Some(f) = self.forward.get() {
-                let _ = f.try_send(buf[..len].into());
-            }
-            waiting.push(Datagram {
-                at: Instant::now(),
-                unix_us: super::tlog::unix_us(),
-                from,
-                bytes: buf[..len].to_vec(),
-            });
+            waiting.push(Datagram::arrived(&buf[..len], from, &self.forward));
         }
         let now = Instant::now();
         for d in waiting {

@@ -407,13 +407,10 @@ pub async fn serve(
         if latency.len() == TICK_WINDOW {
             latency.pop_front();
         }
-        latency.push_back((
-            done.saturating_duration_since(woke).as_secs_f64(),
-            woke.saturating_duration_since(scheduled).as_secs_f64(),
-        ));
+        let own = done.saturating_duration_since(woke).as_secs_f64();
+        latency.push_back((own, woke.saturating_duration_since(scheduled).as_secs_f64()));
         report.longest_tick = report.longest_tick.max(work);
         last_deadline = Some(scheduled + period);
-        let own = done.saturating_duration_since(woke).as_secs_f64();
         if fm.watch_loop(ground(done), own) && report.stalls.len() < MAX_STALLS_REPORTED {
             report.stalls.push((ground(done), own));
         }
