@@ -35,6 +35,40 @@ pub fn set_fifo(priority: u8, what: &str) {
     }
 }
 
+/// Puts the calling thread on the normal scheduler at nice 0, whatever it inherited (`what`,
+/// for the log). On Linux a thread starts with its creator's policy and priority
+/// (PTHREAD_INHERIT_SCHED), so work the control thread starts beside its loop (covariance
+/// jobs, planning, identification) ran on SCHED_FIFO at the loop's own priority: an equal
+/// that the loop cannot preempt. The 50 m hose live, as its two-rate filter started: ticks
+/// 377 and 385 ms late, not scheduled, on two cores.
+pub fn set_normal(what: &str) {
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadPriorityOsValue, ThreadSchedulePolicy};
+    if priority_now() == 0 {
+        return;
+    }
+    let set = thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        ThreadPriority::Os(ThreadPriorityOsValue::default()),
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
+    );
+    if let Err(e) = set {
+        tracing::warn!("{what}: could not leave SCHED_FIFO ({e:?}): it competes with the control loop");
+    }
+}
+
+/// Runs `f` on a thread of its own named `name`, beside the control loop: on the normal
+/// scheduler ([`set_normal`]), whatever the caller's priority.
+pub fn spawn_beside_loop<T: Send + 'static>(
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> std::io::Result<std::thread::JoinHandle<T>> {
+    let what = name.to_string();
+    std::thread::Builder::new().name(what.clone()).spawn(move || {
+        set_normal(&what);
+        f()
+    })
+}
+
 /// The niceness of background work beside the control loop (rehearsals): a tenth of a
 /// normal thread's share of a contended CPU, so that it still makes progress on a loaded
 /// machine (SCHED_IDLE would starve it outright) while the API, the logs and everything at
@@ -85,7 +119,11 @@ where
         if priority > 0 {
             set_fifo(priority, &what);
         }
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build();
+        // The runtime's blocking threads (planning, files) leave the loop's priority.
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .on_thread_start(|| set_normal("blocking task"))
+            .build();
         let _ = tx.send(rt.map(|rt| rt.block_on(make())));
     })?;
     rx.await.unwrap_or_else(|_| Err(std::io::Error::other(format!("the {name} thread ended without a result"))))
@@ -107,6 +145,27 @@ mod tests {
         assert_eq!(name.as_deref(), Some("worker"));
         assert_eq!(priority, 0, "0 leaves it on the normal scheduler");
         assert_ne!(std::thread::current().name(), Some("worker"));
+    }
+
+    /// A thread started by one on SCHED_FIFO inherits it (where the kernel grants SCHED_FIFO
+    /// here); the control thread's jobs and blocking tasks run on the normal scheduler.
+    #[test]
+    fn work_beside_a_realtime_loop_runs_on_the_normal_scheduler() {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        let (looping, inherited, job, blocking) = rt
+            .block_on(on_own_thread("rt-loop", 10, || async {
+                let inherited = std::thread::spawn(priority_now).join().unwrap();
+                let job = spawn_beside_loop("job", priority_now).unwrap().join().unwrap();
+                let blocking = tokio::task::spawn_blocking(priority_now).await.unwrap();
+                (priority_now(), inherited, job, blocking)
+            }))
+            .unwrap();
+        if looping == 0 {
+            eprintln!("SCHED_FIFO refused here: only the normal scheduler's case is checked");
+        } else {
+            assert_eq!((looping, inherited), (10, 10), "a plain thread inherits the loop's SCHED_FIFO");
+        }
+        assert_eq!((job, blocking), (0, 0), "a job and a blocking task beside the loop run at normal priority");
     }
 
     #[test]

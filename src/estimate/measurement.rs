@@ -143,6 +143,35 @@ pub enum Rejection {
     },
 }
 
+/// One message's measurements `ms` moved to the instant `t` near their own stamp: the
+/// position by the message's measured velocity, x(t) ≈ x + v (t − t_m), and the attitude by
+/// its measured body rates, R(t) ≈ R exp(Ω̂ (t − t_m)) (Ṙ_j = R_j Ω̂_j); velocity, rates and
+/// specific force as they are. Exact for a constant velocity and constant body rates. A
+/// long hose's take-off thins every vehicle's telemetry to one instant per interval, so that
+/// its dense filter makes one propagation per interval instead of one per vehicle
+/// (`crate::service::core::DENSE_TELEMETRY_INTERVAL`).
+pub fn aligned_to(ms: &[Measurement], t: f64) -> Vec<Measurement> {
+    let velocity = ms.iter().find_map(|m| match m.observation {
+        Observation::Velocity(v) => Some(v),
+        _ => None,
+    });
+    let rates = ms.iter().find_map(|m| match m.observation {
+        Observation::BodyRates(w) => Some(w),
+        _ => None,
+    });
+    ms.iter()
+        .map(|m| {
+            let dt = t - m.t;
+            let observation = match (&m.observation, velocity, rates) {
+                (Observation::Position(x), Some(v), _) => Observation::Position(x + v * dt),
+                (Observation::Attitude(R), _, Some(w)) => Observation::Attitude(R * so3::exp(&(w * dt))),
+                (o, ..) => o.clone(),
+            };
+            Measurement { t, quad: m.quad, observation }
+        })
+        .collect()
+}
+
 impl Measurement {
     /// Checks finiteness and indices.
     pub fn validate(&self, p: &SystemParams) -> Result<(), Rejection> {
@@ -347,4 +376,46 @@ fn tension_jacobian(
     let mut xi = row.fixed_view_mut::<1, 3>(0, L.xi(link));
     xi += T.transpose() * -hat(&q);
     H.row_mut(0).copy_from(&row);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A vehicle at constant velocity and constant body rates: the measurements moved to
+    /// another instant are what it would have measured then.
+    #[test]
+    fn measurements_moved_to_another_instant_are_exact_for_constant_rates() {
+        let (v, w) = (Vector3::new(0.3, -0.2, 0.1), Vector3::new(0.4, 0.1, -0.7));
+        let (x0, R0) = (Vector3::new(1.0, 2.0, 3.0), so3::exp(&Vector3::new(0.2, -0.1, 0.5)));
+        let at = |t: f64| {
+            let m = |observation| Measurement { t, quad: 1, observation };
+            vec![
+                m(Observation::Position(x0 + v * t)),
+                m(Observation::Velocity(v)),
+                m(Observation::Attitude(R0 * so3::exp(&(w * t)))),
+                m(Observation::BodyRates(w)),
+                m(Observation::SpecificForce(Vector3::new(0.0, 0.0, 9.81))),
+            ]
+        };
+        for (from, to) in [(0.013, 0.0), (0.0, 0.02), (0.35, 0.2)] {
+            let moved = aligned_to(&at(from), to);
+            let truth = at(to);
+            for (a, b) in moved.iter().zip(&truth) {
+                assert_eq!((a.t, a.quad), (to, 1));
+                let gap = match (&a.observation, &b.observation) {
+                    (Observation::Attitude(x), Observation::Attitude(y)) => (x - y).norm(),
+                    (Observation::Position(x), Observation::Position(y))
+                    | (Observation::Velocity(x), Observation::Velocity(y))
+                    | (Observation::BodyRates(x), Observation::BodyRates(y))
+                    | (Observation::SpecificForce(x), Observation::SpecificForce(y)) => (x - y).norm(),
+                    _ => panic!("kinds out of order"),
+                };
+                assert!(gap < 1e-12, "{from} -> {to}: {a:?} against {b:?}");
+            }
+        }
+        // Without the rates in the message, the position and attitude stay as measured.
+        let lone = aligned_to(&at(0.1)[..1], 0.0);
+        assert_eq!(lone[0].observation, at(0.1)[0].observation);
+    }
 }

@@ -81,10 +81,15 @@ pub const TWO_RATE_FROM_LINKS: usize = 20;
 
 /// The least time between two messages of one kind from one vehicle that the dense filter
 /// takes on a hose of [`THIN_FROM_LINKS`] links or more (while a take-off's estimate
-/// converges, the vehicles holding on their own) \[s\]. Every message at 60 links under 6 vehicles made ticks of
-/// 0.17–0.86 s on the control thread, and the link-loss failsafe held the team; at 0.2 s
-/// (each vehicle at its own phase) the 30 m hose flew its mission live.
-pub const DENSE_TELEMETRY_INTERVAL: f64 = 0.2;
+/// converges, the vehicles holding on their own) \[s\], every vehicle's moved to one
+/// instant (one propagation of the dense covariance per interval). Every message at 60
+/// links under 6 vehicles made ticks of 0.17–0.86 s on the control thread, and the
+/// link-loss failsafe held the team. At 0.2 s with each vehicle at its own phase the 30 m
+/// hose flew live, but the 50 m hose's eight propagations per interval (about 60 ms each,
+/// n_z = 454) stalled the loop. At one instant per 0.2 s the 50 m hose's estimate was not
+/// converged enough for the two-rate filter to take it over (seed 1: nine resets, the
+/// take-off timed out); at 0.1 s and 0.05 s it completed, and at 0.1 s it flew live.
+pub const DENSE_TELEMETRY_INTERVAL: f64 = 0.1;
 
 /// From this many links the take-off's dense filter is thinned
 /// ([`DENSE_TELEMETRY_INTERVAL`]). Below, it keeps up at 50 Hz (the 10 m hose's 20 links
@@ -324,24 +329,30 @@ struct Thinning {
 }
 
 impl Thinning {
-    /// Whether vehicle `j`'s `telemetry` at ground time `t` is left out of the filter: one
-    /// message of each kind per thinning interval, on a grid whose phase differs per vehicle
-    /// (so that the vehicles' updates fall in different ticks), late ones left out too (each
-    /// would roll the filter back).
-    fn skip(&mut self, j: usize, telemetry: &Telemetry, t: f64) -> bool {
-        let n_q = self.taken.len() as f64;
-        let (Some(last), true) = (self.taken.get_mut(j), self.every > 0.0) else { return false };
+    /// The stamp vehicle `j`'s `telemetry` at ground time `t` goes into the filter with, or
+    /// `None` if it is left out: thinning, one message of each kind per interval, moved to
+    /// the interval's start (one instant for every vehicle, so one propagation of the dense
+    /// covariance per interval: [`crate::estimate::measurement::aligned_to`]); late ones
+    /// are left out too (each would roll the filter back), and so is one more than half an
+    /// interval after its instant (a first-order move that long would cost more than it
+    /// brings).
+    fn stamp(&mut self, j: usize, telemetry: &Telemetry, t: f64) -> Option<f64> {
+        let (Some(last), true) = (self.taken.get_mut(j), self.every > 0.0) else { return Some(t) };
         let kind = std::mem::discriminant(telemetry);
-        let slot = (t / self.every + j as f64 / n_q + 1e-9).floor() as i64;
+        let slot = (t / self.every + 1e-9).floor() as i64;
+        let instant = slot as f64 * self.every;
+        if t - instant > 0.5 * self.every {
+            return None;
+        }
         match last.iter_mut().find(|(k, _)| *k == kind) {
-            Some((_, taken)) if slot <= *taken => true,
+            Some((_, taken)) if slot <= *taken => None,
             Some((_, taken)) => {
                 *taken = slot;
-                false
+                Some(instant)
             }
             None => {
                 last.push((kind, slot));
-                false
+                Some(instant)
             }
         }
     }
@@ -471,7 +482,11 @@ impl ControlCore {
                 let gain = job.run();
                 (gain, began.elapsed())
             };
-            self.covariance = Some((generation, std::thread::spawn(run)));
+            match crate::realtime::spawn_beside_loop("covariance", run) {
+                Ok(handle) => self.covariance = Some((generation, handle)),
+                // No thread: the chain runs out and the filter updates densely meanwhile.
+                Err(e) => tracing::warn!("covariance job not started: {e}"),
+            }
         }
     }
 
@@ -514,10 +529,10 @@ impl ControlCore {
                 self.measured[j] = Some((t, *position));
             }
         }
-        if self.thin.skip(j, telemetry, t) {
-            return;
-        }
-        for m in measurements(telemetry, j, t) {
+        let Some(stamp) = self.thin.stamp(j, telemetry, t) else { return };
+        let measured = measurements(telemetry, j, t);
+        let measured = if stamp == t { measured } else { crate::estimate::measurement::aligned_to(&measured, stamp) };
+        for m in measured {
             let _ = self.filter.push(m);
         }
     }
@@ -826,31 +841,42 @@ mod tests {
     use super::*;
 
     /// The 30 m hose's dense filter takes one message of a kind per vehicle per interval,
-    /// each vehicle on a grid of its own phase, and no late one; the two-rate filter and
-    /// shorter hoses take every message.
+    /// every vehicle's moved to the interval's start, and no late one; the two-rate filter
+    /// and shorter hoses take every message.
     #[test]
-    fn a_long_hoses_dense_filter_takes_a_few_messages_a_second_each_vehicle_at_its_phase() {
+    fn a_long_hoses_dense_filter_takes_a_few_messages_a_second_at_one_instant_for_all() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let sc = Scenario::load(&root.join("configs/scenarios/hose-30m-6quad.toml")).unwrap();
         let mut core = ControlCore::new(&sc).unwrap();
         let attitude = |t| Telemetry::Attitude { t, R: Matrix3::identity(), Omega: Vector3::zeros() };
         core.estimate_with(false);
         assert_eq!(core.thin.every, DENSE_TELEMETRY_INTERVAL);
-        // 50 Hz for 2 s: vehicle j's grid is shifted by j/6 of the interval.
-        let taken = |core: &mut ControlCore, j: usize| -> Vec<f64> {
-            (0..100).map(|k| k as f64 * 0.02).filter(|&t| !core.thin.skip(j, &attitude(t), t)).collect()
+        // 50 Hz for 2 s, vehicle j sampling j × 4 ms after vehicle 0.
+        let taken = |core: &mut ControlCore, j: usize| -> Vec<(f64, f64)> {
+            (0..100)
+                .map(|k| k as f64 * 0.02 + j as f64 * 0.004)
+                .filter_map(|t| core.thin.stamp(j, &attitude(t), t).map(|s| (t, s)))
+                .collect()
         };
         let (a, b) = (taken(&mut core, 0), taken(&mut core, 3));
-        assert_eq!(a.len(), 10, "{a:?}");
-        assert_eq!(b.len(), 11, "{b:?}");
-        assert!(a.windows(2).all(|w| (w[1] - w[0] - DENSE_TELEMETRY_INTERVAL).abs() < 1e-9), "{a:?}");
-        // Vehicle 3 is half an interval out of phase with vehicle 0.
-        assert!((b[1] - a[1] + 0.1).abs() < 1e-9 || (b[1] - a[1] - 0.1).abs() < 1e-9, "{a:?} {b:?}");
-        // A late message is left out.
-        assert!(core.thin.skip(0, &attitude(0.5), 0.5));
+        let intervals = (2.0 / DENSE_TELEMETRY_INTERVAL).round() as usize;
+        assert_eq!((a.len(), b.len()), (intervals, intervals), "{a:?} {b:?}");
+        for (k, ((ta, sa), (tb, sb))) in a.iter().zip(&b).enumerate() {
+            // Each interval's first message, both at the interval's start.
+            let start = k as f64 * DENSE_TELEMETRY_INTERVAL;
+            assert!((ta - start).abs() < 1e-9 && (tb - start - 0.012).abs() < 1e-9, "{a:?} {b:?}");
+            assert!((sa - start).abs() < 1e-9 && (sb - start).abs() < 1e-9, "{a:?} {b:?}");
+        }
+        // A late message is left out, and so is a first one more than half an interval
+        // after its instant.
+        assert_eq!(core.thin.stamp(0, &attitude(0.5), 0.5), None);
+        let (late, next) = (2.0 + 0.6 * DENSE_TELEMETRY_INTERVAL, 2.0 + 1.4 * DENSE_TELEMETRY_INTERVAL);
+        assert_eq!(core.thin.stamp(1, &attitude(late), late), None);
+        let instant = 2.0 + DENSE_TELEMETRY_INTERVAL;
+        assert!(core.thin.stamp(1, &attitude(next), next).is_some_and(|s| (s - instant).abs() < 1e-9));
         core.estimate_with(true);
         assert_eq!(core.thin.every, 0.0);
-        assert!(!core.thin.skip(0, &attitude(0.5), 0.5));
+        assert_eq!(core.thin.stamp(0, &attitude(0.5), 0.5), Some(0.5));
         assert!(core.filter().two_rate());
         // With disturbances estimated (offset-free): dense and every message, throughout.
         core.filter_cfg.disturbance = Some(Default::default());

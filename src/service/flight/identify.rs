@@ -106,7 +106,7 @@ impl FlightManager {
         // Beside the control loop: the ticks go on flying the fixed-lag cascade meanwhile.
         let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
         let done = slot.clone();
-        std::thread::spawn(move || {
+        let spawned = crate::realtime::spawn_beside_loop("identification", move || {
             let began = std::time::Instant::now();
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(job))
                 .map(|mut r| {
@@ -118,6 +118,11 @@ impl FlightManager {
                 *d = Some(r);
             }
         });
+        if let Err(e) = spawned
+            && let Ok(mut d) = slot.lock()
+        {
+            *d = Some(Err(format!("identification: the fit and redesign could not start ({e})")));
+        }
         self.identify.job = Some(slot);
         false
     }
