@@ -40,8 +40,8 @@ pub fn set_fifo(priority: u8, what: &str) {
 /// (PTHREAD_INHERIT_SCHED), so work the control thread starts beside its loop (covariance
 /// jobs, planning, identification) ran on SCHED_FIFO at the loop's own priority: an equal
 /// that the loop cannot preempt, and above every normal process. (The 50 m hose's ticks
-/// 377–434 ms late as its two-rate chain started were joins waiting for a job, with or
-/// without this: docs/performance.md, session 22.)
+/// 377–434 ms late as its two-rate chain started were most likely joins waiting for a
+/// job, with or without this: docs/performance.md, session 22.)
 pub fn set_normal(what: &str) {
     use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadPriorityOsValue, ThreadSchedulePolicy};
     if priority_now() == 0 {
