@@ -125,6 +125,9 @@ pub struct ServeReport {
     /// Ticks whose work (wake-up to end) was a loop stall: (ground time, work \[s\]), the
     /// first [`MAX_STALLS_REPORTED`].
     pub stalls: Vec<(f64, f64)>,
+    /// The two-rate filter's covariance jobs and the control thread's joins of them (empty
+    /// on the dense filter).
+    pub lane: super::core::LaneRecord,
 }
 
 /// The most loop stalls a [`ServeReport`] lists.
@@ -476,5 +479,6 @@ pub async fn serve(
     report.log_error = logged.error;
     report.commands = fm.sessions().map(|s| s.outcomes().to_vec()).collect();
     report.modes = fm.sessions().map(|s| (s.mode_name(), s.armed())).collect();
+    report.lane = fm.core().lane_record().clone();
     Ok(report)
 }
