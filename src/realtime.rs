@@ -35,37 +35,46 @@ pub fn set_fifo(priority: u8, what: &str) {
     }
 }
 
-/// Puts the calling thread on the normal scheduler at nice 0, whatever it inherited (`what`,
-/// for the log). On Linux a thread starts with its creator's policy and priority
-/// (PTHREAD_INHERIT_SCHED), so work the control thread starts beside its loop (covariance
-/// jobs, planning, identification) ran on SCHED_FIFO at the loop's own priority: an equal
-/// that the loop cannot preempt, and above every normal process. (The 50 m hose's ticks
-/// 377–434 ms late as its two-rate chain started were most likely joins waiting for a
-/// job, with or without this: docs/performance.md, session 22.)
-pub fn set_normal(what: &str) {
-    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadPriorityOsValue, ThreadSchedulePolicy};
-    if priority_now() == 0 {
+/// How far below the control loop's SCHED_FIFO priority its jobs run.
+pub const BESIDE_LOOP: u8 = 2;
+
+/// Puts the calling thread [`BESIDE_LOOP`] below the SCHED_FIFO priority it inherited
+/// (`what`, for the log; nothing on the normal scheduler). On Linux a thread starts with its
+/// creator's policy and priority (PTHREAD_INHERIT_SCHED), so work the control thread starts
+/// beside its loop (covariance jobs, planning, identification) ran at the loop's own
+/// priority: an equal that the loop cannot preempt. Below it (and below the emulated fleet,
+/// one below the loop), the loop and the vehicles' stand-in come first, while the jobs still
+/// come before every normal process. On the normal scheduler instead, a mission's planning
+/// waited behind the browsers of tests/dashboard.rs, and its test timed out in 2 of 3 runs.
+pub fn set_beside_loop(what: &str) {
+    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
+    let inherited = priority_now();
+    if inherited == 0 {
         return;
     }
-    let set = thread_priority::set_thread_priority_and_policy(
-        thread_priority::thread_native_id(),
-        ThreadPriority::Os(ThreadPriorityOsValue::default()),
-        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
-    );
+    let below = inherited.saturating_sub(BESIDE_LOOP).max(1);
+    let set = ThreadPriorityValue::try_from(below).map_err(|e| e.to_string()).and_then(|v| {
+        thread_priority::set_thread_priority_and_policy(
+            thread_priority::thread_native_id(),
+            ThreadPriority::Crossplatform(v),
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}"))
+    });
     if let Err(e) = set {
-        tracing::warn!("{what}: could not leave SCHED_FIFO ({e:?}): it competes with the control loop");
+        tracing::warn!("{what}: could not go below the control loop's SCHED_FIFO ({e}): it competes with the loop");
     }
 }
 
-/// Runs `f` on a thread of its own named `name`, beside the control loop: on the normal
-/// scheduler ([`set_normal`]), whatever the caller's priority.
+/// Runs `f` on a thread of its own named `name`, beside the control loop: below its
+/// priority ([`set_beside_loop`]).
 pub fn spawn_beside_loop<T: Send + 'static>(
     name: &str,
     f: impl FnOnce() -> T + Send + 'static,
 ) -> std::io::Result<std::thread::JoinHandle<T>> {
     let what = name.to_string();
     std::thread::Builder::new().name(what.clone()).spawn(move || {
-        set_normal(&what);
+        set_beside_loop(&what);
         f()
     })
 }
@@ -120,10 +129,10 @@ where
         if priority > 0 {
             set_fifo(priority, &what);
         }
-        // The runtime's blocking threads (planning, files) leave the loop's priority.
+        // The runtime's blocking threads (planning, files) run below the loop.
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
-            .on_thread_start(|| set_normal("blocking task"))
+            .on_thread_start(|| set_beside_loop("blocking task"))
             .build();
         let _ = tx.send(rt.map(|rt| rt.block_on(make())));
     })?;
@@ -149,9 +158,9 @@ mod tests {
     }
 
     /// A thread started by one on SCHED_FIFO inherits it (where the kernel grants SCHED_FIFO
-    /// here); the control thread's jobs and blocking tasks run on the normal scheduler.
+    /// here); the control thread's jobs and blocking tasks run below it.
     #[test]
-    fn work_beside_a_realtime_loop_runs_on_the_normal_scheduler() {
+    fn work_beside_a_realtime_loop_runs_below_its_priority() {
         let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
         let (looping, inherited, job, blocking) = rt
             .block_on(on_own_thread("rt-loop", 10, || async {
@@ -163,10 +172,12 @@ mod tests {
             .unwrap();
         if looping == 0 {
             eprintln!("SCHED_FIFO refused here: only the normal scheduler's case is checked");
+            assert_eq!((inherited, job, blocking), (0, 0, 0));
         } else {
             assert_eq!((looping, inherited), (10, 10), "a plain thread inherits the loop's SCHED_FIFO");
+            let below = 10 - BESIDE_LOOP;
+            assert_eq!((job, blocking), (below, below), "a job and a blocking task run below the loop");
         }
-        assert_eq!((job, blocking), (0, 0), "a job and a blocking task beside the loop run at normal priority");
     }
 
     #[test]
