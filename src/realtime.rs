@@ -15,18 +15,22 @@ pub fn priority_now() -> u8 {
     }
 }
 
+/// Sets the calling thread's policy and cross-platform priority `value` (0..=99).
+fn set_own(value: u8, policy: thread_priority::ThreadSchedulePolicy) -> Result<(), String> {
+    let v = thread_priority::ThreadPriorityValue::try_from(value).map_err(|e| e.to_string())?;
+    let id = thread_priority::thread_native_id();
+    thread_priority::set_thread_priority_and_policy(id, thread_priority::ThreadPriority::Crossplatform(v), policy)
+        .map_err(|e| format!("{e:?}"))
+}
+
+/// SCHED_FIFO, for [`set_own`].
+const FIFO: thread_priority::ThreadSchedulePolicy =
+    thread_priority::ThreadSchedulePolicy::Realtime(thread_priority::RealtimeThreadSchedulePolicy::Fifo);
+
 /// Puts the calling thread (`what`, for the log) on SCHED_FIFO at `priority` (1..=99), or
 /// says why it could not and leaves it on the normal scheduler.
 pub fn set_fifo(priority: u8, what: &str) {
-    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
-    let set = ThreadPriorityValue::try_from(priority).map_err(|e| e.to_string()).and_then(|v| {
-        thread_priority::set_thread_priority_and_policy(
-            thread_priority::thread_native_id(),
-            ThreadPriority::Crossplatform(v),
-            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
-        )
-        .map_err(|e| format!("{e:?}"))
-    });
+    let set = set_own(priority, FIFO);
     match set {
         Ok(()) => tracing::info!(priority, "{what} thread on SCHED_FIFO"),
         Err(e) => {
@@ -47,20 +51,11 @@ pub const BESIDE_LOOP: u8 = 2;
 /// come before every normal process. On the normal scheduler instead, a mission's planning
 /// waited behind the browsers of tests/dashboard.rs, and its test timed out in 2 of 3 runs.
 pub fn set_beside_loop(what: &str) {
-    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
     let inherited = priority_now();
     if inherited == 0 {
         return;
     }
-    let below = inherited.saturating_sub(BESIDE_LOOP).max(1);
-    let set = ThreadPriorityValue::try_from(below).map_err(|e| e.to_string()).and_then(|v| {
-        thread_priority::set_thread_priority_and_policy(
-            thread_priority::thread_native_id(),
-            ThreadPriority::Crossplatform(v),
-            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
-        )
-        .map_err(|e| format!("{e:?}"))
-    });
+    let set = set_own(inherited.saturating_sub(BESIDE_LOOP).max(1), FIFO);
     if let Err(e) = set {
         tracing::warn!("{what}: could not go below the control loop's SCHED_FIFO ({e}): it competes with the loop");
     }
@@ -88,16 +83,9 @@ pub const BACKGROUND_NICE: i32 = 10;
 
 /// Puts the calling thread (`what`, for the log) at [`BACKGROUND_NICE`], or says why not.
 pub fn set_background(what: &str) {
-    use thread_priority::{NormalThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
+    use thread_priority::{NormalThreadSchedulePolicy, ThreadSchedulePolicy};
     // thread_priority maps its cross-platform 0..=99 onto niceness 19..=-20: 22 is nice 10.
-    let set = ThreadPriorityValue::try_from(22u8).map_err(|e| e.to_string()).and_then(|v| {
-        thread_priority::set_thread_priority_and_policy(
-            thread_priority::thread_native_id(),
-            ThreadPriority::Crossplatform(v),
-            ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
-        )
-        .map_err(|e| format!("{e:?}"))
-    });
+    let set = set_own(22, ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other));
     if let Err(e) = set {
         tracing::warn!("{what}: nice {BACKGROUND_NICE} refused ({e}): normal priority");
     }
