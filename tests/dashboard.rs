@@ -44,8 +44,11 @@ fn the_dashboard_shows_the_team_runs_a_mission_estops_and_replays() {
         config,
         "--gcs-port-base",
         &base,
+        // Killed once the page's checks end (about 20 s in); on a machine loaded with a busy
+        // loop on each core the browser's share of the CPU made them end past 54 s, and a
+        // service that had stopped at 60 s could no longer show the emergency stop.
         "--duration",
-        "60",
+        "180",
         "--journal",
         journal.to_str().unwrap(),
     ]);

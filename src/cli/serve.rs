@@ -353,8 +353,11 @@ pub fn run(args: ServeArgs) -> Result<()> {
         m.unknown,
         report.longest_tick.as_secs_f64() * 1e3
     );
-    if let Some(lane) = lane_summary(&report.lane) {
+    if let Some(lane) = lane_summary("covariance lane", &report.lane) {
         say!("{lane}");
+    }
+    if let Some(behind) = lane_summary("take-off's dense estimate beside the loop", &report.behind) {
+        say!("{behind}");
     }
     if let Some(path) = &c.tlog {
         say!("tlog: {} frames in {}", report.tlog_records, path.display());
@@ -374,9 +377,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
     Ok(())
 }
 
-/// The two-rate filter's covariance lane in one line: its jobs' run times and the control
-/// thread's waits to join them (a wait over 0.1 ms counts), or `None` on the dense filter.
-fn lane_summary(lane: &skyhose::service::core::LaneRecord) -> Option<String> {
+/// Jobs beside the loop (`what`: the two-rate filter's covariance lane, a long hose's
+/// take-off estimate) in one line: their run times and the control thread's waits to join
+/// them (a wait over 0.1 ms counts), or `None` when there were none.
+fn lane_summary(what: &str, lane: &skyhose::service::core::LaneRecord) -> Option<String> {
     let ms = |d: &std::time::Duration| d.as_secs_f64() * 1e3;
     let mut jobs: Vec<f64> = lane.jobs.iter().map(ms).collect();
     jobs.sort_by(f64::total_cmp);
@@ -384,7 +388,7 @@ fn lane_summary(lane: &skyhose::service::core::LaneRecord) -> Option<String> {
     let waits: Vec<f64> = lane.waits.iter().map(ms).filter(|w| *w > 0.1).collect();
     let longest = waits.iter().copied().fold(0.0, f64::max);
     Some(format!(
-        "covariance lane: {} jobs, p50 {p50:.1} ms, max {max:.1} ms; {} of {} joins waited, the longest {longest:.1} ms",
+        "{what}: {} jobs, p50 {p50:.1} ms, max {max:.1} ms; {} of {} joins waited, the longest {longest:.1} ms",
         jobs.len(),
         waits.len(),
         lane.waits.len()
@@ -403,9 +407,9 @@ mod tests {
             waits: vec![d(0.0), d(5.0), d(0.05)],
         };
         assert_eq!(
-            lane_summary(&lane).as_deref(),
+            lane_summary("covariance lane", &lane).as_deref(),
             Some("covariance lane: 3 jobs, p50 20.0 ms, max 30.0 ms; 1 of 3 joins waited, the longest 5.0 ms")
         );
-        assert_eq!(lane_summary(&Default::default()), None, "the dense filter has no lane");
+        assert_eq!(lane_summary("covariance lane", &Default::default()), None, "the dense filter has no lane");
     }
 }

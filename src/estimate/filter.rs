@@ -119,6 +119,37 @@ impl HoseFilter {
         }
     }
 
+    /// A copy of this filter without its history, to answer for it while it works elsewhere
+    /// (and to go on in its place should it not come back): the same belief, health,
+    /// inputs and measurements waiting, the committed belief its one checkpoint, no log (a
+    /// measurement from before it is refused as too old) and no thrust residuals (they
+    /// stay with this filter). Costs two copies of the covariance.
+    pub fn stand_in(&self) -> Self {
+        Self {
+            p: self.p.clone(),
+            cfg: self.cfg.clone(),
+            committed: self.committed.clone(),
+            checkpoints: VecDeque::from([self.committed.clone()]),
+            log: VecDeque::new(),
+            pending: self.pending.clone(),
+            inputs: self.inputs.clone(),
+            last_heard: self.last_heard.clone(),
+            nis: self.nis.clone(),
+            gating: self.gating.clone(),
+            last_update: self.last_update,
+            resets: self.resets,
+            since: self.since,
+            rejected: self.rejected,
+            integrator: Rkmk4::new(&self.p, ChainDynamics::new()),
+            now: self.snapshot(),
+            origin: self.origin.clone(),
+            thrust_residuals: Vec::new(),
+            lane: self.lane.clone(),
+            lane_restarts: self.lane_restarts,
+            reference: self.reference.clone(),
+        }
+    }
+
     /// The committed belief (at the last processed measurement).
     pub fn belief(&self) -> &Belief {
         &self.committed
@@ -184,6 +215,11 @@ impl HoseFilter {
     /// How many measurements wait for [`Self::estimate`], and how many inputs are kept.
     pub fn waiting(&self) -> (usize, usize) {
         (self.pending.len(), self.inputs.len())
+    }
+
+    /// How many measurements wait for an [`Self::estimate`] to `t`.
+    pub fn waiting_until(&self, t: f64) -> usize {
+        self.pending.partition_point(|m| m.t <= t)
     }
 
     /// Keeps the buffers bounded while the estimate is not advanced (the team on the ground,

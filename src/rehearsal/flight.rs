@@ -68,6 +68,15 @@ pub struct FlightRecord {
     /// flight that needed none is the one the estimate carried).
     #[serde(default)]
     pub filter_resets: usize,
+    /// Times the take-off's dense estimate was lent to a job beside the loop (a long hose's;
+    /// [`crate::service::lendable_filter`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimates_lent: usize,
+    /// The two-rate filter's covariance jobs joined (a long hose's, once its estimate has
+    /// converged; as many as the lane's record keeps, at least
+    /// [`crate::service::core::LANE_RECORD`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub covariance_jobs: usize,
     /// Worst true ‖x₀ − x₀d‖ while the mission flew \[m\] (None: it never flew).
     pub worst_x0_error: Option<f64>,
     /// Worst true ‖x₀ − x₀d‖ once the mission's first step is flown \[m\] (None: it never
@@ -103,6 +112,10 @@ pub struct FlightRecord {
     /// The margins of the cascade designed on them, per channel: (coarse gain, fine gain).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub margins: Option<(Vec<crate::control::margins::ChannelMargin>, Vec<crate::control::margins::ChannelMargin>)>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// A hose snapshot: the true and the desired point positions at a mission time.
@@ -277,6 +290,8 @@ impl Rehearsal {
             reason: None,
             failsafes: Vec::new(),
             filter_resets: 0,
+            estimates_lent: 0,
+            covariance_jobs: 0,
             worst_x0_error: None,
             worst_x0_after_first_step: None,
             worst_point_error: None,
@@ -397,6 +412,8 @@ impl Rehearsal {
         record.simulated = end;
         record.identified = fm.identified().map(<[_]>::to_vec).unwrap_or_default();
         record.margins = fm.margins().cloned();
+        record.estimates_lent = fm.core().behind_record().jobs.len();
+        record.covariance_jobs = fm.core().lane_record().jobs.len();
         if record.outcome == Outcome::Timeout {
             record.reason = Some(format!("not ended within {seconds:.0} s (team {:?})", fm.mode().0));
         }

@@ -261,6 +261,8 @@ mod tests {
             reason: None,
             failsafes: if outcome == Outcome::Aborted { vec!["geofence".into()] } else { vec![] },
             filter_resets: usize::from(outcome == Outcome::Aborted),
+            estimates_lent: 0,
+            covariance_jobs: 0,
             worst_x0_error: Some(worst),
             worst_x0_after_first_step: Some(0.9 * worst),
             worst_point_error: Some(2.0 * worst),

@@ -7,6 +7,7 @@
 use mavlink::dialects::common::MavMessage;
 use nalgebra::{Matrix3, Vector3};
 
+use super::lendable_filter::LendableFilter;
 use crate::config::Scenario;
 use crate::control::DEFAULT_THRUST_FACTOR;
 use crate::control::RiccatiStatus;
@@ -269,7 +270,8 @@ pub struct ControlCore {
     /// The reference: the desired trajectory, read at t − `origin` at ground time t.
     trajectory: crate::flatness::FlatTrajectory,
     origin: f64,
-    filter: HoseFilter,
+    /// The hose filter, lent beside the loop during a long hose's take-off.
+    filter: LendableFilter,
     ctrl: ThrustVectorLqr,
     /// The cascade's fine gains, highest first, and the one flown (see [`FINE_GAINS`]).
     fine: Vec<FineDesign>,
@@ -313,6 +315,18 @@ pub struct LaneRecord {
     pub jobs: Vec<std::time::Duration>,
     /// Each join's wait on the control thread (zero when the job was done), in order.
     pub waits: Vec<std::time::Duration>,
+}
+
+impl LaneRecord {
+    /// Records a job's run time and the wait to join it (the last [`LANE_RECORD`] kept).
+    pub fn push(&mut self, job: std::time::Duration, wait: std::time::Duration) {
+        self.jobs.push(job);
+        self.waits.push(wait);
+        if self.jobs.len() > 2 * LANE_RECORD {
+            self.jobs.drain(..LANE_RECORD);
+            self.waits.drain(..LANE_RECORD);
+        }
+    }
 }
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
@@ -380,7 +394,7 @@ impl ControlCore {
             p: p.clone(),
             trajectory: traj.clone(),
             origin: 0.0,
-            filter: HoseFilter::new(p, filter_cfg.clone(), 0.0, nominal.state()),
+            filter: LendableFilter::new(HoseFilter::new(p, filter_cfg.clone(), 0.0, nominal.state())),
             filter_cfg,
             ctrl,
             fine,
@@ -408,7 +422,7 @@ impl ControlCore {
     /// formation's state at time `t`.
     pub fn use_two_rate(&mut self, t: f64, window: usize) {
         self.filter_cfg.lane_window = window;
-        let state = self.desired(t).map_or_else(|| self.filter.belief().x.clone(), |s| s.state());
+        let state = self.desired(t).map_or_else(|| self.filter.get().belief().x.clone(), |s| s.state());
         self.reset_estimate(t, state);
     }
 
@@ -430,7 +444,7 @@ impl ControlCore {
         self.thin.every = if thin { DENSE_TELEMETRY_INTERVAL } else { 0.0 };
         if window != self.filter_cfg.lane_window {
             self.filter_cfg.lane_window = window;
-            self.filter.set_lane_window(window);
+            self.filter.here().set_lane_window(window);
             self.covariance = None;
         }
     }
@@ -439,7 +453,7 @@ impl ControlCore {
     /// [`HoseFilter::follow_reference`]).
     fn follow_reference(&mut self) {
         let (p, trajectory, origin) = (self.p.clone(), self.trajectory.clone(), self.origin);
-        self.filter.follow_reference(std::sync::Arc::new(move |t| {
+        self.filter.here().follow_reference(std::sync::Arc::new(move |t| {
             trajectory.sample(&p, t - origin).ok().map(|s| (s.state(), s.inputs()))
         }));
     }
@@ -452,20 +466,15 @@ impl ControlCore {
         // Joined while the chain still reaches a window past the estimate: the next job,
         // taken at once, then has a window's time to run (joined only when the chain is
         // about to run out, every job would have a window less a period, and wait).
-        let window = (self.filter_cfg.lane_window + 1) as f64 * self.filter.lane_period();
-        let needed = self.filter.lane_horizon().is_some_and(|h| h < until + window);
+        let window = (self.filter_cfg.lane_window + 1) as f64 * self.filter.get().lane_period();
+        let needed = self.filter.get().lane_horizon().is_some_and(|h| h < until + window);
         if needed {
             if let Some((generation, job)) = self.covariance.take() {
                 let began = std::time::Instant::now();
                 // A panicked job is a failed one: the chain keeps its periods.
                 let (gain, took) = job.join().unwrap_or((None, std::time::Duration::ZERO));
-                self.lane.waits.push(began.elapsed());
-                self.lane.jobs.push(took);
-                if self.lane.jobs.len() > 2 * LANE_RECORD {
-                    self.lane.jobs.drain(..LANE_RECORD);
-                    self.lane.waits.drain(..LANE_RECORD);
-                }
-                self.filter.install_covariance(generation, gain);
+                self.lane.push(took, began.elapsed());
+                self.filter.here().install_covariance(generation, gain);
             }
         }
     }
@@ -476,7 +485,7 @@ impl ControlCore {
         if self.covariance.is_some() {
             return;
         }
-        if let Some((generation, job)) = self.filter.take_covariance_job() {
+        if let Some((generation, job)) = self.filter.here().take_covariance_job() {
             let run = move || {
                 let began = std::time::Instant::now();
                 let gain = job.run();
@@ -533,7 +542,7 @@ impl ControlCore {
         let measured = measurements(telemetry, j, t);
         let measured = if stamp == t { measured } else { crate::estimate::measurement::aligned_to(&measured, stamp) };
         for m in measured {
-            let _ = self.filter.push(m);
+            self.filter.push(m);
         }
     }
 
@@ -546,11 +555,11 @@ impl ControlCore {
         self.choose_fine_gain();
         let lead = self.uplink_delay();
         self.join_covariance(t + lead);
-        let x = self.filter.estimate(t + lead).clone();
+        let x = self.filter.here().estimate(t + lead).clone();
         self.start_covariance();
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
-        let cmds = self.ctrl.commands_against(tr, &x, &self.filter.belief().d).ok_or(CoreError::Desired(tr))?;
+        let cmds = self.ctrl.commands_against(tr, &x, &self.filter.get().belief().d).ok_or(CoreError::Desired(tr))?;
         if !cmds.iter().all(ThrustCommand::is_finite) {
             return Err(CoreError::NonFinite(t));
         }
@@ -723,22 +732,27 @@ impl ControlCore {
     /// Drops the telemetry and inputs waiting for the estimate from before `t` (while the
     /// estimate is not advanced: on the ground, or with the vehicles on their own).
     pub fn discard_telemetry_before(&mut self, t: f64) -> usize {
-        self.filter.discard_before(t)
+        self.filter.here().discard_before(t)
     }
 
     /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {
-        self.join_covariance(t);
-        self.filter.estimate(t);
-        self.start_covariance();
+        if self.thin.every > 0.0 {
+            // Thinned, a long hose's take-off: its dense estimate beside the loop.
+            self.filter.estimate_behind(t, self.thin.every);
+        } else {
+            self.join_covariance(t);
+            self.filter.here().estimate(t);
+            self.start_covariance();
+        }
         self.learn_effectiveness();
     }
 
     /// The estimated disturbance force on vehicle `j` (model frame; zero without
     /// `[control] offset_free`) \[N\].
     pub fn disturbance(&self, j: usize) -> Vector3<f64> {
-        self.filter.belief().d.get(j).copied().unwrap_or_else(Vector3::zeros)
+        self.filter.get().belief().d.get(j).copied().unwrap_or_else(Vector3::zeros)
     }
 
     /// Whether the filter's disturbance estimate of vehicle `j` is at its bound (the force is
@@ -780,8 +794,9 @@ impl ControlCore {
     /// Starts the filter over at ground time `t` from `state` (after a take-off: the
     /// quasi-static estimate of the hanging hose).
     pub fn reset_estimate(&mut self, t: f64, state: crate::model::State) {
-        self.filter = HoseFilter::new(&self.p, self.filter_cfg.clone(), t, state);
-        self.filter.set_commands(t, &self.inputs, &self.setpoints);
+        let mut filter = HoseFilter::new(&self.p, self.filter_cfg.clone(), t, state);
+        filter.set_commands(t, &self.inputs, &self.setpoints);
+        self.filter.replace(filter);
         // A job of the old filter's is void (its thread runs out on its own).
         self.covariance = None;
         self.follow_reference();
@@ -790,7 +805,7 @@ impl ControlCore {
     /// The quasi-static estimate from the filter's current quadrotor positions and
     /// attitudes (the hanging shape they imply), if one exists.
     pub fn quasi_static(&self) -> Option<crate::model::State> {
-        let x = &self.filter.belief().x;
+        let x = &self.filter.get().belief().x;
         let pos = x.positions(&self.p);
         let quads: Vec<Vector3<f64>> = self.p.quads().iter().map(|q| pos[q.index]).collect();
         crate::estimate::quasi_static::quasi_static(&self.p, &quads, &x.R).ok().filter(|s| s.is_finite())
@@ -830,9 +845,15 @@ impl ControlCore {
         &self.lane
     }
 
+    /// The dense estimate's jobs beside the loop so far (a long hose's take-off; see
+    /// [`LendableFilter::estimate_behind`]).
+    pub fn behind_record(&self) -> &LaneRecord {
+        self.filter.record()
+    }
+
     /// The current hose-state estimate's filter.
     pub fn filter(&self) -> &HoseFilter {
-        &self.filter
+        self.filter.get()
     }
 }
 

@@ -128,6 +128,9 @@ pub struct ServeReport {
     /// The two-rate filter's covariance jobs and the control thread's joins of them (empty
     /// on the dense filter).
     pub lane: super::core::LaneRecord,
+    /// A long hose's take-off: the dense estimate's jobs beside the loop and the control
+    /// thread's waits to take the filter back (empty for shorter hoses).
+    pub behind: super::core::LaneRecord,
 }
 
 /// The most loop stalls a [`ServeReport`] lists.
@@ -480,5 +483,6 @@ pub async fn serve(
     report.commands = fm.sessions().map(|s| s.outcomes().to_vec()).collect();
     report.modes = fm.sessions().map(|s| (s.mode_name(), s.armed())).collect();
     report.lane = fm.core().lane_record().clone();
+    report.behind = fm.core().behind_record().clone();
     Ok(report)
 }
