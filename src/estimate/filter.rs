@@ -85,6 +85,8 @@ pub struct HoseFilter {
     lane: Lane,
     /// Times the chain ran out and the two-rate filter fell back on a dense update.
     lane_restarts: usize,
+    /// The chain has its first period only, and no job has been taken for it.
+    chain_fresh: bool,
     /// Where the two-rate filter's chain is linearised at a time (the desired trajectory);
     /// None: about the mean.
     reference: Option<Reference>,
@@ -113,6 +115,7 @@ impl HoseFilter {
             thrust_residuals: Vec::new(),
             lane: Lane::with_stride(cfg.lane_stride),
             lane_restarts: 0,
+            chain_fresh: false,
             reference: None,
             now: b,
             cfg,
@@ -146,6 +149,7 @@ impl HoseFilter {
             thrust_residuals: Vec::new(),
             lane: self.lane.clone(),
             lane_restarts: self.lane_restarts,
+            chain_fresh: self.chain_fresh,
             reference: self.reference.clone(),
         }
     }
@@ -305,11 +309,24 @@ impl HoseFilter {
 
     /// Processes every pending measurement up to `t` and returns the estimate at `t`.
     pub fn estimate(&mut self, t: f64) -> &State {
-        let ready = self.pending.partition_point(|m| m.t <= t);
+        self.estimate_through(t, t)
+    }
+
+    /// Processes the pending measurements up to `through` (at most `t`; the rest wait) and
+    /// returns the estimate at `t`, the mean predicted on from the last of them: for a
+    /// two-rate chain whose next job is not yet due ([`Self::lane_horizon`]).
+    pub fn estimate_through(&mut self, t: f64, through: f64) -> &State {
+        let ready = self.pending.partition_point(|m| m.t <= t.min(through));
         let batch: Vec<Measurement> = self.pending.drain(..ready).collect();
         let mut k = 0;
         while k < batch.len() {
             let first = batch[k].t;
+            if self.waits_for_chain(first) {
+                // Past the chain's end while its next job is out (or not yet taken, the
+                // chain just started): the rest waits for it instead of the dense fallback.
+                self.pending.splice(0..0, batch[k..].iter().cloned());
+                break;
+            }
             let end = k + batch[k..].iter().take_while(|m| m.t <= first + self.cfg.coalesce).count();
             if end - k > 1 && batch[end - 1].t > first {
                 // Stamps this close are one instant (a millisecond stamp and a microsecond
@@ -344,6 +361,15 @@ impl HoseFilter {
             self.now.t += h;
         }
         &self.now.x
+    }
+
+    /// Whether a two-rate filter's measurements at `stamp` wait for its chain's next job:
+    /// past the chain's end, with a job out, or the chain just started and no job taken
+    /// yet. A chain that ran out with none out (its job failed) falls back on a dense
+    /// update instead.
+    fn waits_for_chain(&self, stamp: f64) -> bool {
+        let running = self.two_rate() && self.lane.running();
+        running && (self.lane.outstanding() || self.chain_fresh) && self.lane.stale(stamp)
     }
 
     /// The settings `base` at `stamp` for a filter started (or reset) at `since`, its gate, and whether the disturbances are held:
@@ -421,6 +447,7 @@ impl HoseFilter {
                     stride,
                 });
                 self.install_covariance(generation, job.run());
+                self.chain_fresh = true;
             }
             report
         };
@@ -470,6 +497,7 @@ impl HoseFilter {
             d: self.committed.d.clone(),
         };
         let p = self.p.clone();
+        self.chain_fresh = false;
         Some(self.lane.take(|schedule, period, stride| CovarianceJob {
             p,
             cfg,

@@ -294,8 +294,8 @@ pub struct ControlCore {
     thrust_map: crate::estimate::ThrustMap,
     /// The identification of the vehicles' attitude loops (doublets and records).
     identification: super::identification::Identification,
-    /// The two-rate filter's covariance job running beside the loop, with its generation.
-    covariance: Option<(u64, CovarianceThread)>,
+    /// The two-rate filter's covariance job running beside the loop.
+    covariance: Option<Lane>,
     /// The covariance lane's record so far.
     lane: LaneRecord,
     /// Which telemetry the filter leaves out ([`DENSE_TELEMETRY_INTERVAL`]).
@@ -307,6 +307,20 @@ pub const LANE_RECORD: usize = 1024;
 
 /// A covariance job on its thread: its gain and its run time.
 type CovarianceThread = std::thread::JoinHandle<(Option<crate::estimate::LaneGain>, std::time::Duration)>;
+
+/// The two-rate filter's covariance job out: its generation, its thread, and the ground
+/// time from which it is joined ([`LANE_RIPE`]).
+struct Lane {
+    generation: u64,
+    job: CovarianceThread,
+    ripe: f64,
+}
+
+/// A covariance job is joined no sooner than this fraction of the chain it computes after
+/// it was taken (ground time): the 50 m hose's took 212 ms per 400 ms of chain in `skyhose
+/// bench scale`, 0.53; the 30 m hose's up to 63 ms per 100 ms, 0.63. In steady state a job
+/// is needed a window after it was taken, so this changes nothing there.
+pub const LANE_RIPE: f64 = 0.75;
 
 /// What the two-rate filter's covariance lane has cost: its last [`LANE_RECORD`] jobs.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -444,7 +458,12 @@ impl ControlCore {
         self.thin.every = if thin { DENSE_TELEMETRY_INTERVAL } else { 0.0 };
         if window != self.filter_cfg.lane_window {
             self.filter_cfg.lane_window = window;
-            self.filter.here().set_lane_window(window);
+            if window > 0 && self.filter.lent() {
+                // Beside the loop, as the take-off's dense estimate was.
+                self.filter.hand_over(window);
+            } else {
+                self.filter.here().set_lane_window(window);
+            }
             self.covariance = None;
         }
     }
@@ -468,8 +487,14 @@ impl ControlCore {
         // about to run out, every job would have a window less a period, and wait).
         let window = (self.filter_cfg.lane_window + 1) as f64 * self.filter.get().lane_period();
         let needed = self.filter.get().lane_horizon().is_some_and(|h| h < until + window);
-        if needed {
-            if let Some((generation, job)) = self.covariance.take() {
+        // Not before it is ripe: a job taken with the chain short (at its start, or after
+        // a reset) is needed at once, and joined then it held the control thread for its
+        // whole run (the 50 m hose live: three joins of 220-237 ms, and the loop-stall
+        // failsafe). Meanwhile the filter's measurements past the chain wait for it
+        // (`HoseFilter::estimate`), the mean predicted on.
+        let ripe = self.covariance.as_ref().is_some_and(|c| until >= c.ripe);
+        if needed && ripe {
+            if let Some(Lane { generation, job, .. }) = self.covariance.take() {
                 let began = std::time::Instant::now();
                 // A panicked job is a failed one: the chain keeps its periods.
                 let (gain, took) = job.join().unwrap_or((None, std::time::Duration::ZERO));
@@ -479,22 +504,36 @@ impl ControlCore {
         }
     }
 
+    /// Before an estimate up to `until` that would run past the chain's end: its next job
+    /// starts now, and the measurements past the chain wait for it (without one out, the
+    /// filter would fall back on a dense update: 140-170 ms at 100 links under 8 vehicles,
+    /// on the control thread, as the 50 m hose's chain started live).
+    fn keep_chain_going(&mut self, until: f64) {
+        if self.filter.get().lane_horizon().is_some_and(|h| h < until) {
+            self.start_covariance(until);
+        }
+    }
+
     /// After an estimate: the two-rate filter's next covariance job, if due, starts on its
     /// own thread.
-    fn start_covariance(&mut self) {
+    fn start_covariance(&mut self, until: f64) {
         if self.covariance.is_some() {
             return;
         }
         if let Some((generation, job)) = self.filter.here().take_covariance_job() {
+            let ripe = until + LANE_RIPE * job.periods as f64 * job.period;
             let run = move || {
                 let began = std::time::Instant::now();
                 let gain = job.run();
                 (gain, began.elapsed())
             };
             match crate::realtime::spawn_beside_loop("covariance", run) {
-                Ok(handle) => self.covariance = Some((generation, handle)),
-                // No thread: the chain runs out and the filter updates densely meanwhile.
-                Err(e) => tracing::warn!("covariance job not started: {e}"),
+                Ok(job) => self.covariance = Some(Lane { generation, job, ripe }),
+                // No thread: a failed job (the chain runs out and the filter updates densely).
+                Err(e) => {
+                    tracing::warn!("covariance job not started: {e}");
+                    self.filter.here().install_covariance(generation, None);
+                }
             }
         }
     }
@@ -555,8 +594,9 @@ impl ControlCore {
         self.choose_fine_gain();
         let lead = self.uplink_delay();
         self.join_covariance(t + lead);
+        self.keep_chain_going(t + lead);
         let x = self.filter.here().estimate(t + lead).clone();
-        self.start_covariance();
+        self.start_covariance(t + lead);
         self.learn_effectiveness();
         let tr = t + lead - self.origin;
         let cmds = self.ctrl.commands_against(tr, &x, &self.filter.get().belief().d).ok_or(CoreError::Desired(tr))?;
@@ -738,13 +778,15 @@ impl ControlCore {
     /// Advances the estimate to ground time `t` without commanding (the vehicles fly on
     /// their own).
     pub fn update_estimate(&mut self, t: f64) {
-        if self.thin.every > 0.0 {
-            // Thinned, a long hose's take-off: its dense estimate beside the loop.
-            self.filter.estimate_behind(t, self.thin.every);
+        if self.thin.every > 0.0 || self.filter.handing_over() {
+            // Thinned, a long hose's take-off: its dense estimate beside the loop, and its
+            // hand-over to the two-rate filter.
+            self.filter.estimate_behind(t, DENSE_TELEMETRY_INTERVAL);
         } else {
             self.join_covariance(t);
+            self.keep_chain_going(t);
             self.filter.here().estimate(t);
-            self.start_covariance();
+            self.start_covariance(t);
         }
         self.learn_effectiveness();
     }

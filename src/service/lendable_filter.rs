@@ -28,6 +28,8 @@ struct Lent {
     instant: f64,
     job: std::thread::JoinHandle<(HoseFilter, std::time::Duration)>,
     given: Vec<Given>,
+    /// It hands the estimate over to the two-rate filter ([`LendableFilter::hand_over`]).
+    handover: bool,
 }
 
 /// The hose filter, here or lent to a job beside the loop ([`Self::estimate_behind`]).
@@ -36,12 +38,14 @@ pub struct LendableFilter {
     filter: HoseFilter,
     lent: Option<Lent>,
     record: LaneRecord,
+    /// A hand-over to the two-rate filter (its window) for the next job.
+    handover: Option<usize>,
 }
 
 impl LendableFilter {
     /// The filter, here.
     pub fn new(filter: HoseFilter) -> Self {
-        Self { filter, lent: None, record: LaneRecord::default() }
+        Self { filter, lent: None, record: LaneRecord::default(), handover: None }
     }
 
     /// The filter to read: while it is lent, its stand-in (the filter as it was lent).
@@ -49,10 +53,28 @@ impl LendableFilter {
         &self.filter
     }
 
-    /// The filter itself, waiting for it if it is lent.
+    /// The filter itself, waiting for it if it is lent (and handed over here if a hand-over
+    /// waits).
     pub fn here(&mut self) -> &mut HoseFilter {
         self.bring_back();
+        if let Some(window) = self.handover.take() {
+            self.filter.set_lane_window(window);
+        }
         &mut self.filter
+    }
+
+    /// Hands the estimate over to the two-rate filter of `window` periods a job
+    /// ([`HoseFilter::set_lane_window`]) in the next job beside the loop: its first update
+    /// is dense and starts the chain (at 100 links under 8 vehicles about 140 ms; on the
+    /// control thread, with the wait for the last job, it made a tick of 321 ms, and the
+    /// loop-stall failsafe held the team). The job has two intervals to run.
+    pub fn hand_over(&mut self, window: usize) {
+        self.handover = Some(window);
+    }
+
+    /// Whether a hand-over waits or is under way ([`Self::hand_over`]).
+    pub fn handing_over(&self) -> bool {
+        self.handover.is_some() || self.lent.as_ref().is_some_and(|l| l.handover)
     }
 
     /// Whether the filter is out on a job.
@@ -69,6 +91,7 @@ impl LendableFilter {
     /// its own), and so is what it was given meanwhile.
     pub fn replace(&mut self, filter: HoseFilter) {
         self.lent = None;
+        self.handover = None;
         self.filter = filter;
     }
 
@@ -105,25 +128,39 @@ impl LendableFilter {
     pub fn estimate_behind(&mut self, t: f64, every: f64) {
         // Strictly after the half interval: a message at its end is still taken.
         let instant = ((t - 0.5 * every) / every - 1e-9).floor() * every;
-        if self.lent.as_ref().is_some_and(|l| instant <= l.instant + 0.5 * every) {
-            return;
+        if let Some(lent) = &self.lent {
+            let intervals = if lent.handover { 2.0 } else { 1.0 };
+            if instant <= lent.instant + (intervals - 0.5) * every {
+                return;
+            }
+            let handed_over = lent.handover;
+            self.bring_back();
+            if handed_over {
+                return;
+            }
         }
-        self.bring_back();
-        if self.filter.waiting_until(instant) == 0 {
+        let window = self.handover.take();
+        if window.is_none() && self.filter.waiting_until(instant) == 0 {
             return;
         }
         let stand_in = self.filter.stand_in();
         let mut filter = std::mem::replace(&mut self.filter, stand_in);
         let run = move || {
             let began = std::time::Instant::now();
+            if let Some(window) = window {
+                filter.set_lane_window(window);
+            }
             filter.estimate(instant);
             (filter, began.elapsed())
         };
         match crate::realtime::spawn_beside_loop("dense estimate", run) {
-            Ok(job) => self.lent = Some(Lent { instant, job, given: Vec::new() }),
+            Ok(job) => self.lent = Some(Lent { instant, job, given: Vec::new(), handover: window.is_some() }),
             // No thread: the stand-in goes on in the filter's place, here.
             Err(e) => {
                 tracing::warn!("dense estimate not lent: {e}");
+                if let Some(window) = window {
+                    self.filter.set_lane_window(window);
+                }
                 self.filter.estimate(instant);
             }
         }
