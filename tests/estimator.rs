@@ -6,7 +6,7 @@ mod common;
 use nalgebra::Vector3;
 use skyhose::config::Scenario;
 use skyhose::control::{Controller, Lqr};
-use skyhose::estimate::{EkfConfig, HoseFilter};
+use skyhose::estimate::{EkfConfig, HoseFilter, Measurement, Observation};
 use skyhose::model::{ChainDynamics, Inputs, Solve, State};
 use skyhose::scenario::sensors::{Telemetry, TelemetryConfig};
 use skyhose::sim::Rkmk4;
@@ -390,4 +390,59 @@ fn accelerometer_noise_and_absence_degrade_the_estimate() {
     }
     assert!(rows[0] < rows[3], "the accelerometer must help: {rows:?}");
     assert!(rows[0] <= rows[2] * 1.05, "noisier accelerometer should not help: {rows:?}");
+}
+
+/// A two-rate chain just started, or with its next job out, holds the measurements past
+/// its end back for that job (the mean predicted on) instead of falling back on a dense
+/// update on the caller's thread; once the job is in they are used, and a chain whose job
+/// failed falls back as before.
+#[test]
+fn measurements_past_the_chain_wait_for_its_job_and_a_failed_job_falls_back() {
+    let sc = common::scenario("setpoint-2quad");
+    let p = &sc.system;
+    let cfg = EkfConfig { lane_window: 5, lane_dense_start: 0.0, ..EkfConfig::default() };
+    let mut filter = HoseFilter::new(p, cfg, 0.0, sc.initial.clone());
+    let points = sc.initial.positions(p);
+    // Each vehicle's position and attitude every 20 ms.
+    let offer = |filter: &mut HoseFilter, t: f64| {
+        for (j, q) in p.quads().iter().enumerate() {
+            for observation in [Observation::Position(points[q.index]), Observation::Attitude(sc.initial.R[j])] {
+                filter.push(Measurement { t, quad: j, observation }).unwrap();
+            }
+        }
+    };
+    offer(&mut filter, 0.02);
+    filter.estimate(0.02);
+    let horizon = filter.lane_horizon().expect("the chain started at the first update");
+    assert!(horizon < 0.1, "{horizon}");
+    for k in 2..=10 {
+        offer(&mut filter, k as f64 * 0.02);
+    }
+    // Just started, no job taken: what is past the chain waits.
+    filter.estimate(0.2);
+    assert!(
+        filter.belief().t <= horizon + 1e-9 && filter.waiting().0 > 0,
+        "{} {:?}",
+        filter.belief().t,
+        filter.waiting()
+    );
+    assert_eq!(filter.lane_restarts(), 0);
+    // With the job out, still; with it in, used.
+    let (generation, job) = filter.take_covariance_job().expect("a job for the chain");
+    filter.estimate(0.2);
+    assert!(filter.belief().t <= horizon + 1e-9, "{}", filter.belief().t);
+    filter.install_covariance(generation, job.run());
+    let longer = filter.lane_horizon().unwrap();
+    assert!(longer > horizon + 0.05, "{longer} after {horizon}");
+    filter.estimate(longer);
+    assert!(filter.belief().t > horizon && filter.lane_restarts() == 0, "{}", filter.belief().t);
+    // A failed job: the chain runs out and a dense update starts a new one.
+    let (generation, _) = filter.take_covariance_job().expect("the next job");
+    filter.install_covariance(generation, None);
+    for k in 11..=(longer / 0.02).ceil() as usize + 3 {
+        offer(&mut filter, k as f64 * 0.02);
+    }
+    filter.estimate(longer + 0.06);
+    assert_eq!(filter.lane_restarts(), 1, "fell back once");
+    assert!(filter.belief().t > longer, "{} after the chain's end {longer}", filter.belief().t);
 }

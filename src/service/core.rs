@@ -298,6 +298,8 @@ pub struct ControlCore {
     covariance: Option<Lane>,
     /// The covariance lane's record so far.
     lane: LaneRecord,
+    /// The last covariance job joined failed (no gain).
+    chain_failed: bool,
     /// Which telemetry the filter leaves out ([`DENSE_TELEMETRY_INTERVAL`]).
     thin: Thinning,
 }
@@ -425,6 +427,7 @@ impl ControlCore {
             identification: super::identification::Identification::new(p.n_q(), Default::default()),
             covariance: None,
             lane: LaneRecord::default(),
+            chain_failed: false,
             thin: Thinning { every: 0.0, taken: vec![Vec::new(); p.n_q()] },
         };
         core.follow_reference();
@@ -465,6 +468,7 @@ impl ControlCore {
                 self.filter.here().set_lane_window(window);
             }
             self.covariance = None;
+            self.chain_failed = false;
         }
     }
 
@@ -499,6 +503,7 @@ impl ControlCore {
                 // A panicked job is a failed one: the chain keeps its periods.
                 let (gain, took) = job.join().unwrap_or((None, std::time::Duration::ZERO));
                 self.lane.push(took, began.elapsed());
+                self.chain_failed = gain.is_none();
                 self.filter.here().install_covariance(generation, gain);
             }
         }
@@ -509,7 +514,10 @@ impl ControlCore {
     /// filter would fall back on a dense update: 140-170 ms at 100 links under 8 vehicles,
     /// on the control thread, as the 50 m hose's chain started live).
     fn keep_chain_going(&mut self, until: f64) {
-        if self.filter.get().lane_horizon().is_some_and(|h| h < until) {
+        // Not after a failed job: the chain runs out and a dense update starts a new one
+        // (a job failing for good, as a NaN exponential did on the 10 m hose's move, would
+        // otherwise hold the measurements back job after job).
+        if !self.chain_failed && self.filter.get().lane_horizon().is_some_and(|h| h < until) {
             self.start_covariance(until);
         }
     }
@@ -841,6 +849,7 @@ impl ControlCore {
         self.filter.replace(filter);
         // A job of the old filter's is void (its thread runs out on its own).
         self.covariance = None;
+        self.chain_failed = false;
         self.follow_reference();
     }
 
