@@ -7,6 +7,7 @@
 use mavlink::dialects::common::MavMessage;
 use nalgebra::{Matrix3, Vector3};
 
+pub use super::lane_record::{LANE_RECORD, LaneRecord};
 use super::lendable_filter::LendableFilter;
 use crate::config::Scenario;
 use crate::control::DEFAULT_THRUST_FACTOR;
@@ -304,9 +305,6 @@ pub struct ControlCore {
     thin: Thinning,
 }
 
-/// Jobs the covariance lane's record keeps (at least).
-pub const LANE_RECORD: usize = 1024;
-
 /// A covariance job on its thread: its gain and its run time.
 type CovarianceThread = std::thread::JoinHandle<(Option<crate::estimate::LaneGain>, std::time::Duration)>;
 
@@ -323,27 +321,6 @@ struct Lane {
 /// bench scale`, 0.53; the 30 m hose's up to 63 ms per 100 ms, 0.63. In steady state a job
 /// is needed a window after it was taken, so this changes nothing there.
 pub const LANE_RIPE: f64 = 0.75;
-
-/// What the two-rate filter's covariance lane has cost: its last [`LANE_RECORD`] jobs.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct LaneRecord {
-    /// Each job's run time on its thread, in order.
-    pub jobs: Vec<std::time::Duration>,
-    /// Each join's wait on the control thread (zero when the job was done), in order.
-    pub waits: Vec<std::time::Duration>,
-}
-
-impl LaneRecord {
-    /// Records a job's run time and the wait to join it (the last [`LANE_RECORD`] kept).
-    pub fn push(&mut self, job: std::time::Duration, wait: std::time::Duration) {
-        self.jobs.push(job);
-        self.waits.push(wait);
-        if self.jobs.len() > 2 * LANE_RECORD {
-            self.jobs.drain(..LANE_RECORD);
-            self.waits.drain(..LANE_RECORD);
-        }
-    }
-}
 
 /// A vehicle's reported thrust older than this no longer stands for what it applies; the
 /// commanded thrust does \[s\].

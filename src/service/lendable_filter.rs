@@ -12,7 +12,7 @@
 
 use nalgebra::Matrix3;
 
-use super::core::LaneRecord;
+use super::lane_record::LaneRecord;
 use crate::estimate::{HoseFilter, Measurement};
 use crate::model::Inputs;
 

@@ -7,6 +7,7 @@ pub mod deadline;
 pub mod flight;
 pub mod identification;
 pub mod journal;
+pub mod lane_record;
 pub mod lendable_filter;
 pub mod logger;
 pub mod lying;
