@@ -309,14 +309,7 @@ impl HoseFilter {
 
     /// Processes every pending measurement up to `t` and returns the estimate at `t`.
     pub fn estimate(&mut self, t: f64) -> &State {
-        self.estimate_through(t, t)
-    }
-
-    /// Processes the pending measurements up to `through` (at most `t`; the rest wait) and
-    /// returns the estimate at `t`, the mean predicted on from the last of them: for a
-    /// two-rate chain whose next job is not yet due ([`Self::lane_horizon`]).
-    pub fn estimate_through(&mut self, t: f64, through: f64) -> &State {
-        let ready = self.pending.partition_point(|m| m.t <= t.min(through));
+        let ready = self.pending.partition_point(|m| m.t <= t);
         let batch: Vec<Measurement> = self.pending.drain(..ready).collect();
         let mut k = 0;
         while k < batch.len() {
